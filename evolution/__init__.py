@@ -1,0 +1,1 @@
+"""evolution: descriptor-encoded networks and the paper's genetic algorithm."""

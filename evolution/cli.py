@@ -1,0 +1,50 @@
+"""The ``pursuit`` command line: one entry point, one subcommand per job.
+
+Each subcommand lives in the module that owns its job and registers itself
+through a ``register(subparsers)`` function; this file only wires them up and
+turns user errors into a one-line message with exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+class UsageError(Exception):
+    """A user error: printed as one line, exit code 2, nothing overwritten."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``pursuit`` parser with every subcommand registered."""
+    from baselines import cli as baselines_cli
+    from evolution import commands
+    from evolution.experiments import cli as experiments_cli
+
+    parser = argparse.ArgumentParser(
+        prog="pursuit", description="Multi-robot pursuit: evolve, evaluate, compare."
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+    commands.register(sub)
+    experiments_cli.register(sub)
+    baselines_cli.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the CLI; returns the exit code (0 ok, 2 user error)."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (UsageError, ValueError, FileNotFoundError, PermissionError, NotADirectoryError,
+            IsADirectoryError) as exc:
+        print(f"pursuit {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"pursuit {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

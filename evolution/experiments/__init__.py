@@ -1,0 +1,1 @@
+"""The paper's experiments (Figs. 9-12, Table 4) as resumable sweeps."""

@@ -1,0 +1,140 @@
+"""The one validated configuration of the pursuit game.
+
+Every user-facing option of the environment lives in :class:`PursuitConfig`.
+Bad values raise :class:`ValueError` naming the field and what is allowed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+MOVE_ORDERS = ("random", "index")
+OBSERVATIONS = ("paper32", "sensors16")
+
+
+def _check_int(name: str, value: Any, low: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | _np_integer()):
+        raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+    if value < low:
+        raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+    return int(value)
+
+
+def _np_integer() -> type:
+    import numpy as np
+
+    return np.integer
+
+
+def _check_real(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ValueError(f"{name} must be a real number, got {value!r}")
+    if value != value or value in (float("inf"), float("-inf")):
+        raise ValueError(f"{name} must be a finite real number, got {value!r}")
+    return float(value)
+
+
+@dataclass(frozen=True)
+class PursuitConfig:
+    """Rules of one pursuit game (see ``shared/RULES.md`` and the README).
+
+    Attributes:
+        grid_size: side of the square torus, or ``(H, W)``. Each side must be at
+            least ``2 * max(sensor_range, prey_sensor_range) + 1`` so that no
+            sensor ray wraps round onto the robot itself.
+        n_predators: number of predator robots (the paper: 20).
+        n_prey: number of prey (the paper: 1).
+        sensor_range: how far a predator sees along each of the four lines.
+        prey_sensor_range: how far a prey sees along each of the four lines.
+        max_cycles: episode length in steps (the paper's "life time", 20).
+        move_order: ``"random"`` (a fresh random predator order each step) or
+            ``"index"`` (predator 0 first).
+        observation: ``"paper32"`` (16 sensor bits then an exact copy, the
+            paper's 32 inputs) or ``"sensors16"`` (the 16 bits alone).
+        reward_adjacent: weight of f1 (adjacent to a prey).
+        reward_eat: weight of f2 (chose EAT beside an encircled prey).
+        end_on_capture: end the episode (terminated) at the first capture.
+    """
+
+    grid_size: int | tuple[int, int] = 10
+    n_predators: int = 20
+    n_prey: int = 1
+    sensor_range: int = 2
+    prey_sensor_range: int = 2
+    max_cycles: int = 20
+    move_order: str = "random"
+    observation: str = "paper32"
+    reward_adjacent: float = 1.0
+    reward_eat: float = 1.0
+    end_on_capture: bool = False
+    _shape: tuple[int, int] = field(init=False, repr=False, compare=False, default=(0, 0))
+
+    def __post_init__(self) -> None:
+        gs = self.grid_size
+        if isinstance(gs, list | tuple):
+            if len(gs) != 2:
+                raise ValueError(f"grid_size must be an int or a pair (H, W), got {gs!r}")
+            h = _check_int("grid_size[0]", gs[0], 1)
+            w = _check_int("grid_size[1]", gs[1], 1)
+            object.__setattr__(self, "grid_size", (h, w))
+        else:
+            h = w = _check_int("grid_size", gs, 1)
+            object.__setattr__(self, "grid_size", h)
+        for name in ("n_predators", "sensor_range", "prey_sensor_range", "max_cycles"):
+            object.__setattr__(self, name, _check_int(name, getattr(self, name), 1))
+        object.__setattr__(self, "n_prey", _check_int("n_prey", self.n_prey, 0))
+        reach = max(self.sensor_range, self.prey_sensor_range)
+        if min(h, w) < 2 * reach + 1:
+            raise ValueError(
+                f"grid_size must be at least 2 * max(sensor_range, prey_sensor_range) + 1 = "
+                f"{2 * reach + 1} on each side, got {(h, w)}"
+            )
+        if self.n_predators + self.n_prey > h * w:
+            raise ValueError(
+                f"n_predators + n_prey must be at most the number of cells ({h * w}), "
+                f"got {self.n_predators} + {self.n_prey}"
+            )
+        if self.move_order not in MOVE_ORDERS:
+            raise ValueError(f"move_order must be one of {MOVE_ORDERS}, got {self.move_order!r}")
+        if self.observation not in OBSERVATIONS:
+            raise ValueError(
+                f"observation must be one of {OBSERVATIONS}, got {self.observation!r}"
+            )
+        for name in ("reward_adjacent", "reward_eat"):
+            object.__setattr__(self, name, _check_real(name, getattr(self, name)))
+        if not isinstance(self.end_on_capture, bool):
+            raise ValueError(f"end_on_capture must be True or False, got {self.end_on_capture!r}")
+        object.__setattr__(self, "_shape", (h, w))
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """The grid as ``(H, W)``."""
+        return self._shape
+
+    @property
+    def n_sensor_bits(self) -> int:
+        """Sensor bits per predator before duplication: ``8 * sensor_range``."""
+        return 8 * self.sensor_range
+
+    @property
+    def obs_dim(self) -> int:
+        """Length of one predator's observation vector."""
+        return self.n_sensor_bits * (2 if self.observation == "paper32" else 1)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-JSON form, accepted back by :meth:`from_dict`."""
+        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.init}
+        if isinstance(d["grid_size"], tuple):
+            d["grid_size"] = list(d["grid_size"])
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> PursuitConfig:
+        """Build a config from a dict, rejecting unknown keys by name."""
+        known = {f.name for f in dataclasses.fields(cls) if f.init}
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise ValueError(f"unknown option(s) {unknown}; allowed: {sorted(known)}")
+        return cls(**d)

@@ -1,0 +1,272 @@
+"""The batched core: B independent pursuit worlds as arrays, stepped at once.
+
+This is the single source of truth for the game's rules; the PettingZoo env,
+the Gymnasium view, the GA and the RL baselines all step through it.
+
+The world state is one small dataclass of arrays (:class:`WorldState`); ``step``
+is a function of ``(state, actions)`` whose randomness (the predators' move
+order) comes from a per-world generator stored *in* the state, so a copied state
+replays identically and a checkpointed run resumes exactly.
+
+Example::
+
+    core = BatchedPursuit(PursuitConfig())
+    state = core.reset(seed=0, n_worlds=1024)
+    obs = core.observe(state)                    # (1024, 20, 32) float32
+    state, out = core.step(state, actions)       # actions: (1024, 20) ints 0..4
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from pursuit_env import _kernels as K
+from pursuit_env.config import PursuitConfig
+
+
+@dataclass
+class WorldState:
+    """State of B worlds. Index 0 of every array is the world.
+
+    Attributes:
+        predators: (B, N, 2) int64 cells ``(row, col)``.
+        prey: (B, M, 2) int64 cells.
+        grid: (B, H, W) int8 occupancy: 0 empty, 1 predator, 2 prey.
+        t: (B,) steps taken since reset.
+        rng: (B,) uint64 SplitMix64 state of each world's generator.
+        encircled: (B, M) bool, each prey's status after the last step.
+        team_reward: (B,) float64 sum of all predators' rewards this episode.
+        captured_steps: (B,) steps at which some prey was encircled.
+        capture_events: (B,) times a prey went from free to encircled.
+        first_capture: (B,) step of the first capture, -1 if none yet.
+    """
+
+    predators: np.ndarray
+    prey: np.ndarray
+    grid: np.ndarray
+    t: np.ndarray
+    rng: np.ndarray
+    encircled: np.ndarray
+    team_reward: np.ndarray
+    captured_steps: np.ndarray
+    capture_events: np.ndarray
+    first_capture: np.ndarray
+
+    @property
+    def n_worlds(self) -> int:
+        """Number of worlds B."""
+        return int(self.predators.shape[0])
+
+    def copy(self) -> WorldState:
+        """A deep copy (arrays copied)."""
+        return WorldState(**{f.name: getattr(self, f.name).copy() for f in dataclasses.fields(self)})
+
+    def world(self, b: int) -> WorldState:
+        """World ``b`` alone, as a batch of one (a copy)."""
+        return WorldState(
+            **{f.name: getattr(self, f.name)[b : b + 1].copy() for f in dataclasses.fields(self)}
+        )
+
+
+@dataclass
+class StepOutput:
+    """What one batched step returns besides the new state.
+
+    Attributes:
+        rewards: (B, N) float32 per-predator rewards.
+        adjacent: (B, N) bool, predator beside a prey after the step (f1).
+        encircled: (B, M) bool, each prey's status after the step.
+        terminated: (B,) bool, ended by capture (only with ``end_on_capture``).
+        truncated: (B,) bool, reached ``max_cycles``.
+    """
+
+    rewards: np.ndarray
+    adjacent: np.ndarray
+    encircled: np.ndarray
+    terminated: np.ndarray
+    truncated: np.ndarray
+
+
+def _as_cells(name: str, value: Any, count: int, shape: tuple[int, int]) -> np.ndarray:
+    """Validate a list of ``count`` cells ``[row, col]`` inside a grid of ``shape``."""
+    try:
+        arr = np.asarray(value)
+    except Exception as exc:  # pragma: no cover - ragged input
+        raise ValueError(f"{name} must be a list of [row, col] pairs: {exc}") from None
+    if arr.size == 0 and count == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise ValueError(f"{name} must be a list of [row, col] pairs, got shape {arr.shape}")
+    if arr.shape[0] != count:
+        raise ValueError(f"{name} must hold exactly {count} cells, got {arr.shape[0]}")
+    if not np.issubdtype(arr.dtype, np.integer):
+        raise ValueError(f"{name} must hold integer cells, got dtype {arr.dtype}")
+    h, w = shape
+    bad = (arr[:, 0] < 0) | (arr[:, 0] >= h) | (arr[:, 1] < 0) | (arr[:, 1] >= w)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise ValueError(
+            f"{name}[{i}] = {arr[i].tolist()} is outside the grid: rows 0..{h - 1}, cols 0..{w - 1}"
+        )
+    return arr.astype(np.int64)
+
+
+class BatchedPursuit:
+    """The pursuit game over B worlds at once (see module docstring)."""
+
+    def __init__(self, config: PursuitConfig | None = None, **options: Any) -> None:
+        if config is None:
+            config = PursuitConfig(**options)
+        elif options:
+            config = dataclasses.replace(config, **options)
+        self.config = config
+
+    # -- reset -----------------------------------------------------------------
+    def reset(
+        self,
+        seed: int | None = None,
+        n_worlds: int = 1,
+        predators: Any = None,
+        prey: Any = None,
+        world_offset: int = 0,
+    ) -> WorldState:
+        """Start ``n_worlds`` fresh episodes.
+
+        Args:
+            seed: non-negative int; world ``b`` draws from ``(seed, world_offset + b)``
+                alone. ``None`` draws a seed from the OS.
+            n_worlds: batch size B >= 1.
+            predators, prey: optional explicit cells, ``[[r, c], ...]`` of length
+                N and M; shared by every world. Given together or not at all.
+            world_offset: index of the first world in the seed's sequence.
+        """
+        if isinstance(n_worlds, bool) or not isinstance(n_worlds, int | np.integer) or n_worlds < 1:
+            raise ValueError(f"n_worlds must be an integer >= 1, got {n_worlds!r}")
+        if seed is None:
+            seed = int(np.random.SeedSequence().generate_state(1, dtype=np.uint64)[0] >> 1)
+        if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+            raise ValueError(f"seed must be a non-negative integer or None, got {seed!r}")
+        rng = K.seed_worlds(int(seed) % 2**63, int(n_worlds), int(world_offset))
+        return self._fresh(rng, predators, prey)
+
+    def _fresh(self, rng: np.ndarray, predators: Any, prey: Any) -> WorldState:
+        cfg = self.config
+        b, n, m = rng.shape[0], cfg.n_predators, cfg.n_prey
+        h, w = cfg.shape
+        state = WorldState(
+            predators=np.zeros((b, n, 2), np.int64),
+            prey=np.zeros((b, m, 2), np.int64),
+            grid=np.zeros((b, h, w), np.int8),
+            t=np.zeros(b, np.int64),
+            rng=rng,
+            encircled=np.zeros((b, m), np.bool_),
+            team_reward=np.zeros(b, np.float64),
+            captured_steps=np.zeros(b, np.int64),
+            capture_events=np.zeros(b, np.int64),
+            first_capture=np.full(b, -1, np.int64),
+        )
+        if predators is None and prey is None:
+            K.place_batch(np.ones(b, np.bool_), state.grid, state.predators, state.prey,
+                          state.rng, state.t, state.encircled)
+            return state
+        if predators is None or prey is None:
+            raise ValueError("options 'predators' and 'prey' must be given together")
+        p = _as_cells("predators", predators, n, (h, w))
+        q = _as_cells("prey", prey, m, (h, w))
+        cells = [tuple(x) for x in np.concatenate([p, q]).tolist()]
+        if len(set(cells)) != len(cells):
+            dup = next(c for c in cells if cells.count(c) > 1)
+            raise ValueError(f"predators and prey must be on distinct cells; {list(dup)} is used twice")
+        state.predators[:] = p
+        state.prey[:] = q
+        state.grid[:, p[:, 0], p[:, 1]] = K.PREDATOR
+        if m:
+            state.grid[:, q[:, 0], q[:, 1]] = K.PREY
+        for i in range(b):
+            K.update_encircled(i, state.grid, state.prey, state.encircled)
+        return state
+
+    def reset_done(self, state: WorldState, done: np.ndarray) -> None:
+        """Re-place, in place, the worlds where ``done`` is True (auto-reset).
+
+        Each world continues its own generator, so this is deterministic.
+        """
+        done = np.asarray(done, dtype=np.bool_)
+        K.place_batch(done, state.grid, state.predators, state.prey, state.rng, state.t,
+                      state.encircled)
+        state.team_reward[done] = 0.0
+        state.captured_steps[done] = 0
+        state.capture_events[done] = 0
+        state.first_capture[done] = -1
+
+    # -- observe ---------------------------------------------------------------
+    def observe(self, state: WorldState, out: np.ndarray | None = None) -> np.ndarray:
+        """Every predator's observation: (B, N, obs_dim) float32 of 0/1."""
+        cfg = self.config
+        shape = (state.n_worlds, cfg.n_predators, cfg.obs_dim)
+        if out is None:
+            out = np.empty(shape, np.float32)
+        K.observe_batch(state.grid, state.predators, cfg.sensor_range,
+                        cfg.observation == "paper32", out)
+        return out
+
+    # -- step ------------------------------------------------------------------
+    def check_actions(self, actions: Any, n_worlds: int) -> np.ndarray:
+        """Validate a (B, N) action array of integers 0..4."""
+        a = np.asarray(actions)
+        want = (n_worlds, self.config.n_predators)
+        if a.shape != want:
+            raise ValueError(f"actions must have shape {want} (worlds, predators), got {a.shape}")
+        if not np.issubdtype(a.dtype, np.integer):
+            if not (np.issubdtype(a.dtype, np.floating) and np.all(a == np.round(a))):
+                raise ValueError(f"actions must be integers in 0..4, got dtype {a.dtype}")
+        if a.size and (a.min() < 0 or a.max() > 4):
+            raise ValueError("actions must be integers in 0..4 (0 EAT, 1 left, 2 right, 3 up, 4 down)")
+        return a.astype(np.int64, copy=False)
+
+    def step(
+        self, state: WorldState, actions: Any, inplace: bool = False, validate: bool = True
+    ) -> tuple[WorldState, StepOutput]:
+        """Advance every world one step.
+
+        Args:
+            state: the current state (left untouched unless ``inplace``).
+            actions: (B, N) integers 0..4.
+            inplace: update ``state`` itself (fast path for training loops).
+            validate: check the actions (skip only on trusted, already-checked input).
+        Returns:
+            the new state and a :class:`StepOutput`.
+        """
+        cfg = self.config
+        a = self.check_actions(actions, state.n_worlds) if validate else actions
+        s = state if inplace else state.copy()
+        rewards = np.zeros((s.n_worlds, cfg.n_predators), np.float64)
+        adjacent = np.zeros((s.n_worlds, cfg.n_predators), np.bool_)
+        n_enc = K.step_batch(
+            a, s.grid, s.predators, s.prey, s.rng, s.t, s.encircled, s.team_reward,
+            s.captured_steps, s.capture_events, s.first_capture, rewards, adjacent,
+            cfg.move_order == "random", cfg.prey_sensor_range, cfg.reward_adjacent,
+            cfg.reward_eat,
+        )
+        terminated = (n_enc > 0) if cfg.end_on_capture else np.zeros(s.n_worlds, np.bool_)
+        truncated = (s.t >= cfg.max_cycles) & ~terminated
+        return s, StepOutput(
+            rewards=rewards.astype(np.float32),
+            adjacent=adjacent,
+            encircled=s.encircled.copy(),
+            terminated=terminated,
+            truncated=truncated,
+        )
+
+    def metrics(self, state: WorldState) -> dict[str, np.ndarray]:
+        """Per-world episode metrics so far (RULES.md, Capture and rewards)."""
+        return {
+            "team_reward": state.team_reward.copy(),
+            "captured_steps": state.captured_steps.copy(),
+            "capture_events": state.capture_events.copy(),
+            "first_capture_step": state.first_capture.copy(),
+        }

@@ -1,0 +1,87 @@
+"""A single-agent Gymnasium view of the game: one learning predator.
+
+Registered as ``pursuit_env/Pursuit-v0``. The learner is predator ``learner``;
+the other predators are driven by ``teammates``, a callable mapping the (N, D)
+observation array of all predators to N actions (default: uniform random, from
+the env's own ``np_random`` so that seeding makes episodes reproducible).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from pursuit_env import render as _render
+from pursuit_env.core import BatchedPursuit
+
+TeammatePolicy = Callable[[np.ndarray], np.ndarray]
+
+
+class PursuitGymEnv(gym.Env):
+    """One predator learns; the others follow ``teammates`` (see module docstring).
+
+    Args:
+        teammates: callable ``obs (N, D) -> actions (N,)``; ``None`` = random.
+        learner: index of the learning predator.
+        render_mode: ``None``, ``"ansi"`` or ``"rgb_array"``.
+        **options: the game's options (:class:`~pursuit_env.PursuitConfig`).
+    """
+
+    metadata = {"render_modes": ["ansi", "rgb_array"], "render_fps": 4}
+
+    def __init__(self, teammates: TeammatePolicy | None = None, learner: int = 0,
+                 render_mode: str | None = None, **options: Any) -> None:
+        self.core = BatchedPursuit(**options)
+        cfg = self.core.config
+        if not isinstance(learner, int) or not 0 <= learner < cfg.n_predators:
+            raise ValueError(f"learner must be an integer in 0..{cfg.n_predators - 1}, got {learner!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}")
+        self.teammates = teammates
+        self.learner = learner
+        self.render_mode = render_mode
+        self.observation_space = spaces.Box(0.0, 1.0, (cfg.obs_dim,), np.float32)
+        self.action_space = spaces.Discrete(5)
+        self.world = None
+        self._obs = None
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None
+              ) -> tuple[np.ndarray, dict]:
+        """Start an episode; ``options`` may place agents as in the ParallelEnv."""
+        super().reset(seed=seed)
+        options = dict(options or {})
+        world_seed = int(self.np_random.integers(0, 2**62))
+        self.world = self.core.reset(seed=world_seed, predators=options.get("predators"),
+                                     prey=options.get("prey"))
+        self._obs = self.core.observe(self.world)[0]
+        return self._obs[self.learner].copy(), {}
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
+        """Act for the learner; teammates act from their own observations."""
+        if not self.action_space.contains(action):
+            raise ValueError(f"action must be an integer in 0..4, got {action!r}")
+        n = self.core.config.n_predators
+        if self.teammates is None:
+            joint = self.np_random.integers(0, 5, size=n)
+        else:
+            joint = np.asarray(self.teammates(self._obs), dtype=np.int64).reshape(n)
+        joint[self.learner] = int(action)
+        self.world, out = self.core.step(self.world, joint[None, :], inplace=True)
+        self._obs = self.core.observe(self.world)[0]
+        info = {"adjacent": bool(out.adjacent[0, self.learner]),
+                "encircled": bool(out.encircled[0].any()),
+                "team_reward": float(self.world.team_reward[0])}
+        return (self._obs[self.learner].copy(), float(out.rewards[0, self.learner]),
+                bool(out.terminated[0]), bool(out.truncated[0]), info)
+
+    def render(self) -> str | np.ndarray | None:
+        """ansi text or an RGB array of the world."""
+        if self.render_mode == "ansi":
+            return _render.ansi(self.world)
+        if self.render_mode == "rgb_array":
+            return _render.rgb_array(self.world)
+        return None

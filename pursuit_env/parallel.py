@@ -1,0 +1,227 @@
+"""The pursuit game as a PettingZoo ``ParallelEnv`` (a thin adapter over the core).
+
+==================  ===========================================================
+Agents              ``predator_0 .. predator_{N-1}`` (default N = 20)
+Action space        ``Discrete(5)``: 0 EAT (stay), 1 left, 2 right, 3 up, 4 down
+Observation space   ``Box(0, 1, (32,), float32)``; ``(16,)`` with ``sensors16``
+State space         ``Box(0, 1, (H, W, 2), float32)``: predator, prey channels
+Observation         for left, right, up, down and k = 1..r: predator at distance
+                    k? (4r bits), then the same for prey (4r bits); ``paper32``
+                    appends an exact copy of these 16 bits
+Reward (per robot)  ``f1 * reward_adjacent + f2 * reward_eat``; f1: 4-adjacent
+                    to a prey; f2: chose EAT, adjacent, and that prey encircled
+Prey                flees: the free neighbour (or stay) maximising the summed
+                    torus distance to predators it sees; ties left > right >
+                    up > down > stay
+Encircled           all four neighbours of the prey hold predators
+Episode end         every agent truncated after ``max_cycles`` (20) steps;
+                    terminated at a capture with ``end_on_capture=True``
+==================  ===========================================================
+
+Grid: an ``H x W`` torus, ``(row, col)``, up = row - 1. Each step the predators
+move one at a time (random order by default), a move into an occupied cell is
+blocked; then the prey move; then rewards are computed.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from pursuit_env import render as _render
+from pursuit_env.config import PursuitConfig
+from pursuit_env.core import BatchedPursuit, WorldState
+
+metadata = {
+    "name": "pursuit_v0",
+    "render_modes": ["ansi", "rgb_array", "human"],
+    "render_fps": 4,
+    "is_parallelizable": True,
+}
+
+
+class PursuitParallelEnv(ParallelEnv):
+    """PettingZoo ParallelEnv of the paper's pursuit game; one world of the core.
+
+    Args:
+        render_mode: ``None``, ``"ansi"``, ``"rgb_array"`` or ``"human"``.
+        config: a :class:`PursuitConfig`, or give its fields as keywords.
+    """
+
+    metadata = metadata
+
+    def __init__(self, render_mode: str | None = None, config: PursuitConfig | None = None,
+                 **options: Any) -> None:
+        if render_mode is not None and render_mode not in metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be None or one of {metadata['render_modes']}, got {render_mode!r}"
+            )
+        self.core = BatchedPursuit(config, **options)
+        self.config = self.core.config
+        self.render_mode = render_mode
+        n = self.config.n_predators
+        self.possible_agents = [f"predator_{i}" for i in range(n)]
+        self.agents: list[str] = []
+        self._index = {a: i for i, a in enumerate(self.possible_agents)}
+        self._obs_space = spaces.Box(0.0, 1.0, (self.config.obs_dim,), np.float32)
+        self._act_space = spaces.Discrete(5)
+        self.observation_spaces = {a: self._obs_space for a in self.possible_agents}
+        self.action_spaces = {a: self._act_space for a in self.possible_agents}
+        h, w = self.config.shape
+        self.state_space = spaces.Box(0.0, 1.0, (h, w, 2), np.float32)
+        self.world: WorldState | None = None
+        self._next_seed: int | None = None
+        self._window: Any = None
+
+    def observation_space(self, agent: str) -> spaces.Box:
+        """The observation space of ``agent`` (the same for all)."""
+        return self._obs_space
+
+    def action_space(self, agent: str) -> spaces.Discrete:
+        """The action space of ``agent`` (the same for all)."""
+        return self._act_space
+
+    # -- PettingZoo API --------------------------------------------------------
+    def reset(self, seed: int | None = None, options: dict | None = None
+              ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
+        """Start an episode.
+
+        ``options={"predators": [[r, c], ...], "prey": [[r, c], ...]}`` places
+        the agents exactly. Without a seed, the previous world's generator
+        continues, as Gymnasium's ``np_random`` does.
+        """
+        options = dict(options or {})
+        unknown = sorted(set(options) - {"predators", "prey"})
+        if unknown:
+            # PettingZoo's own API test passes foreign options, so warn, don't fail.
+            import gymnasium
+
+            gymnasium.logger.warn(f"ignoring unknown reset option(s) {unknown}; "
+                                  "known: ['predators', 'prey']")
+        if seed is None and self.world is not None:
+            rng = self.world.rng.copy()
+            self.world = self.core._fresh(rng, options.get("predators"), options.get("prey"))
+        else:
+            self.world = self.core.reset(seed=seed, n_worlds=1, predators=options.get("predators"),
+                                         prey=options.get("prey"))
+        self.agents = list(self.possible_agents)
+        obs = self._observations()
+        infos = {a: {} for a in self.agents}
+        if self.render_mode == "human":
+            self.render()
+        return obs, infos
+
+    def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
+        """Apply one joint action ``{agent: int in 0..4}`` for every live agent."""
+        if self.world is None or not self.agents:
+            raise RuntimeError("step() called before reset() or after the episode ended")
+        joint = np.zeros((1, len(self.possible_agents)), np.int64)
+        if not isinstance(actions, dict):
+            raise ValueError(f"actions must be a dict {{agent: action}}, got {type(actions).__name__}")
+        for agent in actions:
+            if agent not in self._index:
+                raise ValueError(f"unknown agent {agent!r}; agents are {self.possible_agents[0]}.."
+                                 f"{self.possible_agents[-1]}")
+        for agent in self.agents:
+            if agent not in actions:
+                raise ValueError(f"missing action for agent {agent!r}; every live agent must act")
+            a = actions[agent]
+            if isinstance(a, np.ndarray) and a.shape == ():
+                a = a.item()
+            if isinstance(a, bool) or not isinstance(a, int | np.integer) or not 0 <= a <= 4:
+                raise ValueError(
+                    f"action for {agent} must be an integer in 0..4 "
+                    f"(0 EAT, 1 left, 2 right, 3 up, 4 down), got {a!r}"
+                )
+            joint[0, self._index[agent]] = int(a)
+        self.world, out = self.core.step(self.world, joint, inplace=True, validate=False)
+        obs = self._observations()
+        term = bool(out.terminated[0])
+        trunc = bool(out.truncated[0])
+        any_enc = bool(out.encircled[0].any())
+        final = term or trunc
+        metrics = self.episode_metrics() if final else None
+        rewards, terminations, truncations, infos = {}, {}, {}, {}
+        for agent in self.agents:
+            i = self._index[agent]
+            rewards[agent] = float(out.rewards[0, i])
+            terminations[agent] = term
+            truncations[agent] = trunc
+            info = {"adjacent": bool(out.adjacent[0, i]), "encircled": any_enc}
+            if metrics is not None:
+                info.update(metrics)
+            infos[agent] = info
+        if final:
+            self.agents = []
+        if self.render_mode == "human":
+            self.render()
+        return obs, rewards, terminations, truncations, infos
+
+    def _observations(self) -> dict[str, np.ndarray]:
+        o = self.core.observe(self.world)[0]
+        return {a: o[self._index[a]] for a in self.agents}
+
+    def state(self) -> np.ndarray:
+        """Global grid (H, W, 2) float32: channel 0 predators, channel 1 prey."""
+        if self.world is None:
+            raise RuntimeError("state() called before reset()")
+        g = self.world.grid[0]
+        return np.stack([(g == 1), (g == 2)], axis=-1).astype(np.float32)
+
+    def episode_metrics(self) -> dict[str, Any]:
+        """The episode's metrics so far: team reward, captured steps, events, first capture."""
+        m = self.core.metrics(self.world)
+        return {k: (float(v[0]) if k == "team_reward" else int(v[0])) for k, v in m.items()}
+
+    @property
+    def predator_positions(self) -> dict[str, tuple[int, int]]:
+        """Current cell ``(row, col)`` of every predator."""
+        p = self.world.predators[0]
+        return {a: (int(p[i, 0]), int(p[i, 1])) for i, a in enumerate(self.possible_agents)}
+
+    @property
+    def prey_positions(self) -> list[tuple[int, int]]:
+        """Current cell ``(row, col)`` of every prey."""
+        return [(int(r), int(c)) for r, c in self.world.prey[0]]
+
+    def render(self) -> str | np.ndarray | None:
+        """Draw the world per ``render_mode`` (ansi text, RGB array, or a window)."""
+        if self.render_mode is None:
+            import gymnasium
+
+            gymnasium.logger.warn("render() called without a render_mode; pass render_mode=...")
+            return None
+        if self.world is None:
+            raise RuntimeError("render() called before reset()")
+        if self.render_mode == "ansi":
+            return _render.ansi(self.world)
+        img = _render.rgb_array(self.world)
+        if self.render_mode == "rgb_array":
+            return img
+        self._show(img)
+        return None
+
+    def _show(self, img: np.ndarray) -> None:
+        # matplotlib picks a GUI backend when a screen exists and Agg otherwise,
+        # so 'human' never fails on a headless machine.
+        import matplotlib.pyplot as plt
+
+        if self._window is None:
+            fig, ax = plt.subplots(figsize=(4, 4))
+            ax.set_axis_off()
+            self._window = (fig, ax.imshow(img))
+        else:
+            self._window[1].set_data(img)
+        self._window[0].canvas.draw_idle()
+        plt.pause(1.0 / metadata["render_fps"]) if plt.get_backend().lower() != "agg" else None
+
+    def close(self) -> None:
+        """Close the render window, if any."""
+        if self._window is not None:
+            import matplotlib.pyplot as plt
+
+            plt.close(self._window[0])
+            self._window = None
