@@ -1,0 +1,409 @@
+"""Compiled kernels of the GA: genome decoding, the sparse forward pass, fused
+episode evaluation on the game's own step function, and the genetic operators.
+
+Node numbering (RULES.md): inputs 0..31, hidden 32..52, outputs 53..57, and an
+optional bias node 58 that always outputs 1.
+
+A decoded network is a list of *edges* ``(from, to, weight)`` sorted by ``to``
+(then ``from``), duplicates already summed (the paper's ``matrix[from][to] +=
+weight``). Because the net is feed-forward and hidden nodes only feed higher
+hidden nodes, visiting edges in ``to`` order computes every node after all its
+inputs. Inputs are binary sensor bits, so an input edge costs one bit test.
+With the paper's 32 inputs (bits 16..31 an exact copy of 0..15) edges from the
+copy are folded onto the original bit at decode time: the same sum, half the
+tests.
+
+Every random draw uses a SplitMix64 generator per run (``rng[r]``) or per world,
+so a run's result depends only on its own seed, never on how many runs are
+evolved in lockstep or on which machine.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from pursuit_env import _kernels as G
+
+N_INPUT = 32
+HIDDEN0 = 32
+N_HIDDEN = 21
+OUTPUT0 = 53
+N_OUTPUT = 5
+BIAS = 58
+N_NODES = 59  # including the bias node
+DESCRIPTOR_BITS = 20
+FIELD_BITS = 7
+WEIGHT_BITS = 6
+
+ACT_IDENTITY, ACT_TANH, ACT_RELU, ACT_STEP = 0, 1, 2, 3
+MAP_IGNORE, MAP_MODULO = 0, 1
+
+
+@njit(cache=True, inline="always")
+def _field(bits, g, start, width) -> int:
+    v = 0
+    for i in range(width):
+        v = (v << 1) | bits[g, start + i]
+    return v
+
+
+@njit(cache=True)
+def _decode_one(bits, g, n_desc, mapping, use_bias, fold, weight_scale, mat):
+    """Fill the dense (N_NODES, N_NODES) ``mat`` of genome ``g``; return #active."""
+    mat[:, :] = 0.0
+    n_active = 0
+    n_sources = OUTPUT0 + (1 if use_bias else 0)  # inputs, hidden, [bias]
+    for d in range(n_desc):
+        base = d * DESCRIPTOR_BITS
+        f = _field(bits, g, base, FIELD_BITS)
+        t = _field(bits, g, base + FIELD_BITS, FIELD_BITS)
+        sign = bits[g, base + 2 * FIELD_BITS]
+        mag = _field(bits, g, base + 2 * FIELD_BITS + 1, WEIGHT_BITS - 1)
+        if mapping == MAP_MODULO:
+            f = f % n_sources
+            if f == OUTPUT0:  # the extra source slot is the bias node
+                f = BIAS
+            t = HIDDEN0 + t % (N_HIDDEN + N_OUTPUT)
+        else:
+            if f == BIAS and not use_bias:
+                continue
+            if f >= OUTPUT0 and f != BIAS:
+                continue  # out of an output, or names no node
+            if t < HIDDEN0 or t >= BIAS:
+                continue  # into an input, or names no node
+        # Feed-forward only: hidden -> hidden must go to a higher number.
+        if HIDDEN0 <= f < OUTPUT0 and t < OUTPUT0 and t <= f:
+            continue
+        if fold and 16 <= f < N_INPUT:
+            f -= 16
+        w = mag * weight_scale
+        if sign:
+            w = -w
+        mat[f, t] += w
+        n_active += 1
+    return n_active
+
+
+@njit(cache=True, parallel=True)
+def decode_population(bits, n_desc, mapping, use_bias, fold, weight_scale):
+    """Decode genomes ``bits`` (G, L) into sparse edge lists.
+
+    Returns ``(ptr, src, dst, w)``: edges of genome ``g`` are
+    ``ptr[g]:ptr[g + 1]``, sorted by destination then source; zero-sum
+    entries are dropped.
+    """
+    n = bits.shape[0]
+    counts = np.zeros(n + 1, np.int64)
+    t_src = np.empty((n, max(n_desc, 1)), np.int64)
+    t_dst = np.empty((n, max(n_desc, 1)), np.int64)
+    t_w = np.empty((n, max(n_desc, 1)), np.float64)
+    for g in prange(n):
+        mat = np.empty((N_NODES, N_NODES), np.float64)
+        _decode_one(bits, g, n_desc, mapping, use_bias, fold, weight_scale, mat)
+        c = 0
+        for t in range(HIDDEN0, BIAS):
+            for f in range(N_NODES):
+                if mat[f, t] != 0.0:
+                    t_src[g, c] = f
+                    t_dst[g, c] = t
+                    t_w[g, c] = mat[f, t]
+                    c += 1
+        counts[g + 1] = c
+    ptr = np.cumsum(counts)
+    src = np.empty(ptr[-1], np.int64)
+    dst = np.empty(ptr[-1], np.int64)
+    w = np.empty(ptr[-1], np.float64)
+    for g in prange(n):
+        for j in range(counts[g + 1]):
+            src[ptr[g] + j] = t_src[g, j]
+            dst[ptr[g] + j] = t_dst[g, j]
+            w[ptr[g] + j] = t_w[g, j]
+    return ptr, src, dst, w
+
+
+@njit(cache=True, inline="always")
+def _activate(x, act):
+    if act == ACT_TANH:
+        return math.tanh(x)
+    if act == ACT_RELU:
+        return x if x > 0.0 else 0.0
+    if act == ACT_STEP:
+        return 1.0 if x > 0.0 else 0.0
+    return x
+
+
+@njit(cache=True)
+def forward(code, g, ptr, src, dst, w, act, vals):
+    """Evaluate network ``g`` on packed input bits ``code``; fill ``vals``.
+
+    ``vals`` (N_NODES,) receives hidden activations and raw output sums
+    (outputs are linear: the action is their argmax). A hidden node with no
+    incoming edge stays 0, which equals act(0) for every activation offered.
+    """
+    for i in range(HIDDEN0, N_NODES):
+        vals[i] = 0.0
+    vals[BIAS] = 1.0
+    cur = -1
+    for e in range(ptr[g], ptr[g + 1]):
+        t = dst[e]
+        if t != cur:
+            if HIDDEN0 <= cur < OUTPUT0:
+                vals[cur] = _activate(vals[cur], act)
+            cur = t
+        f = src[e]
+        if f < N_INPUT:
+            if (code >> f) & 1:
+                vals[t] += w[e]
+        else:
+            vals[t] += w[e] * vals[f]
+    if HIDDEN0 <= cur < OUTPUT0:
+        vals[cur] = _activate(vals[cur], act)
+
+
+@njit(cache=True, inline="always")
+def choose_action(vals, random_ties, rng, b) -> int:
+    """Index of the largest output; ties to the lowest or uniformly at random."""
+    best = vals[OUTPUT0]
+    arg = 0
+    n_tied = 1
+    for k in range(1, N_OUTPUT):
+        v = vals[OUTPUT0 + k]
+        if v > best:
+            best = v
+            arg = k
+            n_tied = 1
+        elif v == best and random_ties:
+            # Reservoir sampling over the tied outputs: uniform among them.
+            n_tied += 1
+            if G.randint(rng, b, n_tied) == 0:
+                arg = k
+    return arg
+
+
+@njit(cache=True, parallel=True)
+def run_episodes(
+    net_of, world_rng, ptr, src, dst, w, act, random_ties, h, wd, n_prey, sensor_range,
+    prey_range, max_cycles, random_order, w_adj, w_eat, end_on_capture, frozen,
+    robot_reward, team_reward, captured_steps, capture_events, first_capture,
+):
+    """Play one whole episode in each world ``b`` (prange over worlds).
+
+    ``net_of[b, i]`` is the network driving robot ``i`` in world ``b``;
+    ``world_rng[b]`` the world's generator state (placement, move order, ties).
+    ``frozen[b, i]`` robots always EAT (for robustness studies). Outputs are
+    per world: summed robot rewards (B, N) and the episode metrics.
+    """
+    n_worlds, n = net_of.shape
+    for b in prange(n_worlds):
+        rng = world_rng[b : b + 1].copy()
+        grid = np.zeros((1, h, wd), np.int8)
+        pred = np.zeros((1, n, 2), np.int64)
+        prey = np.zeros((1, n_prey, 2), np.int64)
+        t = np.zeros(1, np.int64)
+        enc = np.zeros((1, n_prey), np.bool_)
+        tr = np.zeros(1, np.float64)
+        cs = np.zeros(1, np.int64)
+        ce = np.zeros(1, np.int64)
+        fc = np.full(1, -1, np.int64)
+        rew = np.zeros((1, n), np.float64)
+        adj = np.zeros((1, n), np.bool_)
+        order = np.empty(n, np.int64)
+        seen = np.empty((4 * prey_range, 2), np.int64)
+        cells = np.empty(h * wd, np.int64)
+        actions = np.zeros(n, np.int64)
+        vals = np.zeros(N_NODES, np.float64)
+        G.place_world(0, grid, pred, prey, rng, cells)
+        G.update_encircled(0, grid, prey, enc)
+        for _ in range(max_cycles):
+            for i in range(n):
+                if frozen[b, i]:
+                    actions[i] = 0
+                    continue
+                code = G.sense_code(grid, 0, pred[0, i, 0], pred[0, i, 1], sensor_range)
+                forward(code, net_of[b, i], ptr, src, dst, w, act, vals)
+                actions[i] = choose_action(vals, random_ties, rng, 0)
+            n_enc = G.step_world(
+                0, actions, grid, pred, prey, rng, t, enc, tr, cs, ce, fc, rew, adj,
+                random_order, prey_range, w_adj, w_eat, order, seen,
+            )
+            for i in range(n):
+                robot_reward[b, i] += rew[0, i]
+            if end_on_capture and n_enc > 0:
+                break
+        team_reward[b] = tr[0]
+        captured_steps[b] = cs[0]
+        capture_events[b] = ce[0]
+        first_capture[b] = fc[0]
+
+
+# -- genetic operators ----------------------------------------------------------
+
+
+@njit(cache=True, inline="always")
+def uniform01(rng, r) -> float:
+    """Uniform float in [0, 1) from run ``r``'s generator."""
+    return (G.next_u64(rng, r) >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+@njit(cache=True)
+def mutate(child, rng, r, mp, unit_descriptor):
+    """Mutate ``child`` (L,) in place; return the number of flipped bits.
+
+    Bit unit: each bit flips with probability ``mp``. Descriptor unit: each
+    20-bit descriptor is hit with probability ``mp`` and one uniformly chosen
+    bit of it flips. Draws the gaps between hits geometrically, exactly the
+    Bernoulli process at a fraction of the cost.
+    """
+    n_units = child.shape[0] // DESCRIPTOR_BITS if unit_descriptor else child.shape[0]
+    if mp <= 0.0:
+        return 0
+    flips = 0
+    if mp >= 1.0:
+        for u in range(n_units):
+            if unit_descriptor:
+                child[u * DESCRIPTOR_BITS + G.randint(rng, r, DESCRIPTOR_BITS)] ^= 1
+            else:
+                child[u] ^= 1
+            flips += 1
+        return flips
+    log_q = math.log1p(-mp)
+    u = -1
+    while True:
+        x = uniform01(rng, r)
+        u += 1 + int(math.floor(math.log1p(-x) / log_q))
+        if u >= n_units:
+            break
+        if unit_descriptor:
+            child[u * DESCRIPTOR_BITS + G.randint(rng, r, DESCRIPTOR_BITS)] ^= 1
+        else:
+            child[u] ^= 1
+        flips += 1
+    return flips
+
+
+@njit(cache=True)
+def crossover(p1, p2, c1, c2, rng, r, cp, at_descriptor):
+    """One-point crossover with probability ``cp``, else copies; return the point.
+
+    The point ``x`` is uniform in 1..L-1 (or on a descriptor boundary with
+    ``at_descriptor``); ``c1 = p1[:x] + p2[x:]``, ``c2 = p2[:x] + p1[x:]``.
+    Returns 0 when the parents were copied.
+    """
+    n = p1.shape[0]
+    x = 0
+    if uniform01(rng, r) < cp:
+        if at_descriptor:
+            x = DESCRIPTOR_BITS * (1 + G.randint(rng, r, n // DESCRIPTOR_BITS - 1))
+        else:
+            x = 1 + G.randint(rng, r, n - 1)
+    for i in range(n):
+        if i < x:
+            c1[i] = p1[i]
+            c2[i] = p2[i]
+        else:
+            c1[i] = p2[i]
+            c2[i] = p1[i]
+    return x
+
+
+@njit(cache=True)
+def breed(pop, rng, r, i1, i2, cp, mp, at_descriptor, unit_descriptor, c1, c2):
+    """Crossover then mutation of parents ``pop[r, i1]``, ``pop[r, i2]`` into c1, c2."""
+    crossover(pop[r, i1], pop[r, i2], c1, c2, rng, r, cp, at_descriptor)
+    mutate(c1, rng, r, mp, unit_descriptor)
+    mutate(c2, rng, r, mp, unit_descriptor)
+
+
+@njit(cache=True)
+def roulette(fitness, r, rng) -> int:
+    """Index drawn with probability proportional to ``fitness[r]`` (uniform if all 0)."""
+    p = fitness.shape[1]
+    lo = 0.0
+    for i in range(p):
+        lo = min(lo, fitness[r, i])
+    total = 0.0
+    for i in range(p):
+        total += fitness[r, i] - lo
+    if total <= 0.0:
+        return G.randint(rng, r, p)
+    x = uniform01(rng, r) * total
+    acc = 0.0
+    for i in range(p):
+        acc += fitness[r, i] - lo
+        if x < acc:
+            return i
+    return p - 1
+
+
+@njit(cache=True, parallel=True)
+def total_generation(pop, fitness, rng, cp, mp, at_descriptor, unit_descriptor):
+    """Total competition: elitism + roulette pairs, for every run; in place.
+
+    The best genome (ties: lowest index) goes to slot 0 unchanged; the other
+    slots are filled by children of roulette-chosen parent pairs.
+    """
+    n_runs, p, length = pop.shape
+    for r in prange(n_runs):
+        new = np.empty((p, length), np.uint8)
+        best = 0
+        for i in range(1, p):
+            if fitness[r, i] > fitness[r, best]:
+                best = i
+        new[0] = pop[r, best]
+        c1 = np.empty(length, np.uint8)
+        c2 = np.empty(length, np.uint8)
+        k = 1
+        while k < p:
+            i1 = roulette(fitness, r, rng)
+            i2 = roulette(fitness, r, rng)
+            breed(pop, rng, r, i1, i2, cp, mp, at_descriptor, unit_descriptor, c1, c2)
+            new[k] = c1
+            k += 1
+            if k < p:
+                new[k] = c2
+                k += 1
+        pop[r] = new
+
+
+@njit(cache=True, parallel=True)
+def tournament_replace(pop, groups, fitness, rng, cp, mp, at_descriptor, unit_descriptor, out):
+    """Steady-state tournament for every run; in place.
+
+    ``groups[r]`` is (4, 4) slots, ``fitness[r]`` their fitness (4, 4). The best
+    of groups 0 and 1 are parents; the worst of groups 2 and 3 are replaced by
+    their two children. ``out[r]`` receives (parent1, parent2, loser1, loser2).
+    Ties go to the earliest member of a group.
+    """
+    n_runs, p, length = pop.shape
+    for r in prange(n_runs):
+        sel = np.empty(4, np.int64)
+        for gi in range(4):
+            k = 0
+            for j in range(1, 4):
+                better = fitness[r, gi, j] > fitness[r, gi, k]
+                worse = fitness[r, gi, j] < fitness[r, gi, k]
+                if (gi < 2 and better) or (gi >= 2 and worse):
+                    k = j
+            sel[gi] = groups[r, gi, k]
+        c1 = np.empty(length, np.uint8)
+        c2 = np.empty(length, np.uint8)
+        breed(pop, rng, r, sel[0], sel[1], cp, mp, at_descriptor, unit_descriptor, c1, c2)
+        pop[r, sel[2]] = c1
+        pop[r, sel[3]] = c2
+        for k in range(4):
+            out[r, k] = sel[k]
+
+
+@njit(cache=True)
+def draw_distinct(rng, r, n, k, out):
+    """``k`` distinct uniform integers from ``range(n)`` into ``out`` (partial shuffle)."""
+    pool = np.arange(n)
+    for i in range(k):
+        j = i + G.randint(rng, r, n - i)
+        tmp = pool[i]
+        pool[i] = pool[j]
+        pool[j] = tmp
+        out[i] = pool[i]

@@ -1,0 +1,191 @@
+"""The task: play genomes in the pursuit game and score them (EvoJAX's "task").
+
+Two evaluation modes (RULES.md, Evolution):
+
+- ``class``: each genome drives all N robots (identical copies) in its own
+  episodes; its fitness is the team's summed reward, averaged over episodes.
+- ``team``: one shared episode per evaluation in which robot ``i`` runs genome
+  ``i`` of the population; genome ``i``'s fitness is robot ``i``'s own reward.
+
+Everything runs in one compiled call over all worlds of all runs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from evolution import _kernels as K
+from evolution.network import Networks, NetworkSpec, decode
+from pursuit_env import _kernels as PK
+from pursuit_env.config import PursuitConfig
+
+EVALUATIONS = ("class", "team")
+
+
+@dataclass
+class EpisodeBatch:
+    """Results of a batch of episodes, one entry per world.
+
+    Attributes:
+        robot_reward: (W, N) each robot's summed reward.
+        team_reward, captured_steps, capture_events, first_capture: (W,).
+    """
+
+    robot_reward: np.ndarray
+    team_reward: np.ndarray
+    captured_steps: np.ndarray
+    capture_events: np.ndarray
+    first_capture: np.ndarray
+
+
+def play(
+    nets: Networks,
+    net_of: np.ndarray,
+    world_rng: np.ndarray,
+    env: PursuitConfig,
+    spec: NetworkSpec,
+    frozen: np.ndarray | None = None,
+) -> EpisodeBatch:
+    """Play one episode per world; ``net_of[b, i]`` drives robot ``i`` of world ``b``.
+
+    ``world_rng`` (W,) uint64 generator states (see ``pursuit_env._kernels.seed_worlds``).
+    ``frozen`` (W, N) bool: robots that always EAT (defective robots).
+    """
+    n_worlds, n = net_of.shape
+    if n != env.n_predators:
+        raise ValueError(f"net_of has {n} robots per world, the game has {env.n_predators}")
+    if frozen is None:
+        frozen = np.zeros((n_worlds, n), np.bool_)
+    h, w = env.shape
+    out = EpisodeBatch(
+        robot_reward=np.zeros((n_worlds, n)),
+        team_reward=np.zeros(n_worlds),
+        captured_steps=np.zeros(n_worlds, np.int64),
+        capture_events=np.zeros(n_worlds, np.int64),
+        first_capture=np.zeros(n_worlds, np.int64),
+    )
+    K.run_episodes(
+        np.ascontiguousarray(net_of, np.int64), np.ascontiguousarray(world_rng, np.uint64),
+        nets.ptr, nets.src, nets.dst, nets.w,
+        _act_code(spec), spec.ties == "random", h, w, env.n_prey, env.sensor_range,
+        env.prey_sensor_range, env.max_cycles, env.move_order == "random",
+        env.reward_adjacent, env.reward_eat, env.end_on_capture, frozen,
+        out.robot_reward, out.team_reward, out.captured_steps, out.capture_events,
+        out.first_capture,
+    )
+    return out
+
+
+def _act_code(spec: NetworkSpec) -> int:
+    from evolution.network import ACTIVATIONS
+
+    return ACTIVATIONS[spec.activation]
+
+
+def check_compatible(env: PursuitConfig, spec: NetworkSpec) -> None:
+    """The descriptor network has 32 inputs: the game must give at most 32 bits."""
+    if env.obs_dim > K.N_INPUT or env.n_sensor_bits > 16:
+        raise ValueError(
+            f"the descriptor network has 32 inputs; sensor_range must be <= 2 "
+            f"(got {env.sensor_range}, {env.obs_dim} observation bits)"
+        )
+
+
+@dataclass
+class Evaluation:
+    """Fitness of the asked genomes and the episode metrics behind it.
+
+    Attributes:
+        fitness: (R, K) mean fitness of each asked genome over its episodes.
+        team_reward, captured_steps, capture_events, captured: (R,) means over
+            the generation's episodes (under ``team``, the shared episodes).
+    """
+
+    fitness: np.ndarray
+    team_reward: np.ndarray
+    captured_steps: np.ndarray
+    capture_events: np.ndarray
+    captured: np.ndarray
+
+
+class Evaluator:
+    """Scores asked genomes of R lockstep runs (the GA's task).
+
+    Args:
+        env: the game.
+        spec: the genome-to-network rules.
+        evaluation: ``"class"`` or ``"team"``.
+        episodes: episodes per evaluation (each genome's fitness is their mean).
+        same_episodes: all genomes of one generation of a run meet the same
+            episode seeds (common random numbers: a fairer comparison).
+    """
+
+    def __init__(self, env: PursuitConfig, spec: NetworkSpec, evaluation: str = "class",
+                 episodes: int = 1, same_episodes: bool = True) -> None:
+        if evaluation not in EVALUATIONS:
+            raise ValueError(f"evaluation must be one of {EVALUATIONS}, got {evaluation!r}")
+        if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
+            raise ValueError(f"episodes_per_generation must be an integer >= 1, got {episodes!r}")
+        check_compatible(env, spec)
+        self.env, self.spec, self.evaluation = env, spec, evaluation
+        self.episodes, self.same_episodes = episodes, same_episodes
+        self.fold = env.observation == "paper32"
+
+    def world_seeds(self, episode_seed: np.ndarray, n_genomes: int) -> np.ndarray:
+        """Generator states (R, K, E) for every asked genome's episodes."""
+        r, e = len(episode_seed), self.episodes
+        out = np.empty((r, n_genomes, e), np.uint64)
+        for i, s in enumerate(episode_seed):
+            if self.same_episodes:
+                out[i] = PK.seed_worlds(int(s), e, 0)[None, :]
+            else:
+                out[i] = PK.seed_worlds(int(s), n_genomes * e, 0).reshape(n_genomes, e)
+        return out
+
+    def __call__(self, population: np.ndarray, asked: np.ndarray, episode_seed: np.ndarray
+                 ) -> Evaluation:
+        """Evaluate ``population[r, asked[r]]`` for every run ``r``.
+
+        Args:
+            population: (R, P, L) genomes.
+            asked: (R, K) slots to score.
+            episode_seed: (R,) one 63-bit seed per run for this generation.
+        """
+        n_runs, p, _ = population.shape
+        n = self.env.n_predators
+        e = self.episodes
+        if self.evaluation == "class":
+            k = asked.shape[1]
+            genomes = np.take_along_axis(population, asked[:, :, None], axis=1)
+            nets = decode(genomes, self.spec, self.fold)
+            net_of = np.repeat(np.arange(n_runs * k), e)[:, None].repeat(n, axis=1)
+            rng = self.world_seeds(episode_seed, k).reshape(-1)
+            res = play(nets, net_of, rng, self.env, self.spec)
+            team = res.team_reward.reshape(n_runs, k, e)
+            fitness = team.mean(axis=2)
+            cs = res.captured_steps.reshape(n_runs, k * e)
+            ce = res.capture_events.reshape(n_runs, k * e)
+            team = team.reshape(n_runs, k * e)
+        else:
+            if p != n:
+                raise ValueError(f"team evaluation needs population size == n_predators "
+                                 f"({n}), got {p}")
+            nets = decode(population, self.spec, self.fold)
+            net_of = (np.arange(n_runs)[:, None, None] * p + np.arange(n)[None, None, :])
+            net_of = np.broadcast_to(net_of, (n_runs, e, n)).reshape(-1, n)
+            rng = self.world_seeds(episode_seed, 1).reshape(-1)
+            res = play(nets, net_of, rng, self.env, self.spec)
+            robot = res.robot_reward.reshape(n_runs, e, n).mean(axis=1)
+            fitness = np.take_along_axis(robot, asked, axis=1)
+            team = res.team_reward.reshape(n_runs, e)
+            cs = res.captured_steps.reshape(n_runs, e)
+            ce = res.capture_events.reshape(n_runs, e)
+        return Evaluation(
+            fitness=fitness,
+            team_reward=team.mean(axis=1),
+            captured_steps=cs.mean(axis=1),
+            capture_events=ce.mean(axis=1),
+            captured=(cs > 0).mean(axis=1),
+        )

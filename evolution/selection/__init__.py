@@ -1,0 +1,39 @@
+"""Selection methods behind one ask/tell interface (EvoJAX style).
+
+Each method is one module of this package that decorates its class with
+:func:`register`; adding a method means adding one file. Every method works on
+R runs in lockstep, each run drawing from its own generator ``state.rng[r]``.
+
+=====================  ==========================================================
+``total``              generational: roulette wheel on fitness, elitism (best kept)
+``tournament-random``  steady state: four disjoint groups of four drawn uniformly
+``tournament-linear``  steady state: groups are runs of a window on a ring
+``tournament-2d``      steady state: groups are 2x2 blocks of a 4x4 window on a
+                       2-D torus of the population (5 x 4 for 20)
+=====================  ==========================================================
+"""
+
+from __future__ import annotations
+
+import importlib
+import pkgutil
+
+from evolution.selection.base import GAState, Operators, Selection, register, registry
+
+__all__ = ["GAState", "Operators", "Selection", "make", "methods", "register"]
+
+for _mod in pkgutil.iter_modules(__path__):
+    if _mod.name != "base":
+        importlib.import_module(f"{__name__}.{_mod.name}")
+
+
+def methods() -> tuple[str, ...]:
+    """Names of all registered selection methods."""
+    return tuple(sorted(registry))
+
+
+def make(name: str, population: int, operators: Operators) -> Selection:
+    """The selection method ``name`` for populations of ``population`` genomes."""
+    if name not in registry:
+        raise ValueError(f"method must be one of {methods()}, got {name!r}")
+    return registry[name](population, operators)

@@ -1,0 +1,95 @@
+"""The selection interface and the GA state it works on."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+MUTATION_UNITS = ("bit", "descriptor")
+CROSSOVER_POINTS = ("bit", "descriptor")
+
+registry: dict[str, type[Selection]] = {}
+
+
+def register(name: str):  # noqa: ANN201 - decorator
+    """Class decorator: make a :class:`Selection` available under ``name``."""
+
+    def deco(cls: type[Selection]) -> type[Selection]:
+        cls.name = name
+        registry[name] = cls
+        return cls
+
+    return deco
+
+
+@dataclass(frozen=True)
+class Operators:
+    """Crossover and mutation settings.
+
+    Attributes:
+        crossover_rate: probability ``cp`` that two parents are crossed (else copied).
+        mutation_rate: ``mp`` per unit.
+        mutation_unit: ``"bit"`` (each bit flips with ``mp``) or ``"descriptor"``
+            (each descriptor is hit with ``mp``; one of its bits flips).
+        crossover_points: ``"bit"`` (cut anywhere) or ``"descriptor"`` (cut only
+            between descriptors).
+    """
+
+    crossover_rate: float = 0.6
+    mutation_rate: float = 0.03
+    mutation_unit: str = "descriptor"
+    crossover_points: str = "bit"
+
+    def __post_init__(self) -> None:
+        for name in ("crossover_rate", "mutation_rate"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not 0.0 <= v <= 1.0:
+                raise ValueError(f"{name} must be a number in [0, 1], got {v!r}")
+        if self.mutation_unit not in MUTATION_UNITS:
+            raise ValueError(f"mutation_unit must be one of {MUTATION_UNITS}, "
+                             f"got {self.mutation_unit!r}")
+        if self.crossover_points not in CROSSOVER_POINTS:
+            raise ValueError(f"crossover_points must be one of {CROSSOVER_POINTS}, "
+                             f"got {self.crossover_points!r}")
+
+    def kernel_args(self) -> tuple[float, float, bool, bool]:
+        """``(cp, mp, at_descriptor, unit_descriptor)`` for the compiled operators."""
+        return (float(self.crossover_rate), float(self.mutation_rate),
+                self.crossover_points == "descriptor", self.mutation_unit == "descriptor")
+
+
+@dataclass
+class GAState:
+    """The evolving state of R lockstep runs.
+
+    Attributes:
+        population: (R, P, L) uint8 genomes.
+        fitness: (R, P) each genome's fitness when last evaluated (NaN: never).
+        rng: (R,) uint64 per-run SplitMix64 generator states.
+        generation: generations (tournaments) completed.
+    """
+
+    population: np.ndarray
+    fitness: np.ndarray
+    rng: np.ndarray
+    generation: int = 0
+
+
+class Selection:
+    """A selection method: ``ask`` which slots to evaluate, ``tell`` their fitness."""
+
+    name: ClassVar[str] = ""
+
+    def __init__(self, population: int, operators: Operators) -> None:
+        self.population = population
+        self.operators = operators
+
+    def ask(self, state: GAState) -> np.ndarray:
+        """(R, K) population slots to evaluate this generation."""
+        raise NotImplementedError
+
+    def tell(self, state: GAState, asked: np.ndarray, fitness: np.ndarray) -> None:
+        """Record ``fitness`` (R, K) of the asked slots and breed, in place."""
+        raise NotImplementedError

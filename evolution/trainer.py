@@ -1,0 +1,238 @@
+"""The trainer: R independent GA runs evolving in lockstep (EvoJAX's "trainer").
+
+One :class:`EvolveConfig` holds every argument (CleanRL style). A run's result
+depends only on its own seed: its initial population, its GA generator and the
+episode seeds of each generation are all derived from ``(run_seed, generation)``,
+so a run gives the same numbers alone, among 450 in lockstep, on a Ray worker,
+or resumed from a checkpoint.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from evolution import selection
+from evolution.evaluate import EVALUATIONS, Evaluator
+from evolution.network import NetworkSpec, random_genomes
+from evolution.selection import GAState, Operators
+from pursuit_env import _kernels as PK
+from pursuit_env.config import PursuitConfig
+
+METRIC_COLUMNS = ("team_reward", "captured_steps", "capture_events", "best_fitness",
+                  "mean_fitness", "capture_rate")
+CHECKPOINT_VERSION = 1
+# Offsets that keep the derived seed streams of a run apart.
+_GA_STREAM, _FINAL_STREAM = 1 << 40, 1 << 41
+
+
+@dataclass(frozen=True)
+class EvolveConfig:
+    """Everything needed to (re)run an evolution.
+
+    Attributes:
+        method: selection method (``evolution.selection.methods()``).
+        generations: generations; one tournament counts as one generation.
+        population: genomes per run (the paper: 20 "classes of robots").
+        evaluation: ``"class"`` or ``"team"`` (see ``evolution.evaluate``).
+        episodes_per_generation: episodes per fitness evaluation.
+        same_episodes: a generation's genomes meet the same episode seeds.
+        seed: base seed; run ``i`` of a lockstep batch uses ``seed + i`` unless
+            seeds are given explicitly.
+        operators: crossover / mutation settings.
+        network: genome-to-network rules.
+        env: the game's options (``PursuitConfig`` fields).
+        checkpoint_every: generations between checkpoints (0: only at the end).
+        final_episodes: held-out episodes per genome to pick the best team at the end.
+    """
+
+    method: str = "tournament-2d"
+    generations: int = 3000
+    population: int = 20
+    evaluation: str = "class"
+    episodes_per_generation: int = 1
+    same_episodes: bool = True
+    seed: int = 0
+    operators: Operators = field(default_factory=Operators)
+    network: NetworkSpec = field(default_factory=NetworkSpec)
+    env: dict[str, Any] = field(default_factory=dict)
+    checkpoint_every: int = 500
+    final_episodes: int = 50
+
+    def __post_init__(self) -> None:
+        if self.method not in selection.methods():
+            raise ValueError(f"method must be one of {selection.methods()}, got {self.method!r}")
+        if self.evaluation not in EVALUATIONS:
+            raise ValueError(f"evaluation must be one of {EVALUATIONS}, got {self.evaluation!r}")
+        for name, low in (("generations", 0), ("population", 2), ("episodes_per_generation", 1),
+                          ("checkpoint_every", 0), ("final_episodes", 1), ("seed", 0)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < low:
+                raise ValueError(f"{name} must be an integer >= {low}, got {v!r}")
+        self.env_config()  # validate the game options now
+        selection.make(self.method, self.population, self.operators)
+
+    def env_config(self) -> PursuitConfig:
+        """The game as a validated :class:`PursuitConfig`."""
+        return PursuitConfig.from_dict(dict(self.env))
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-JSON form (``config.json``)."""
+        d = dataclasses.asdict(self)
+        d["env"] = self.env_config().to_dict()
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> EvolveConfig:
+        """Inverse of :meth:`to_dict`; unknown keys are rejected by name."""
+        d = dict(d)
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise ValueError(f"unknown evolve option(s) {unknown}; allowed: {sorted(known)}")
+        if "operators" in d:
+            d["operators"] = Operators(**d["operators"])
+        if "network" in d:
+            d["network"] = NetworkSpec(**d["network"])
+        return cls(**d)
+
+
+def derived_seed(run_seed: int, stream: int) -> int:
+    """A 63-bit seed from ``(run_seed, stream)``; pure, used for every derived stream."""
+    return int(PK.seed_worlds(int(run_seed), 1, int(stream))[0] >> np.uint64(1))
+
+
+class Evolution:
+    """R runs of one configuration, evolving in lockstep.
+
+    Args:
+        config: the configuration.
+        run_seeds: one seed per run (default: ``[config.seed]``).
+    """
+
+    def __init__(self, config: EvolveConfig, run_seeds: list[int] | None = None) -> None:
+        self.config = config
+        self.run_seeds = [int(s) for s in (run_seeds if run_seeds is not None else [config.seed])]
+        if not self.run_seeds or any(s < 0 for s in self.run_seeds):
+            raise ValueError("run seeds must be a non-empty list of non-negative integers")
+        self.env = config.env_config()
+        self.selection = selection.make(config.method, config.population, config.operators)
+        self.evaluator = Evaluator(self.env, config.network, config.evaluation,
+                                   config.episodes_per_generation, config.same_episodes)
+        n_runs, p = len(self.run_seeds), config.population
+        pop = np.empty((n_runs, p, config.network.genome_bits), np.uint8)
+        for r, s in enumerate(self.run_seeds):
+            pop[r] = random_genomes(config.network, (p,), np.random.default_rng(s))
+        rng = np.array([PK.seed_worlds(s, 1, _GA_STREAM)[0] for s in self.run_seeds], np.uint64)
+        self.state = GAState(pop, np.full((n_runs, p), np.nan), rng, 0)
+        self.metrics = np.zeros((n_runs, config.generations, len(METRIC_COLUMNS)), np.float32)
+
+    @property
+    def generation(self) -> int:
+        """Generations completed."""
+        return self.state.generation
+
+    def step(self) -> np.ndarray:
+        """One generation for every run; returns its metrics row (R, 6)."""
+        g = self.state.generation
+        asked = self.selection.ask(self.state)
+        seeds = np.array([derived_seed(s, g) for s in self.run_seeds], np.int64)
+        ev = self.evaluator(self.state.population, asked, seeds)
+        self.selection.tell(self.state, asked, ev.fitness)
+        row = np.stack([ev.team_reward, ev.captured_steps, ev.capture_events,
+                        ev.fitness.max(axis=1), ev.fitness.mean(axis=1), ev.captured], axis=1)
+        if g < self.metrics.shape[1]:
+            self.metrics[:, g] = row
+        return row
+
+    def final_fitness(self, episodes: int | None = None) -> np.ndarray:
+        """Every genome's fitness on held-out episodes, (R, P); no GA state changes."""
+        episodes = episodes or self.config.final_episodes
+        ev = Evaluator(self.env, self.config.network, self.config.evaluation, episodes, True)
+        n_runs, p = self.state.fitness.shape
+        asked = np.broadcast_to(np.arange(p), (n_runs, p)).copy()
+        seeds = np.array([derived_seed(s, _FINAL_STREAM) for s in self.run_seeds], np.int64)
+        return ev(self.state.population, asked, seeds).fitness
+
+    def best_team(self, r: int = 0, fitness: np.ndarray | None = None) -> np.ndarray:
+        """Genomes of run ``r``'s best team: (1, L) under class, (P, L) under team."""
+        if self.config.evaluation == "team":
+            return self.state.population[r].copy()
+        fitness = self.final_fitness() if fitness is None else fitness
+        return self.state.population[r, int(np.argmax(fitness[r]))][None].copy()
+
+    # -- checkpoints -----------------------------------------------------------
+    def save_checkpoint(self, path: str | Path) -> None:
+        """Write the full state atomically (temp file in the same folder, then rename)."""
+        g = self.state.generation
+        atomic_savez(path, version=np.int64(CHECKPOINT_VERSION),
+                     config=np.array(json.dumps(self.config.to_dict())),
+                     run_seeds=np.array(self.run_seeds, np.int64),
+                     population=self.state.population, fitness=self.state.fitness,
+                     rng=self.state.rng, generation=np.int64(g), metrics=self.metrics[:, :g])
+
+    def load_checkpoint(self, path: str | Path) -> None:
+        """Restore a checkpoint written by :meth:`save_checkpoint` for this config."""
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                data = {k: z[k] for k in z.files}
+        except Exception as exc:
+            raise ValueError(f"checkpoint {path} is unreadable or corrupt: {exc}") from None
+        if int(data.get("version", -1)) != CHECKPOINT_VERSION:
+            raise ValueError(f"checkpoint {path} has an unknown version")
+        saved = EvolveConfig.from_dict(json.loads(str(data["config"])))
+        mine = self.config.to_dict()
+        theirs = saved.to_dict()
+        diff = sorted(k for k in mine if k not in ("generations", "checkpoint_every",
+                                                   "final_episodes") and mine[k] != theirs[k])
+        if diff or list(data["run_seeds"]) != self.run_seeds:
+            raise ValueError(f"checkpoint {path} does not match this run (differs in: "
+                             f"{diff or ['run seeds']})")
+        if data["population"].shape != self.state.population.shape:
+            raise ValueError(f"checkpoint {path} has a population of the wrong shape")
+        g = int(data["generation"])
+        if g > self.config.generations:
+            raise ValueError(f"checkpoint {path} is at generation {g}, beyond the "
+                             f"{self.config.generations} asked for")
+        self.state = GAState(data["population"].copy(), data["fitness"].copy(),
+                             data["rng"].copy(), g)
+        self.metrics[:, :g] = data["metrics"]
+
+
+def atomic_savez(path: str | Path, **arrays: Any) -> None:
+    """``np.savez`` to ``path`` via a temporary file and ``os.replace``: never half-written."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            np.savez(f, **arrays)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def atomic_write_text(path: str | Path, text: str) -> None:
+    """Write text atomically (temp file, then rename)."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise

@@ -1,0 +1,182 @@
+"""What makes the GA learn to encircle? One factor at a time, then combined.
+
+Each setting evolves ``--seeds`` runs in lockstep for ``--generations``
+tournaments, then scores every run's best genome (picked on held-out
+episodes) on ``--eval-episodes`` fresh episodes. Results are appended as JSON
+lines to ``--out`` (one line per setting), so an interrupted study resumes by
+skipping finished settings; ``--plot`` draws the table and figure for the docs.
+
+    python scripts/study.py --phase factors --out docs/study/factors.jsonl
+    python scripts/study.py --plot docs/study/factors.jsonl
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from evolution.network import NetworkSpec
+from evolution.selection import Operators
+from evolution.teams import EvolvedTeam
+from evolution.trainer import Evolution, EvolveConfig
+from pursuit_env.evaluate import run_episodes
+
+# The paper's literal reading (RULES.md defaults) as the starting point.
+LITERAL = dict(
+    network=dict(n_descriptors=100, mapping="ignore", activation="tanh", weight_scale=0.125,
+                 ties="lowest", bias=False),
+    operators=dict(crossover_rate=0.6, mutation_rate=0.03, mutation_unit="bit",
+                   crossover_points="bit"),
+    episodes_per_generation=1, method="tournament-2d", evaluation="class",
+)
+
+FACTORS: dict[str, dict] = {
+    "literal (mp 0.03/bit)": {},
+    "mp 0.003/bit": {"operators": {"mutation_rate": 0.003}},
+    "mp 0.03/descriptor": {"operators": {"mutation_unit": "descriptor"}},
+    "ties random": {"network": {"ties": "random"}},
+    "ties random + mp 0.03/desc": {"network": {"ties": "random"},
+                                   "operators": {"mutation_unit": "descriptor"}},
+    "mapping modulo": {"network": {"mapping": "modulo"}, "operators": {"mutation_unit": "descriptor"}},
+    "50 descriptors": {"network": {"n_descriptors": 50}, "operators": {"mutation_unit": "descriptor"}},
+    "200 descriptors": {"network": {"n_descriptors": 200},
+                        "operators": {"mutation_unit": "descriptor"}},
+    "identity activation": {"network": {"activation": "identity"},
+                            "operators": {"mutation_unit": "descriptor"}},
+    "weight scale 1": {"network": {"weight_scale": 1.0}, "operators": {"mutation_unit": "descriptor"}},
+    "bias input": {"network": {"bias": True}, "operators": {"mutation_unit": "descriptor"}},
+    "3 episodes/eval": {"episodes_per_generation": 3, "operators": {"mutation_unit": "descriptor"}},
+    "crossover at descriptors": {"operators": {"mutation_unit": "descriptor",
+                                               "crossover_points": "descriptor"}},
+    "team evaluation": {"evaluation": "team", "operators": {"mutation_unit": "descriptor"}},
+}
+
+COMBINED: dict[str, dict] = {
+    "random ties + desc mut": {"network": {"ties": "random"},
+                               "operators": {"mutation_unit": "descriptor"}},
+    "random ties + desc mut + 3 eps": {"network": {"ties": "random"}, "episodes_per_generation": 3,
+                                       "operators": {"mutation_unit": "descriptor"}},
+    "random ties + desc mut + modulo": {"network": {"ties": "random", "mapping": "modulo"},
+                                        "operators": {"mutation_unit": "descriptor"}},
+    "random ties + desc mut + bias": {"network": {"ties": "random", "bias": True},
+                                      "operators": {"mutation_unit": "descriptor"}},
+    "random ties + desc mut + modulo + 3 eps": {
+        "network": {"ties": "random", "mapping": "modulo"}, "episodes_per_generation": 3,
+        "operators": {"mutation_unit": "descriptor"}},
+    "random ties + desc mut 0.01": {"network": {"ties": "random"},
+                                    "operators": {"mutation_unit": "descriptor",
+                                                  "mutation_rate": 0.01}},
+    "random ties + desc mut 0.1": {"network": {"ties": "random"},
+                                   "operators": {"mutation_unit": "descriptor",
+                                                 "mutation_rate": 0.1}},
+}
+
+
+def make_config(overrides: dict, generations: int) -> EvolveConfig:
+    """LITERAL updated by ``overrides`` (nested for network/operators)."""
+    d = json.loads(json.dumps(LITERAL))
+    for k, v in overrides.items():
+        if isinstance(v, dict):
+            d[k].update(v)
+        else:
+            d[k] = v
+    return EvolveConfig(
+        method=d["method"], generations=generations, evaluation=d["evaluation"],
+        episodes_per_generation=d["episodes_per_generation"],
+        network=NetworkSpec(**d["network"]), operators=Operators(**d["operators"]),
+        checkpoint_every=0, final_episodes=20,
+    )
+
+
+def run_setting(name: str, cfg: EvolveConfig, seeds: list[int], eval_episodes: int) -> dict:
+    """Evolve, then score each run's best team on held-out episodes."""
+    t0 = time.time()
+    evo = Evolution(cfg, seeds)
+    for _ in range(cfg.generations):
+        evo.step()
+    fit = evo.final_fitness()
+    finals = []
+    for r in range(len(seeds)):
+        team = EvolvedTeam(evo.best_team(r, fit), cfg.network, cfg.env_config(), seed=r)
+        m = run_episodes(team, cfg.env_config(), eval_episodes, seed=10_000 + r)
+        finals.append((float(m["team_reward"].mean()), float(m["captured"].mean())))
+    tail = max(1, cfg.generations // 10)
+    curve = evo.metrics[:, :, 0]
+    w = max(1, cfg.generations // 50)
+    smooth = np.stack([np.convolve(c, np.ones(w) / w, mode="valid")[::w] for c in curve])
+    return {
+        "name": name, "config": cfg.to_dict(), "seeds": seeds, "wall_s": time.time() - t0,
+        "train_reward_first": float(curve[:, :tail].mean()),
+        "train_reward_last": float(curve[:, -tail:].mean()),
+        "train_capture_last": float(evo.metrics[:, -tail:, 5].mean()),
+        "heldout_reward": [f[0] for f in finals], "heldout_capture": [f[1] for f in finals],
+        "curve": smooth.mean(axis=0).round(3).tolist(),
+    }
+
+
+def plot(path: Path) -> None:
+    """Markdown table and a curve figure next to the JSONL file."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    lines = ["| setting | train reward first 10% | last 10% | held-out team reward | "
+             "held-out capture rate | wall s |", "|---|---|---|---|---|---|"]
+    fig, ax = plt.subplots(figsize=(9, 5))
+    for r in rows:
+        hr, hc = np.array(r["heldout_reward"]), np.array(r["heldout_capture"])
+        lines.append(f"| {r['name']} | {r['train_reward_first']:.1f} | {r['train_reward_last']:.1f} "
+                     f"| {hr.mean():.1f} ± {hr.std():.1f} | {hc.mean():.0%} ± {hc.std():.0%} "
+                     f"| {r['wall_s']:.0f} |")
+        gens = r["config"]["generations"]
+        x = np.linspace(0, gens, len(r["curve"]))
+        ax.plot(x, r["curve"], label=r["name"])
+    ax.set_xlabel("generation (tournament)")
+    ax.set_ylabel("team reward (mean over seeds, smoothed)")
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path.with_suffix(".png"), dpi=110)
+    path.with_suffix(".md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+def main() -> None:
+    """Run a phase of the study, or plot one."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--phase", choices=["factors", "combined"], default="factors")
+    ap.add_argument("--generations", type=int, default=3000)
+    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--eval-episodes", type=int, default=300)
+    ap.add_argument("--out", type=Path, default=Path("docs/study/factors.jsonl"))
+    ap.add_argument("--only", default="", help="comma-separated setting names")
+    ap.add_argument("--plot", type=Path)
+    a = ap.parse_args()
+    if a.plot:
+        plot(a.plot)
+        return
+    a.out.parent.mkdir(parents=True, exist_ok=True)
+    done = set()
+    if a.out.exists():
+        done = {json.loads(x)["name"] for x in a.out.read_text().splitlines() if x.strip()}
+    settings = FACTORS if a.phase == "factors" else COMBINED
+    only = {s for s in a.only.split(",") if s}
+    for name, ov in settings.items():
+        if name in done or (only and name not in only):
+            continue
+        cfg = make_config(ov, a.generations)
+        res = run_setting(name, cfg, list(range(a.seeds)), a.eval_episodes)
+        with a.out.open("a") as f:
+            f.write(json.dumps(res) + "\n")
+        print(f"{name}: train {res['train_reward_first']:.1f} -> {res['train_reward_last']:.1f}, "
+              f"held-out {np.mean(res['heldout_reward']):.1f} "
+              f"capture {np.mean(res['heldout_capture']):.0%} ({res['wall_s']:.0f}s)", flush=True)
+
+
+if __name__ == "__main__":
+    main()
