@@ -97,8 +97,10 @@ def _as_cells(name: str, value: Any, count: int, shape: tuple[int, int]) -> np.n
         arr = np.asarray(value)
     except Exception as exc:  # pragma: no cover - ragged input
         raise ValueError(f"{name} must be a list of [row, col] pairs: {exc}") from None
-    if arr.size == 0 and count == 0:
-        return np.zeros((0, 2), dtype=np.int64)
+    if arr.size == 0:
+        if count == 0:
+            return np.zeros((0, 2), dtype=np.int64)
+        raise ValueError(f"{name} must hold exactly {count} cells, got 0")
     if arr.ndim != 2 or arr.shape[1] != 2:
         raise ValueError(f"{name} must be a list of [row, col] pairs, got shape {arr.shape}")
     if arr.shape[0] != count:
