@@ -15,6 +15,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from pursuit_env._numba_cache import ensure_fresh
+
+ensure_fresh()
+
 EMPTY = np.int8(0)
 PREDATOR = np.int8(1)
 PREY = np.int8(2)
@@ -48,7 +52,23 @@ def next_u64(rng: np.ndarray, b: int) -> np.uint64:
 def randint(rng: np.ndarray, b: int, n: int) -> int:
     """Uniform integer in ``[0, n)`` from world ``b``'s generator (n < 2**32)."""
     # Multiply-shift on the top 32 bits: unbiased enough (n << 2**32) and cheap.
-    return int(((next_u64(rng, b) >> np.uint64(32)) * np.uint64(n)) >> np.uint64(32))
+    # np.int64, not int(): numba keeps int() of a uint64 unsigned, and unsigned
+    # mixed with signed integers promotes to float64.
+    return np.int64(((next_u64(rng, b) >> np.uint64(32)) * np.uint64(n)) >> np.uint64(32))
+
+
+@njit(cache=True, inline="always")
+def wrap(x, n):
+    """``x mod n`` for the small offsets used here (a step or a sensor ray).
+
+    A compare-and-add instead of an integer division: the hot loops wrap
+    coordinates that are off by less than ``n`` (any ``x`` is still handled).
+    """
+    while x < 0:
+        x += n
+    while x >= n:
+        x -= n
+    return x
 
 
 @njit(cache=True)
@@ -98,7 +118,7 @@ def is_encircled(grid, b, r, c) -> bool:
     """All four neighbours of cell ``(r, c)`` hold predators."""
     h, w = grid.shape[1], grid.shape[2]
     for d in range(4):
-        if grid[b, (r + DR[d]) % h, (c + DC[d]) % w] != PREDATOR:
+        if grid[b, wrap(r + DR[d], h), wrap(c + DC[d], w)] != PREDATOR:
             return False
     return True
 
@@ -125,11 +145,15 @@ def sense_bits(grid, b, r, c, rng_range, out, base, dup):
     h, w = grid.shape[1], grid.shape[2]
     nb = 8 * rng_range
     for d in range(4):
+        dr, dc = DR[d], DC[d]
+        rr, cc = r, c
         for k in range(1, rng_range + 1):
-            cell = grid[b, (r + DR[d] * k) % h, (c + DC[d] * k) % w]
-            i = d * rng_range + k - 1
-            out[base + i] = 1.0 if cell == PREDATOR else 0.0
-            out[base + 4 * rng_range + i] = 1.0 if cell == PREY else 0.0
+            rr = wrap(rr + dr, h)
+            cc = wrap(cc + dc, w)
+            cell = grid[b, rr, cc]
+            i = base + d * rng_range + k - 1
+            out[i] = 1.0 if cell == PREDATOR else 0.0
+            out[i + 4 * rng_range] = 1.0 if cell == PREY else 0.0
     if dup:
         for i in range(nb):
             out[base + nb + i] = out[base + i]
@@ -144,8 +168,12 @@ def sense_code(grid, b, r, c, rng_range) -> int:
     h, w = grid.shape[1], grid.shape[2]
     code = 0
     for d in range(4):
+        dr, dc = DR[d], DC[d]
+        rr, cc = r, c
         for k in range(1, rng_range + 1):
-            cell = grid[b, (r + DR[d] * k) % h, (c + DC[d] * k) % w]
+            rr = wrap(rr + dr, h)
+            cc = wrap(cc + dc, w)
+            cell = grid[b, rr, cc]
             i = d * rng_range + k - 1
             if cell == PREDATOR:
                 code |= 1 << i
@@ -154,12 +182,25 @@ def sense_code(grid, b, r, c, rng_range) -> int:
     return code
 
 
+@njit(cache=True, inline="always")
+def observe_world(b, grid, pred, sensor_range, dup, out):
+    """Observations of world ``b``'s predators into ``out[b]`` (N, D)."""
+    for i in range(pred.shape[1]):
+        sense_bits(grid, b, pred[b, i, 0], pred[b, i, 1], sensor_range, out[b, i], 0, dup)
+
+
 @njit(cache=True, parallel=True)
 def observe_batch(grid, pred, sensor_range, dup, out):
     """Observations of every predator of every world into ``out`` (B, N, D)."""
     for b in prange(pred.shape[0]):
-        for i in range(pred.shape[1]):
-            sense_bits(grid, b, pred[b, i, 0], pred[b, i, 1], sensor_range, out[b, i], 0, dup)
+        observe_world(b, grid, pred, sensor_range, dup, out)
+
+
+@njit(cache=True)
+def observe_batch_serial(grid, pred, sensor_range, dup, out):
+    """:func:`observe_batch` on one thread (small batches: no thread start-up)."""
+    for b in range(pred.shape[0]):
+        observe_world(b, grid, pred, sensor_range, dup, out)
 
 
 @njit(cache=True, inline="always")
@@ -181,7 +222,7 @@ def move_prey(b, grid, prey, prey_range, seen):
         n_seen = 0
         for d in range(4):
             for k in range(1, prey_range + 1):
-                rr, cc = (r + DR[d] * k) % h, (c + DC[d] * k) % w
+                rr, cc = wrap(r + DR[d] * k, h), wrap(c + DC[d] * k, w)
                 if grid[b, rr, cc] == PREDATOR:
                     seen[n_seen, 0] = rr
                     seen[n_seen, 1] = cc
@@ -192,7 +233,7 @@ def move_prey(b, grid, prey, prey_range, seen):
         best_score = -1
         for d in range(5):
             if d < 4:
-                rr, cc = (r + DR[d]) % h, (c + DC[d]) % w
+                rr, cc = wrap(r + DR[d], h), wrap(c + DC[d], w)
                 if grid[b, rr, cc] != EMPTY:
                     continue
             else:
@@ -204,7 +245,7 @@ def move_prey(b, grid, prey, prey_range, seen):
                 best_score = score
                 best_d = d
         if best_d < 4:
-            rr, cc = (r + DR[best_d]) % h, (c + DC[best_d]) % w
+            rr, cc = wrap(r + DR[best_d], h), wrap(c + DC[best_d], w)
             grid[b, r, c] = EMPTY
             grid[b, rr, cc] = PREY
             prey[b, m, 0] = rr
@@ -234,7 +275,7 @@ def move_predators(b, grid, pred, actions, rng, random_order, order):
         if a == 0:
             continue
         r, c = pred[b, i, 0], pred[b, i, 1]
-        rr, cc = (r + DR[a - 1]) % h, (c + DC[a - 1]) % w
+        rr, cc = wrap(r + DR[a - 1], h), wrap(c + DC[a - 1], w)
         if grid[b, rr, cc] == EMPTY:
             grid[b, r, c] = EMPTY
             grid[b, rr, cc] = PREDATOR
@@ -308,11 +349,31 @@ def step_batch(
     """Step every world of the batch; ``actions`` is (B, N). Returns n encircled (B,)."""
     n_worlds, n = pred.shape[0], pred.shape[1]
     n_enc = np.zeros(n_worlds, dtype=np.int64)
+    order = np.empty((n_worlds, n), dtype=np.int64)
+    seen = np.empty((n_worlds, 4 * prey_range, 2), dtype=np.int64)
     # Worlds are independent (each has its own generator), so the parallel loop
     # gives the same result on any number of threads.
     for b in prange(n_worlds):
-        order = np.empty(n, dtype=np.int64)
-        seen = np.empty((4 * prey_range, 2), dtype=np.int64)
+        n_enc[b] = step_world(
+            b, actions[b], grid, pred, prey, rng, t, encircled, team_reward,
+            captured_steps, capture_events, first_capture, rewards, adjacent,
+            random_order, prey_range, w_adj, w_eat, order[b], seen[b],
+        )
+    return n_enc
+
+
+@njit(cache=True)
+def step_batch_serial(
+    actions, grid, pred, prey, rng, t, encircled, team_reward, captured_steps,
+    capture_events, first_capture, rewards, adjacent, random_order, prey_range,
+    w_adj, w_eat,
+):
+    """:func:`step_batch` on one thread (small batches: no thread start-up)."""
+    n_worlds, n = pred.shape[0], pred.shape[1]
+    n_enc = np.zeros(n_worlds, dtype=np.int64)
+    order = np.empty(n, dtype=np.int64)
+    seen = np.empty((4 * prey_range, 2), dtype=np.int64)
+    for b in range(n_worlds):
         n_enc[b] = step_world(
             b, actions[b], grid, pred, prey, rng, t, encircled, team_reward,
             captured_steps, capture_events, first_capture, rewards, adjacent,

@@ -118,7 +118,17 @@ def _as_cells(name: str, value: Any, count: int, shape: tuple[int, int]) -> np.n
 
 
 class BatchedPursuit:
-    """The pursuit game over B worlds at once (see module docstring)."""
+    """The pursuit game over B worlds at once (see module docstring).
+
+    Attributes:
+        parallel_min_worlds: batches of at least this many worlds are stepped and
+            observed by the multi-threaded kernels, smaller ones on the calling
+            thread (a thread team costs more than it saves on a few worlds, and
+            far more when the CPUs are oversubscribed). The result is the same
+            either way; set it per instance to tune.
+    """
+
+    parallel_min_worlds: int = 32
 
     def __init__(self, config: PursuitConfig | None = None, **options: Any) -> None:
         if config is None:
@@ -212,8 +222,8 @@ class BatchedPursuit:
         shape = (state.n_worlds, cfg.n_predators, cfg.obs_dim)
         if out is None:
             out = np.empty(shape, np.float32)
-        K.observe_batch(state.grid, state.predators, cfg.sensor_range,
-                        cfg.observation == "paper32", out)
+        kernel = K.observe_batch if state.n_worlds >= self.parallel_min_worlds else K.observe_batch_serial
+        kernel(state.grid, state.predators, cfg.sensor_range, cfg.observation == "paper32", out)
         return out
 
     # -- step ------------------------------------------------------------------
@@ -246,9 +256,11 @@ class BatchedPursuit:
         cfg = self.config
         a = self.check_actions(actions, state.n_worlds) if validate else actions
         s = state if inplace else state.copy()
-        rewards = np.zeros((s.n_worlds, cfg.n_predators), np.float64)
-        adjacent = np.zeros((s.n_worlds, cfg.n_predators), np.bool_)
-        n_enc = K.step_batch(
+        # Every entry is written by the kernel (float32 directly: no cast copy).
+        rewards = np.empty((s.n_worlds, cfg.n_predators), np.float32)
+        adjacent = np.empty((s.n_worlds, cfg.n_predators), np.bool_)
+        kernel = K.step_batch if s.n_worlds >= self.parallel_min_worlds else K.step_batch_serial
+        n_enc = kernel(
             a, s.grid, s.predators, s.prey, s.rng, s.t, s.encircled, s.team_reward,
             s.captured_steps, s.capture_events, s.first_capture, rewards, adjacent,
             cfg.move_order == "random", cfg.prey_sensor_range, cfg.reward_adjacent,
@@ -257,7 +269,7 @@ class BatchedPursuit:
         terminated = (n_enc > 0) if cfg.end_on_capture else np.zeros(s.n_worlds, np.bool_)
         truncated = (s.t >= cfg.max_cycles) & ~terminated
         return s, StepOutput(
-            rewards=rewards.astype(np.float32),
+            rewards=rewards,
             adjacent=adjacent,
             encircled=s.encircled.copy(),
             terminated=terminated,

@@ -118,6 +118,52 @@ class PursuitParallelEnv(ParallelEnv):
         """Apply one joint action ``{agent: int in 0..4}`` for every live agent."""
         if self.world is None or not self.agents:
             raise RuntimeError("step() called before reset() or after the episode ended")
+        joint = self._joint_fast(actions)
+        if joint is None:
+            joint = self._joint_checked(actions)
+        self.world, out = self.core.step(self.world, joint, inplace=True, validate=False)
+        obs = self._observations()
+        term = bool(out.terminated[0])
+        trunc = bool(out.truncated[0])
+        any_enc = bool(out.encircled[0].any())
+        final = term or trunc
+        agents = self.agents
+        rew = out.rewards[0].tolist()
+        adj = out.adjacent[0].tolist()
+        if len(agents) != len(self.possible_agents):  # pragma: no cover - all agents live together
+            rew = [rew[self._index[a]] for a in agents]
+            adj = [adj[self._index[a]] for a in agents]
+        rewards = dict(zip(agents, rew))
+        terminations = dict.fromkeys(agents, term)
+        truncations = dict.fromkeys(agents, trunc)
+        if final:
+            metrics = self.episode_metrics()
+            infos = {a: {"adjacent": x, "encircled": any_enc, **metrics} for a, x in zip(agents, adj)}
+            self.agents = []
+        else:
+            infos = {a: {"adjacent": x, "encircled": any_enc} for a, x in zip(agents, adj)}
+        if self.render_mode == "human":
+            self.render()
+        return obs, rewards, terminations, truncations, infos
+
+    def _joint_fast(self, actions: Any) -> np.ndarray | None:
+        """The (1, N) action array when every live agent has a plain int in 0..4
+        and nothing else is given; ``None`` sends the input to the full check."""
+        if type(actions) is not dict or len(actions) != len(self.agents) or (
+                len(self.agents) != len(self.possible_agents)):
+            return None
+        joint = [0] * len(self.possible_agents)
+        index = self._index
+        for agent, a in actions.items():
+            i = index.get(agent)
+            if i is None or type(a) is not int or not 0 <= a <= 4:
+                return None
+            joint[i] = a
+        return np.array([joint], np.int64)
+
+    def _joint_checked(self, actions: Any) -> np.ndarray:
+        """Validate ``actions`` agent by agent, raising a ValueError that names the
+        agent and what is allowed; return the (1, N) action array."""
         joint = np.zeros((1, len(self.possible_agents)), np.int64)
         if not isinstance(actions, dict):
             raise ValueError(f"actions must be a dict {{agent: action}}, got {type(actions).__name__}")
@@ -137,32 +183,13 @@ class PursuitParallelEnv(ParallelEnv):
                     f"(0 EAT, 1 left, 2 right, 3 up, 4 down), got {a!r}"
                 )
             joint[0, self._index[agent]] = int(a)
-        self.world, out = self.core.step(self.world, joint, inplace=True, validate=False)
-        obs = self._observations()
-        term = bool(out.terminated[0])
-        trunc = bool(out.truncated[0])
-        any_enc = bool(out.encircled[0].any())
-        final = term or trunc
-        metrics = self.episode_metrics() if final else None
-        rewards, terminations, truncations, infos = {}, {}, {}, {}
-        for agent in self.agents:
-            i = self._index[agent]
-            rewards[agent] = float(out.rewards[0, i])
-            terminations[agent] = term
-            truncations[agent] = trunc
-            info = {"adjacent": bool(out.adjacent[0, i]), "encircled": any_enc}
-            if metrics is not None:
-                info.update(metrics)
-            infos[agent] = info
-        if final:
-            self.agents = []
-        if self.render_mode == "human":
-            self.render()
-        return obs, rewards, terminations, truncations, infos
+        return joint
 
     def _observations(self) -> dict[str, np.ndarray]:
         o = self.core.observe(self.world)[0]
-        return {a: o[self._index[a]] for a in self.agents}
+        if len(self.agents) == len(self.possible_agents):
+            return dict(zip(self.agents, o))
+        return {a: o[self._index[a]] for a in self.agents}  # pragma: no cover
 
     def state(self) -> np.ndarray:
         """Global grid (H, W, 2) float32: channel 0 predators, channel 1 prey."""
