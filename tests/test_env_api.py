@@ -242,3 +242,16 @@ def test_evaluate_runs_any_team_policy():
     np.testing.assert_array_equal(a["team_reward"], b["team_reward"])
     s = summarize(m)
     assert s["episodes"] == 10 and set(s["team_reward"]) == {"mean", "ci_low", "ci_high"}
+
+
+def test_random_policy_example_runs(capsys):
+    import runpy
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "random_policy.py"
+    mod = runpy.run_path(str(path))
+    metrics = mod["main"](["--seed", "1", "--steps", "3"])
+    out = capsys.readouterr().out
+    assert out.count("t=") == 4  # the reset frame and three steps
+    assert "episode metrics:" in out
+    assert set(metrics) == {"team_reward", "captured_steps", "capture_events", "first_capture_step"}
