@@ -164,23 +164,43 @@ def forward(code, g, ptr, src, dst, w, act, vals):
 
 
 @njit(cache=True, inline="always")
+def output_mask(vals) -> int:
+    """Bit ``k`` set for every output ``k`` that holds the largest value."""
+    best = vals[OUTPUT0]
+    for k in range(1, N_OUTPUT):
+        best = max(best, vals[OUTPUT0 + k])
+    mask = 0
+    for k in range(N_OUTPUT):
+        if vals[OUTPUT0 + k] == best:
+            mask |= 1 << k
+    return mask
+
+
+@njit(cache=True, inline="always")
+def pick(mask, random_ties, rng, b) -> int:
+    """The action from a tie mask: the lowest tied output, or a uniform one.
+
+    A random draw is made only when there is a real tie and ``random_ties``.
+    """
+    n_tied = 0
+    for k in range(N_OUTPUT):
+        n_tied += (mask >> k) & 1
+    j = G.randint(rng, b, n_tied) if (random_ties and n_tied > 1) else 0
+    for k in range(N_OUTPUT):
+        if (mask >> k) & 1:
+            if j == 0:
+                return k
+            j -= 1
+    return 0
+
+
+@njit(cache=True, inline="always")
 def choose_action(vals, random_ties, rng, b) -> int:
     """Index of the largest output; ties to the lowest or uniformly at random."""
-    best = vals[OUTPUT0]
-    arg = 0
-    n_tied = 1
-    for k in range(1, N_OUTPUT):
-        v = vals[OUTPUT0 + k]
-        if v > best:
-            best = v
-            arg = k
-            n_tied = 1
-        elif v == best and random_ties:
-            # Reservoir sampling over the tied outputs: uniform among them.
-            n_tied += 1
-            if G.randint(rng, b, n_tied) == 0:
-                arg = k
-    return arg
+    return pick(output_mask(vals), random_ties, rng, b)
+
+
+CACHE_BITS = 7
 
 
 @njit(cache=True, parallel=True)
@@ -195,6 +215,11 @@ def run_episodes(
     ``world_rng[b]`` the world's generator state (placement, move order, ties).
     ``frozen[b, i]`` robots always EAT (for robustness studies). Outputs are
     per world: summed robot rewards (B, N) and the episode metrics.
+
+    When all robots of a world share one network (class evaluation) their
+    action depends on the sensor bits alone, so each world keeps a small
+    direct-mapped cache from sensor code to the outputs' tie mask; the random
+    tie draw still happens per decision, so the cache changes no result.
     """
     n_worlds, n = net_of.shape
     for b in prange(n_worlds):
@@ -215,6 +240,12 @@ def run_episodes(
         cells = np.empty(h * wd, np.int64)
         actions = np.zeros(n, np.int64)
         vals = np.zeros(N_NODES, np.float64)
+        shared = True
+        for i in range(1, n):
+            if net_of[b, i] != net_of[b, 0]:
+                shared = False
+        cache_key = np.full(1 << CACHE_BITS, -1, np.int64)
+        cache_mask = np.zeros(1 << CACHE_BITS, np.int64)
         G.place_world(0, grid, pred, prey, rng, cells)
         G.update_encircled(0, grid, prey, enc)
         for _ in range(max_cycles):
@@ -223,8 +254,16 @@ def run_episodes(
                     actions[i] = 0
                     continue
                 code = G.sense_code(grid, 0, pred[0, i, 0], pred[0, i, 1], sensor_range)
-                forward(code, net_of[b, i], ptr, src, dst, w, act, vals)
-                actions[i] = choose_action(vals, random_ties, rng, 0)
+                if shared:
+                    slot = (code * 0x9E3779B1) >> 9 & ((1 << CACHE_BITS) - 1)
+                    if cache_key[slot] != code:
+                        forward(code, net_of[b, i], ptr, src, dst, w, act, vals)
+                        cache_key[slot] = code
+                        cache_mask[slot] = output_mask(vals)
+                    actions[i] = pick(cache_mask[slot], random_ties, rng, 0)
+                else:
+                    forward(code, net_of[b, i], ptr, src, dst, w, act, vals)
+                    actions[i] = choose_action(vals, random_ties, rng, 0)
             n_enc = G.step_world(
                 0, actions, grid, pred, prey, rng, t, enc, tr, cs, ce, fc, rew, adj,
                 random_order, prey_range, w_adj, w_eat, order, seen,
@@ -299,8 +338,9 @@ def crossover(p1, p2, c1, c2, rng, r, cp, at_descriptor):
             x = DESCRIPTOR_BITS * (1 + G.randint(rng, r, n // DESCRIPTOR_BITS - 1))
         else:
             x = 1 + G.randint(rng, r, n - 1)
+    cut = x if x > 0 else n  # no crossover: each child copies its own parent
     for i in range(n):
-        if i < x:
+        if i < cut:
             c1[i] = p1[i]
             c2[i] = p2[i]
         else:
