@@ -135,28 +135,30 @@ def update_encircled(b, grid, prey, encircled):
 
 
 @njit(cache=True, inline="always")
-def sense_bits(grid, b, r, c, rng_range, out, base, dup):
-    """Write the ``8 * R`` sensor bits of a robot at ``(r, c)`` into ``out[base:]``.
+def sense_bits(grid, b, r, c, rng_range, out, i, dup):
+    """Write the ``8 * R`` sensor bits of a robot at ``(r, c)`` into ``out[b, i]``.
 
-    Bits ``d * R + k - 1`` are predators at distance ``k`` in direction ``d``;
-    bits ``4R + d * R + k - 1`` the same for prey. With ``dup`` the block is
-    copied right after itself (the paper's 32 inputs).
+    ``out`` is the (B, N, D) observation array. Bits ``d * R + k - 1`` are
+    predators at distance ``k`` in direction ``d``; bits ``4R + d * R + k - 1``
+    the same for prey. With ``dup`` the block is copied right after itself (the
+    paper's 32 inputs). Indexes ``out`` directly: a per-robot array view costs
+    a reference count update each.
     """
     h, w = grid.shape[1], grid.shape[2]
     nb = 8 * rng_range
     for d in range(4):
         dr, dc = DR[d], DC[d]
         rr, cc = r, c
-        for k in range(1, rng_range + 1):
+        for k in range(rng_range):
             rr = wrap(rr + dr, h)
             cc = wrap(cc + dc, w)
             cell = grid[b, rr, cc]
-            i = base + d * rng_range + k - 1
-            out[i] = 1.0 if cell == PREDATOR else 0.0
-            out[i + 4 * rng_range] = 1.0 if cell == PREY else 0.0
+            j = d * rng_range + k
+            out[b, i, j] = 1.0 if cell == PREDATOR else 0.0
+            out[b, i, j + 4 * rng_range] = 1.0 if cell == PREY else 0.0
     if dup:
-        for i in range(nb):
-            out[base + nb + i] = out[base + i]
+        for j in range(nb):
+            out[b, i, nb + j] = out[b, i, j]
 
 
 @njit(cache=True, inline="always")
@@ -186,7 +188,7 @@ def sense_code(grid, b, r, c, rng_range) -> int:
 def observe_world(b, grid, pred, sensor_range, dup, out):
     """Observations of world ``b``'s predators into ``out[b]`` (N, D)."""
     for i in range(pred.shape[1]):
-        sense_bits(grid, b, pred[b, i, 0], pred[b, i, 1], sensor_range, out[b, i], 0, dup)
+        sense_bits(grid, b, pred[b, i, 0], pred[b, i, 1], sensor_range, out, i, dup)
 
 
 @njit(cache=True, parallel=True)

@@ -255,3 +255,14 @@ def test_random_policy_example_runs(capsys):
     assert out.count("t=") == 4  # the reset frame and three steps
     assert "episode metrics:" in out
     assert set(metrics) == {"team_reward", "captured_steps", "capture_events", "first_capture_step"}
+
+
+def test_config_round_trips_through_a_dict():
+    for cfg in (pursuit_env.PursuitConfig(),
+                pursuit_env.PursuitConfig(grid_size=(6, 9), n_predators=3, end_on_capture=True,
+                                          observation="sensors16", reward_eat=2.5)):
+        d = cfg.to_dict()
+        assert pursuit_env.PursuitConfig.from_dict(d) == cfg
+        import json
+
+        assert pursuit_env.PursuitConfig.from_dict(json.loads(json.dumps(d))) == cfg
