@@ -39,6 +39,9 @@ FIELD_BITS = 7
 WEIGHT_BITS = 6
 
 ACT_IDENTITY, ACT_TANH, ACT_RELU, ACT_STEP = 0, 1, 2, 3
+# Batches smaller than this run on the calling thread: starting the thread team
+# costs more than it saves, and far more when the CPUs are busy.
+PARALLEL_MIN = 64
 MAP_IGNORE, MAP_MODULO = 0, 1
 
 
@@ -87,41 +90,56 @@ def _decode_one(bits, g, n_desc, mapping, use_bias, fold, weight_scale, mat):
     return n_active
 
 
+@njit(cache=True)
+def _decode_sparse(bits, g, n_desc, mapping, use_bias, fold, weight_scale, t_src, t_dst, t_w):
+    """Decode genome ``g`` into row ``g`` of the scratch edge arrays; return #edges."""
+    mat = np.empty((N_NODES, N_NODES), np.float64)
+    _decode_one(bits, g, n_desc, mapping, use_bias, fold, weight_scale, mat)
+    c = 0
+    for t in range(HIDDEN0, BIAS):
+        for f in range(N_NODES):
+            if mat[f, t] != 0.0:
+                t_src[g, c] = f
+                t_dst[g, c] = t
+                t_w[g, c] = mat[f, t]
+                c += 1
+    return c
+
+
 @njit(cache=True, parallel=True)
+def _decode_all_parallel(bits, n_desc, mapping, use_bias, fold, weight_scale, t_src, t_dst, t_w,
+                         counts):
+    for g in prange(bits.shape[0]):
+        counts[g + 1] = _decode_sparse(bits, g, n_desc, mapping, use_bias, fold, weight_scale,
+                                       t_src, t_dst, t_w)
+
+
+@njit(cache=True)
+def _decode_all_serial(bits, n_desc, mapping, use_bias, fold, weight_scale, t_src, t_dst, t_w,
+                       counts):
+    for g in range(bits.shape[0]):
+        counts[g + 1] = _decode_sparse(bits, g, n_desc, mapping, use_bias, fold, weight_scale,
+                                       t_src, t_dst, t_w)
+
+
 def decode_population(bits, n_desc, mapping, use_bias, fold, weight_scale):
     """Decode genomes ``bits`` (G, L) into sparse edge lists.
 
     Returns ``(ptr, src, dst, w)``: edges of genome ``g`` are
     ``ptr[g]:ptr[g + 1]``, sorted by destination then source; zero-sum
-    entries are dropped.
+    entries (and duplicates, summed) are merged as ``matrix[from][to] += w``.
     """
     n = bits.shape[0]
+    k = max(n_desc, 1)
+    t_src = np.empty((n, k), np.int64)
+    t_dst = np.empty((n, k), np.int64)
+    t_w = np.empty((n, k), np.float64)
     counts = np.zeros(n + 1, np.int64)
-    t_src = np.empty((n, max(n_desc, 1)), np.int64)
-    t_dst = np.empty((n, max(n_desc, 1)), np.int64)
-    t_w = np.empty((n, max(n_desc, 1)), np.float64)
-    for g in prange(n):
-        mat = np.empty((N_NODES, N_NODES), np.float64)
-        _decode_one(bits, g, n_desc, mapping, use_bias, fold, weight_scale, mat)
-        c = 0
-        for t in range(HIDDEN0, BIAS):
-            for f in range(N_NODES):
-                if mat[f, t] != 0.0:
-                    t_src[g, c] = f
-                    t_dst[g, c] = t
-                    t_w[g, c] = mat[f, t]
-                    c += 1
-        counts[g + 1] = c
+    kernel = _decode_all_parallel if n >= PARALLEL_MIN else _decode_all_serial
+    kernel(bits, n_desc, mapping, use_bias, fold, weight_scale, t_src, t_dst, t_w, counts)
     ptr = np.cumsum(counts)
-    src = np.empty(ptr[-1], np.int64)
-    dst = np.empty(ptr[-1], np.int64)
-    w = np.empty(ptr[-1], np.float64)
-    for g in prange(n):
-        for j in range(counts[g + 1]):
-            src[ptr[g] + j] = t_src[g, j]
-            dst[ptr[g] + j] = t_dst[g, j]
-            w[ptr[g] + j] = t_w[g, j]
-    return ptr, src, dst, w
+    keep = np.arange(k)[None, :] < counts[1:, None]
+    return ptr, t_src[keep], t_dst[keep], t_w[keep]
 
 
 @njit(cache=True, inline="always")
@@ -203,6 +221,69 @@ def choose_action(vals, random_ties, rng, b) -> int:
 CACHE_BITS = 7
 
 
+@njit(cache=True)
+def episode_world(
+    b, net_of, world_rng, ptr, src, dst, w, act, random_ties, h, wd, n_prey, sensor_range,
+    prey_range, max_cycles, random_order, w_adj, w_eat, end_on_capture, frozen,
+    robot_reward, team_reward, captured_steps, capture_events, first_capture,
+):
+    """Play world ``b``'s whole episode (see :func:`run_episodes`)."""
+    n = net_of.shape[1]
+    rng = world_rng[b : b + 1].copy()
+    grid = np.zeros((1, h, wd), np.int8)
+    pred = np.zeros((1, n, 2), np.int64)
+    prey = np.zeros((1, n_prey, 2), np.int64)
+    t = np.zeros(1, np.int64)
+    enc = np.zeros((1, n_prey), np.bool_)
+    tr = np.zeros(1, np.float64)
+    cs = np.zeros(1, np.int64)
+    ce = np.zeros(1, np.int64)
+    fc = np.full(1, -1, np.int64)
+    rew = np.zeros((1, n), np.float64)
+    adj = np.zeros((1, n), np.bool_)
+    order = np.empty(n, np.int64)
+    seen = np.empty((4 * prey_range, 2), np.int64)
+    cells = np.empty(h * wd, np.int64)
+    actions = np.zeros(n, np.int64)
+    vals = np.zeros(N_NODES, np.float64)
+    shared = True
+    for i in range(1, n):
+        if net_of[b, i] != net_of[b, 0]:
+            shared = False
+    cache_key = np.full(1 << CACHE_BITS, -1, np.int64)
+    cache_mask = np.zeros(1 << CACHE_BITS, np.int64)
+    G.place_world(0, grid, pred, prey, rng, cells)
+    G.update_encircled(0, grid, prey, enc)
+    for _ in range(max_cycles):
+        for i in range(n):
+            if frozen[b, i]:
+                actions[i] = 0
+                continue
+            code = G.sense_code(grid, 0, pred[0, i, 0], pred[0, i, 1], sensor_range)
+            if shared:
+                slot = (code * 0x9E3779B1) >> 9 & ((1 << CACHE_BITS) - 1)
+                if cache_key[slot] != code:
+                    forward(code, net_of[b, i], ptr, src, dst, w, act, vals)
+                    cache_key[slot] = code
+                    cache_mask[slot] = output_mask(vals)
+                actions[i] = pick(cache_mask[slot], random_ties, rng, 0)
+            else:
+                forward(code, net_of[b, i], ptr, src, dst, w, act, vals)
+                actions[i] = choose_action(vals, random_ties, rng, 0)
+        n_enc = G.step_world(
+            0, actions, grid, pred, prey, rng, t, enc, tr, cs, ce, fc, rew, adj,
+            random_order, prey_range, w_adj, w_eat, order, seen,
+        )
+        for i in range(n):
+            robot_reward[b, i] += rew[0, i]
+        if end_on_capture and n_enc > 0:
+            break
+    team_reward[b] = tr[0]
+    captured_steps[b] = cs[0]
+    capture_events[b] = ce[0]
+    first_capture[b] = fc[0]
+
+
 @njit(cache=True, parallel=True)
 def run_episodes(
     net_of, world_rng, ptr, src, dst, w, act, random_ties, h, wd, n_prey, sensor_range,
@@ -221,61 +302,28 @@ def run_episodes(
     direct-mapped cache from sensor code to the outputs' tie mask; the random
     tie draw still happens per decision, so the cache changes no result.
     """
-    n_worlds, n = net_of.shape
-    for b in prange(n_worlds):
-        rng = world_rng[b : b + 1].copy()
-        grid = np.zeros((1, h, wd), np.int8)
-        pred = np.zeros((1, n, 2), np.int64)
-        prey = np.zeros((1, n_prey, 2), np.int64)
-        t = np.zeros(1, np.int64)
-        enc = np.zeros((1, n_prey), np.bool_)
-        tr = np.zeros(1, np.float64)
-        cs = np.zeros(1, np.int64)
-        ce = np.zeros(1, np.int64)
-        fc = np.full(1, -1, np.int64)
-        rew = np.zeros((1, n), np.float64)
-        adj = np.zeros((1, n), np.bool_)
-        order = np.empty(n, np.int64)
-        seen = np.empty((4 * prey_range, 2), np.int64)
-        cells = np.empty(h * wd, np.int64)
-        actions = np.zeros(n, np.int64)
-        vals = np.zeros(N_NODES, np.float64)
-        shared = True
-        for i in range(1, n):
-            if net_of[b, i] != net_of[b, 0]:
-                shared = False
-        cache_key = np.full(1 << CACHE_BITS, -1, np.int64)
-        cache_mask = np.zeros(1 << CACHE_BITS, np.int64)
-        G.place_world(0, grid, pred, prey, rng, cells)
-        G.update_encircled(0, grid, prey, enc)
-        for _ in range(max_cycles):
-            for i in range(n):
-                if frozen[b, i]:
-                    actions[i] = 0
-                    continue
-                code = G.sense_code(grid, 0, pred[0, i, 0], pred[0, i, 1], sensor_range)
-                if shared:
-                    slot = (code * 0x9E3779B1) >> 9 & ((1 << CACHE_BITS) - 1)
-                    if cache_key[slot] != code:
-                        forward(code, net_of[b, i], ptr, src, dst, w, act, vals)
-                        cache_key[slot] = code
-                        cache_mask[slot] = output_mask(vals)
-                    actions[i] = pick(cache_mask[slot], random_ties, rng, 0)
-                else:
-                    forward(code, net_of[b, i], ptr, src, dst, w, act, vals)
-                    actions[i] = choose_action(vals, random_ties, rng, 0)
-            n_enc = G.step_world(
-                0, actions, grid, pred, prey, rng, t, enc, tr, cs, ce, fc, rew, adj,
-                random_order, prey_range, w_adj, w_eat, order, seen,
-            )
-            for i in range(n):
-                robot_reward[b, i] += rew[0, i]
-            if end_on_capture and n_enc > 0:
-                break
-        team_reward[b] = tr[0]
-        captured_steps[b] = cs[0]
-        capture_events[b] = ce[0]
-        first_capture[b] = fc[0]
+    # Worlds are independent (own generator each): any thread count, same result.
+    for b in prange(net_of.shape[0]):
+        episode_world(
+            b, net_of, world_rng, ptr, src, dst, w, act, random_ties, h, wd, n_prey,
+            sensor_range, prey_range, max_cycles, random_order, w_adj, w_eat, end_on_capture,
+            frozen, robot_reward, team_reward, captured_steps, capture_events, first_capture,
+        )
+
+
+@njit(cache=True)
+def run_episodes_serial(
+    net_of, world_rng, ptr, src, dst, w, act, random_ties, h, wd, n_prey, sensor_range,
+    prey_range, max_cycles, random_order, w_adj, w_eat, end_on_capture, frozen,
+    robot_reward, team_reward, captured_steps, capture_events, first_capture,
+):
+    """:func:`run_episodes` on the calling thread (small batches: no thread team)."""
+    for b in range(net_of.shape[0]):
+        episode_world(
+            b, net_of, world_rng, ptr, src, dst, w, act, random_ties, h, wd, n_prey,
+            sensor_range, prey_range, max_cycles, random_order, w_adj, w_eat, end_on_capture,
+            frozen, robot_reward, team_reward, captured_steps, capture_events, first_capture,
+        )
 
 
 # -- genetic operators ----------------------------------------------------------
@@ -378,37 +426,86 @@ def roulette(fitness, r, rng) -> int:
     return p - 1
 
 
+@njit(cache=True)
+def _total_generation_run(r, pop, fitness, rng, cp, mp, at_descriptor, unit_descriptor):
+    p, length = pop.shape[1], pop.shape[2]
+    new = np.empty((p, length), np.uint8)
+    best = 0
+    for i in range(1, p):
+        if fitness[r, i] > fitness[r, best]:
+            best = i
+    new[0] = pop[r, best]
+    c1 = np.empty(length, np.uint8)
+    c2 = np.empty(length, np.uint8)
+    k = 1
+    while k < p:
+        i1 = roulette(fitness, r, rng)
+        i2 = roulette(fitness, r, rng)
+        breed(pop, rng, r, i1, i2, cp, mp, at_descriptor, unit_descriptor, c1, c2)
+        new[k] = c1
+        k += 1
+        if k < p:
+            new[k] = c2
+            k += 1
+    pop[r] = new
+
+
 @njit(cache=True, parallel=True)
+def _total_generation_parallel(pop, fitness, rng, cp, mp, at_descriptor, unit_descriptor):
+    for r in prange(pop.shape[0]):
+        _total_generation_run(r, pop, fitness, rng, cp, mp, at_descriptor, unit_descriptor)
+
+
+@njit(cache=True)
+def _total_generation_serial(pop, fitness, rng, cp, mp, at_descriptor, unit_descriptor):
+    for r in range(pop.shape[0]):
+        _total_generation_run(r, pop, fitness, rng, cp, mp, at_descriptor, unit_descriptor)
+
+
 def total_generation(pop, fitness, rng, cp, mp, at_descriptor, unit_descriptor):
     """Total competition: elitism + roulette pairs, for every run; in place.
 
     The best genome (ties: lowest index) goes to slot 0 unchanged; the other
     slots are filled by children of roulette-chosen parent pairs.
     """
-    n_runs, p, length = pop.shape
-    for r in prange(n_runs):
-        new = np.empty((p, length), np.uint8)
-        best = 0
-        for i in range(1, p):
-            if fitness[r, i] > fitness[r, best]:
-                best = i
-        new[0] = pop[r, best]
-        c1 = np.empty(length, np.uint8)
-        c2 = np.empty(length, np.uint8)
-        k = 1
-        while k < p:
-            i1 = roulette(fitness, r, rng)
-            i2 = roulette(fitness, r, rng)
-            breed(pop, rng, r, i1, i2, cp, mp, at_descriptor, unit_descriptor, c1, c2)
-            new[k] = c1
-            k += 1
-            if k < p:
-                new[k] = c2
-                k += 1
-        pop[r] = new
+    serial = pop.shape[0] < PARALLEL_MIN
+    kernel = _total_generation_serial if serial else _total_generation_parallel
+    kernel(pop, fitness, rng, cp, mp, at_descriptor, unit_descriptor)
+
+
+@njit(cache=True)
+def _tournament_replace_run(r, pop, groups, fitness, rng, cp, mp, at_descriptor, unit_descriptor, out):
+    p, length = pop.shape[1], pop.shape[2]
+    sel = np.empty(4, np.int64)
+    for gi in range(4):
+        k = 0
+        for j in range(1, 4):
+            better = fitness[r, gi, j] > fitness[r, gi, k]
+            worse = fitness[r, gi, j] < fitness[r, gi, k]
+            if (gi < 2 and better) or (gi >= 2 and worse):
+                k = j
+        sel[gi] = groups[r, gi, k]
+    c1 = np.empty(length, np.uint8)
+    c2 = np.empty(length, np.uint8)
+    breed(pop, rng, r, sel[0], sel[1], cp, mp, at_descriptor, unit_descriptor, c1, c2)
+    pop[r, sel[2]] = c1
+    pop[r, sel[3]] = c2
+    for k in range(4):
+        out[r, k] = sel[k]
 
 
 @njit(cache=True, parallel=True)
+def _tournament_replace_parallel(pop, groups, fitness, rng, cp, mp, at_descriptor, unit_descriptor, out):
+    for r in prange(pop.shape[0]):
+        _tournament_replace_run(r, pop, groups, fitness, rng, cp, mp, at_descriptor, unit_descriptor, out)
+
+
+@njit(cache=True)
+def _tournament_replace_serial(pop, groups, fitness, rng, cp, mp, at_descriptor, unit_descriptor, out):
+    for r in range(pop.shape[0]):
+        _tournament_replace_run(r, pop, groups, fitness, rng, cp, mp, at_descriptor, unit_descriptor, out)
+
+
 def tournament_replace(pop, groups, fitness, rng, cp, mp, at_descriptor, unit_descriptor, out):
     """Steady-state tournament for every run; in place.
 
@@ -417,24 +514,9 @@ def tournament_replace(pop, groups, fitness, rng, cp, mp, at_descriptor, unit_de
     their two children. ``out[r]`` receives (parent1, parent2, loser1, loser2).
     Ties go to the earliest member of a group.
     """
-    n_runs, p, length = pop.shape
-    for r in prange(n_runs):
-        sel = np.empty(4, np.int64)
-        for gi in range(4):
-            k = 0
-            for j in range(1, 4):
-                better = fitness[r, gi, j] > fitness[r, gi, k]
-                worse = fitness[r, gi, j] < fitness[r, gi, k]
-                if (gi < 2 and better) or (gi >= 2 and worse):
-                    k = j
-            sel[gi] = groups[r, gi, k]
-        c1 = np.empty(length, np.uint8)
-        c2 = np.empty(length, np.uint8)
-        breed(pop, rng, r, sel[0], sel[1], cp, mp, at_descriptor, unit_descriptor, c1, c2)
-        pop[r, sel[2]] = c1
-        pop[r, sel[3]] = c2
-        for k in range(4):
-            out[r, k] = sel[k]
+    serial = pop.shape[0] < PARALLEL_MIN
+    kernel = _tournament_replace_serial if serial else _tournament_replace_parallel
+    kernel(pop, groups, fitness, rng, cp, mp, at_descriptor, unit_descriptor, out)
 
 
 @njit(cache=True)

@@ -66,7 +66,8 @@ def play(
         capture_events=np.zeros(n_worlds, np.int64),
         first_capture=np.zeros(n_worlds, np.int64),
     )
-    K.run_episodes(
+    kernel = K.run_episodes if n_worlds >= K.PARALLEL_MIN else K.run_episodes_serial
+    kernel(
         np.ascontiguousarray(net_of, np.int64), np.ascontiguousarray(world_rng, np.uint64),
         nets.ptr, nets.src, nets.dst, nets.w,
         _act_code(spec), spec.ties == "random", h, w, env.n_prey, env.sensor_range,
@@ -158,7 +159,7 @@ class Evaluator:
         e = self.episodes
         if self.evaluation == "class":
             k = asked.shape[1]
-            genomes = np.take_along_axis(population, asked[:, :, None], axis=1)
+            genomes = population[np.arange(n_runs)[:, None], asked]
             nets = decode(genomes, self.spec, self.fold)
             net_of = np.repeat(np.arange(n_runs * k), e)[:, None].repeat(n, axis=1)
             rng = self.world_seeds(episode_seed, k).reshape(-1)
