@@ -1,0 +1,122 @@
+"""Where chunks run: in this process, in a local process pool, or as Ray tasks.
+
+Every executor runs the same :func:`~evolution.experiments.chunk.run_chunk` and
+hands each result back to the driver (``on_done``), which writes the chunk
+file; runs depend only on their seeds, so all executors give identical files.
+
+- ``local``, ``workers=1``: chunks one after another in this process.
+- ``local``, ``workers=N``: a pool of N spawned processes (spawn, not fork:
+  numba's thread pool is not fork-safe). Each worker uses ``threads`` numba
+  threads (default 1: on a busy machine one process per core beats threads).
+- ``ray``: ``ray.init(address=...)`` (a local instance when no address is
+  given, with ``workers`` CPUs), one ``ray.remote`` task per chunk.
+
+Progress comes back through a queue as run-generations done.
+"""
+
+from __future__ import annotations
+
+import queue as queue_mod
+import time
+from collections.abc import Callable
+from typing import Any
+
+from evolution.experiments.chunk import ChunkTask, run_chunk
+
+EXECUTORS = ("local", "ray")
+Done = Callable[[ChunkTask, dict[str, Any]], None]
+Progress = Callable[[int], None]
+
+
+def _queued_chunk(task: ChunkTask, q: Any) -> dict[str, Any]:
+    return run_chunk(task, (lambda n: q.put(n)) if q is not None else None)
+
+
+def _drain(q: Any, progress: Progress | None) -> None:
+    while True:
+        try:
+            n = q.get_nowait()
+        except queue_mod.Empty:
+            return
+        except Exception:  # noqa: BLE001 - a Ray queue raises its own Empty
+            return
+        if progress:
+            progress(int(n))
+
+
+def run_local(tasks: list[ChunkTask], on_done: Done, workers: int = 1,
+              progress: Progress | None = None) -> None:
+    """Run ``tasks`` here (workers=1) or in a spawned process pool."""
+    if workers <= 1 or len(tasks) <= 1:
+        for t in tasks:
+            on_done(t, run_chunk(t, progress))
+        return
+    import multiprocessing as mp
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    ctx = mp.get_context("spawn")
+    with ctx.Manager() as manager:
+        q = manager.Queue()
+        pool = ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=ctx)
+        try:
+            futures = {pool.submit(_queued_chunk, t, q): t for t in tasks}
+            pending = set(futures)
+            while pending:
+                done, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
+                _drain(q, progress)
+                for f in done:
+                    on_done(futures[f], f.result())
+            _drain(q, progress)
+        except BaseException:
+            pool.shutdown(wait=False, cancel_futures=True)
+            for p in list(getattr(pool, "_processes", {}).values()):
+                p.terminate()
+            raise
+        pool.shutdown(wait=True)
+
+
+def run_ray(tasks: list[ChunkTask], on_done: Done, workers: int = 1,
+            progress: Progress | None = None, address: str | None = None) -> None:
+    """Run ``tasks`` as Ray tasks (``ray.init(address)`` or a local instance)."""
+    try:
+        import ray
+        from ray.util.queue import Queue
+    except ImportError:
+        raise ValueError("--executor ray needs Ray: pip install 'pursuit-toolkit[distributed]'"
+                         ) from None
+    started = False
+    if not ray.is_initialized():
+        if address:
+            ray.init(address=address, log_to_driver=False)
+        else:
+            ray.init(num_cpus=max(1, workers), include_dashboard=False, log_to_driver=False)
+        started = True
+    try:
+        q = Queue()
+        remote = ray.remote(num_cpus=1, max_retries=2)(_queued_chunk)
+        refs = {remote.remote(t, q): t for t in tasks}
+        pending = list(refs)
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1, timeout=0.5)
+            _drain(q, progress)
+            for ref in done:
+                on_done(refs[ref], ray.get(ref))
+        time.sleep(0.1)
+        _drain(q, progress)
+        q.shutdown()
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def run(tasks: list[ChunkTask], on_done: Done, executor: str = "local", workers: int = 1,
+        progress: Progress | None = None, address: str | None = None) -> None:
+    """Dispatch to :func:`run_local` or :func:`run_ray`."""
+    if executor == "local":
+        if address:
+            raise ValueError("--ray-address needs --executor ray")
+        run_local(tasks, on_done, workers, progress)
+    elif executor == "ray":
+        run_ray(tasks, on_done, workers, progress, address)
+    else:
+        raise ValueError(f"executor must be one of {EXECUTORS}, got {executor!r}")

@@ -1,0 +1,123 @@
+"""Replay evolved teams step by step and keep the trajectories.
+
+``evolution.evaluate.play`` runs whole episodes in one fused kernel and returns
+only their metrics. The behaviour-stage analysis needs every position at every
+step, so this module drives :class:`pursuit_env.core.BatchedPursuit` itself,
+with the same compiled network pass (``evolution._kernels.forward`` and
+``choose_action``) and the same per-world random draws in the same order as
+``play``. A replay is therefore the very episode ``play`` scores for the same
+world generator: same placement, same ties, same move orders, same reward.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit, prange
+
+from evolution import _kernels as K
+from evolution.network import ACTIVATIONS, NetworkSpec, decode
+from pursuit_env import _kernels as PK
+from pursuit_env.config import PursuitConfig
+from pursuit_env.core import BatchedPursuit
+
+
+@dataclass
+class Trajectories:
+    """B recorded episodes of T steps.
+
+    Attributes:
+        predators: (B, T + 1, N, 2) cells; index 0 is the placement.
+        prey: (B, T + 1, M, 2) cells.
+        encircled: (B, T + 1, M) bool, each prey's status after each step.
+        actions: (B, T, N) chosen actions.
+        team_reward: (B,) the episode's summed reward.
+        shape: the grid ``(H, W)``.
+    """
+
+    predators: np.ndarray
+    prey: np.ndarray
+    encircled: np.ndarray
+    actions: np.ndarray
+    team_reward: np.ndarray
+    shape: tuple[int, int]
+
+    @property
+    def n_episodes(self) -> int:
+        """Number of episodes B."""
+        return int(self.predators.shape[0])
+
+
+@njit(cache=True, parallel=True)
+def _team_actions(grid, pred, net_of, ptr, src, dst, w, act, random_ties, rng,  # noqa: ANN001
+                  sensor_range, frozen, actions):  # noqa: ANN001, ANN202
+    n_worlds, n = net_of.shape
+    for b in prange(n_worlds):
+        vals = np.zeros(K.N_NODES, np.float64)
+        for i in range(n):
+            if frozen[b, i]:
+                actions[b, i] = 0
+                continue
+            code = PK.sense_code(grid, b, pred[b, i, 0], pred[b, i, 1], sensor_range)
+            K.forward(code, net_of[b, i], ptr, src, dst, w, act, vals)
+            actions[b, i] = K.choose_action(vals, random_ties, rng, b)
+
+
+def replay(teams: np.ndarray, net_of: np.ndarray, world_rng: np.ndarray, env: PursuitConfig,
+           spec: NetworkSpec, frozen: np.ndarray | None = None) -> Trajectories:
+    """Play and record one episode per world.
+
+    Args:
+        teams: (G, L) genomes.
+        net_of: (B, N) which genome drives robot ``i`` of world ``b``.
+        world_rng: (B,) world generator states (``pursuit_env._kernels.seed_worlds``),
+            exactly as for ``evolution.evaluate.play``.
+        env, spec: the game and the network rules.
+        frozen: (B, N) robots that always EAT.
+    """
+    net_of = np.ascontiguousarray(net_of, np.int64)
+    b, n = net_of.shape
+    if n != env.n_predators:
+        raise ValueError(f"net_of has {n} robots per world, the game has {env.n_predators}")
+    if frozen is None:
+        frozen = np.zeros((b, n), np.bool_)
+    nets = decode(np.asarray(teams, np.uint8), spec, env.observation == "paper32")
+    core = BatchedPursuit(env)
+    state = core._fresh(np.array(world_rng, np.uint64).copy(), None, None)
+    t_max, m = env.max_cycles, env.n_prey
+    pred = np.empty((b, t_max + 1, n, 2), np.int64)
+    prey = np.empty((b, t_max + 1, m, 2), np.int64)
+    enc = np.empty((b, t_max + 1, m), np.bool_)
+    acts = np.empty((b, t_max, n), np.int64)
+    pred[:, 0], prey[:, 0], enc[:, 0] = state.predators, state.prey, state.encircled
+    a = np.zeros((b, n), np.int64)
+    for t in range(t_max):
+        _team_actions(state.grid, state.predators, net_of, nets.ptr, nets.src, nets.dst, nets.w,
+                      ACTIVATIONS[spec.activation], spec.ties == "random", state.rng,
+                      env.sensor_range, frozen, a)
+        acts[:, t] = a
+        core.step(state, a, inplace=True, validate=False)
+        pred[:, t + 1], prey[:, t + 1], enc[:, t + 1] = state.predators, state.prey, state.encircled
+    return Trajectories(pred, prey, enc, acts, state.team_reward.copy(), env.shape)
+
+
+def replay_teams(teams: np.ndarray, episodes: int, seed: int, env: PursuitConfig,
+                 spec: NetworkSpec) -> Trajectories:
+    """``episodes`` episodes of each team, teams given as (K, T, L) genomes.
+
+    A team of one genome (class evaluation) drives all robots; a team of N
+    genomes puts genome ``i`` on robot ``i``. Episode ``e`` of every team uses
+    world ``e`` of ``seed``. Episodes are ordered team-major: (K * episodes).
+    """
+    teams = np.asarray(teams, np.uint8)
+    k, size, bits = teams.shape
+    n = env.n_predators
+    if size not in (1, n):
+        raise ValueError(f"a team holds 1 or {n} genomes, got {size}")
+    flat = teams.reshape(k * size, bits)
+    base = np.arange(k)[:, None, None] * size
+    per_robot = np.zeros((1, 1, n), np.int64) if size == 1 else np.arange(n)[None, None, :]
+    net_of = np.broadcast_to(base + per_robot, (k, episodes, n)).reshape(-1, n)
+    rng = np.tile(PK.seed_worlds(int(seed), episodes, 0), k)
+    return replay(flat, net_of, rng, env, spec)
