@@ -1,0 +1,346 @@
+"""Stable-Baselines3 agents (PPO, DQN) with one policy shared by all predators.
+
+Every predator of every world is one slot of a vector env (see
+:mod:`baselines.vec_env`), so a single network is trained on all predators'
+experience and drives all of them at evaluation time.
+
+- :func:`train` -- train PPO or DQN, save ``model.zip`` and a ``model.json``
+  sidecar (algorithm, game config, hyper-parameters, training cost).
+- :func:`load_policy` -- a saved model as a :data:`~pursuit_env.evaluate.TeamPolicy`.
+
+Threads (:func:`limit_threads`). torch runs on one thread per process, the
+fastest setting on this project's 2-core machine for these small networks.
+numba's parallel kernels are also held to one thread while a model trains or
+plays: numba's ``omp`` threading layer and torch share one OpenMP runtime, and
+their two thread pools spin against each other on 2 cores. Measured here
+(PPO, 320 slots): torch 1 + numba 2 threads: ~1,700 agent-steps/s; torch 1 +
+numba 1: ~50,000.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from stable_baselines3 import DQN, PPO
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+from stable_baselines3.common.vec_env import VecMonitor
+
+from baselines.vec_env import VEC_ROUTES, make_vec_env
+from pursuit_env.config import PursuitConfig
+from pursuit_env.core import WorldState
+from pursuit_env.evaluate import TeamPolicy
+
+ALGOS = ("ppo", "dqn")
+_CLASSES = {"ppo": PPO, "dqn": DQN}
+
+#: Default hyper-parameters (``n_worlds`` is the number of parallel worlds).
+DEFAULTS: dict[str, dict[str, Any]] = {
+    "ppo": {
+        "n_worlds": 16,          # 16 x 20 = 320 slots
+        "n_steps": 40,           # two 20-step episodes per rollout: 12,800 samples
+        "batch_size": 1280,
+        "n_epochs": 4,
+        "learning_rate": 3e-4,
+        "gamma": 0.95,
+        "gae_lambda": 0.95,
+        "ent_coef": 0.01,
+        "net_arch": [64, 64],
+    },
+    "dqn": {
+        "n_worlds": 4,           # 4 x 20 = 80 slots
+        "buffer_size": 200_000,
+        "learning_starts": 4_000,
+        "batch_size": 256,
+        "train_freq": 1,         # one gradient step per vector step (80 transitions)
+        "gradient_steps": 1,
+        "target_update_interval": 8_000,
+        "exploration_fraction": 0.3,
+        "exploration_final_eps": 0.05,
+        "learning_rate": 5e-4,
+        "gamma": 0.95,
+        "net_arch": [64, 64],
+    },
+}
+
+
+def limit_threads(torch_threads: int = 1, numba_threads: int | None = 1) -> None:
+    """One torch thread per process; numba's parallel kernels on ``numba_threads``.
+
+    See the module docstring for why numba is limited too (``None`` leaves it).
+    """
+    import torch
+
+    if numba_threads is not None:
+        import numba
+
+        numba.set_num_threads(max(1, min(numba_threads, numba.config.NUMBA_NUM_THREADS)))
+    torch.set_num_threads(torch_threads)
+
+
+def _check_algo(algo: str) -> str:
+    if algo not in ALGOS:
+        raise ValueError(f"algorithm must be one of {ALGOS}, got {algo!r}")
+    return algo
+
+
+class TqdmCallback(BaseCallback):
+    """A tqdm progress bar over agent-steps (SB3's own needs ``rich``)."""
+
+    def __init__(self, total: int, disable: bool = False) -> None:
+        super().__init__()
+        self.total = total
+        self.disable = disable
+        self._bar: Any = None
+
+    def _on_training_start(self) -> None:
+        from tqdm.auto import tqdm
+
+        self._bar = tqdm(total=self.total, unit="step", unit_scale=True, disable=self.disable,
+                         desc="training")
+
+    def _on_step(self) -> bool:
+        self._bar.update(self.training_env.num_envs)
+        return True
+
+    def _on_training_end(self) -> None:
+        self._bar.close()
+
+
+class TeamMetricsCallback(BaseCallback):
+    """Log the team's episode metrics (``pursuit/*``) to TensorBoard.
+
+    Reads ``team_reward``, ``captured_steps`` and ``capture_events`` from the
+    infos of ending episodes; slots are world-major, so only slot ``b * N``
+    (predator 0 of each world) is counted, once per world-episode.
+    """
+
+    def __init__(self, n_predators: int) -> None:
+        super().__init__()
+        self.n = n_predators
+        self._buf: dict[str, list[float]] = {"team_reward": [], "captured_steps": [],
+                                             "capture_events": [], "captured": []}
+
+    def _on_step(self) -> bool:
+        dones = self.locals.get("dones")
+        if dones is None or not np.any(dones):
+            return True
+        infos = self.locals["infos"]
+        for k in np.flatnonzero(dones):
+            if k % self.n or "team_reward" not in infos[k]:
+                continue
+            info = infos[k]
+            for key in ("team_reward", "captured_steps", "capture_events"):
+                self._buf[key].append(float(info[key]))
+            self._buf["captured"].append(float(info["captured_steps"] > 0))
+        return True
+
+    def _flush(self) -> None:
+        if self._buf["team_reward"]:
+            for key, vals in self._buf.items():
+                self.logger.record(f"pursuit/{key}", float(np.mean(vals)))
+            self._buf = {k: [] for k in self._buf}
+
+    def _on_rollout_end(self) -> None:
+        self._flush()
+
+
+def _model_kwargs(algo: str, hp: dict[str, Any]) -> dict[str, Any]:
+    kw = {k: v for k, v in hp.items() if k not in ("n_worlds", "net_arch")}
+    kw["policy_kwargs"] = {"net_arch": list(hp["net_arch"])}
+    return kw
+
+
+def train(
+    algo: str,
+    timesteps: int,
+    seed: int = 0,
+    out: str | os.PathLike = "runs/baseline",
+    vec: str = "native",
+    config: PursuitConfig | None = None,
+    progress: bool = True,
+    tensorboard: bool = True,
+    reward: str = "own",
+    **overrides: Any,
+) -> dict[str, Any]:
+    """Train ``algo`` ("ppo" or "dqn") for ``timesteps`` agent-steps; save it in ``out``.
+
+    Writes ``out/model.zip``, ``out/model.json`` (the sidecar that
+    :func:`load_policy` reads) and TensorBoard logs under ``out/tb``.
+    ``overrides`` replace entries of :data:`DEFAULTS` (``n_worlds`` too).
+    ``reward="team"`` trains on each world's mean reward (native route only).
+    Agent-steps are SB3's ``num_timesteps``: one per predator per step;
+    ``env_steps`` in the sidecar counts world steps (agent-steps / N).
+    Returns the sidecar's content.
+    """
+    algo = _check_algo(algo)
+    if isinstance(timesteps, bool) or not isinstance(timesteps, int) or timesteps < 1:
+        raise ValueError(f"timesteps must be an integer >= 1, got {timesteps!r}")
+    if vec not in VEC_ROUTES:
+        raise ValueError(f"vec must be one of {VEC_ROUTES}, got {vec!r}")
+    unknown = sorted(set(overrides) - set(DEFAULTS[algo]))
+    if unknown:
+        raise ValueError(f"unknown {algo} option(s) {unknown}; allowed: {sorted(DEFAULTS[algo])}")
+    cfg = config or PursuitConfig()
+    hp = {**DEFAULTS[algo], **overrides}
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    limit_threads()
+    env = VecMonitor(make_vec_env(vec, int(hp["n_worlds"]), cfg, seed, reward=reward))
+    model = _CLASSES[algo](
+        "MlpPolicy", env, seed=seed, device="cpu", verbose=0,
+        tensorboard_log=str(out / "tb") if tensorboard else None, **_model_kwargs(algo, hp),
+    )
+    callbacks = CallbackList([TqdmCallback(timesteps, disable=not progress),
+                              TeamMetricsCallback(cfg.n_predators)])
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=timesteps, callback=callbacks, tb_log_name=algo)
+    wall = time.perf_counter() - t0
+    model_path = out / "model.zip"
+    model.save(model_path)
+    import stable_baselines3
+
+    meta = {
+        "algo": algo,
+        "config": cfg.to_dict(),
+        "timesteps": timesteps,
+        "agent_steps": int(model.num_timesteps),
+        "env_steps": int(model.num_timesteps) // cfg.n_predators,
+        "wall_seconds": round(wall, 3),
+        "seed": seed,
+        "vec": vec,
+        "reward": reward,
+        "hyperparameters": hp,
+        "stable_baselines3": stable_baselines3.__version__,
+    }
+    sidecar_path(model_path).write_text(json.dumps(meta, indent=2) + "\n")
+    env.close()
+    return meta
+
+
+def sidecar_path(model_path: str | os.PathLike) -> Path:
+    """``model.zip`` -> ``model.json``."""
+    p = Path(model_path)
+    return p.with_suffix(".json")
+
+
+def resolve_model_path(path: str | os.PathLike) -> Path:
+    """A ``.zip`` file, or a training ``--out`` directory holding ``model.zip``."""
+    p = Path(path)
+    if p.is_dir():
+        p = p / "model.zip"
+    if not p.exists():
+        raise FileNotFoundError(f"no saved model at {p}")
+    return p
+
+
+def read_sidecar(path: str | os.PathLike) -> dict[str, Any]:
+    """The sidecar of a saved model (``{}`` if there is none)."""
+    sc = sidecar_path(resolve_model_path(path))
+    if not sc.exists():
+        return {}
+    try:
+        return json.loads(sc.read_text())
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{sc} is not valid JSON: {exc}") from None
+
+
+def load_model(path: str | os.PathLike) -> tuple[Any, dict[str, Any]]:
+    """Load a saved SB3 model; PPO vs DQN comes from the sidecar (else tried in turn)."""
+    p = resolve_model_path(path)
+    meta = read_sidecar(p)
+    limit_threads()
+    if "algo" in meta:
+        return _CLASSES[_check_algo(meta["algo"])].load(p, device="cpu"), meta
+    errors = []
+    for algo, cls in _CLASSES.items():
+        try:
+            return cls.load(p, device="cpu"), {"algo": algo}
+        except Exception as exc:  # noqa: BLE001 - try the next algorithm
+            errors.append(f"{algo}: {exc}")
+    raise ValueError(f"{p} is not a saved PPO or DQN model ({'; '.join(errors)})")
+
+
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_M1 = np.uint64(0xBF58476D1CE4E5B9)
+_M2 = np.uint64(0x94D049BB133111EB)
+
+
+def _mix64(z: np.ndarray) -> np.ndarray:
+    """SplitMix64's finaliser on a uint64 array (wrapping arithmetic)."""
+    z = (z ^ (z >> np.uint64(30))) * _M1
+    z = (z ^ (z >> np.uint64(27))) * _M2
+    return z ^ (z >> np.uint64(31))
+
+
+def _uniforms(state: WorldState | None, n_worlds: int, n: int, seed: int,
+              fallback: np.random.Generator) -> np.ndarray:
+    """(B, N) uniforms keyed on each world's generator state and clock (batch-size free)."""
+    if state is None:
+        return fallback.random((n_worlds, n))
+    with np.errstate(over="ignore"):
+        key = _mix64(state.rng ^ _mix64(state.t.astype(np.uint64) * _GOLDEN + np.uint64(seed % 2**63)))
+        z = _mix64(key[:, None] + np.arange(1, n + 1, dtype=np.uint64)[None, :] * _GOLDEN)
+    return (z >> np.uint64(11)).astype(np.float64) / float(2**53)
+
+
+def load_policy(path: str, config: PursuitConfig, deterministic: bool = True,
+                seed: int = 0) -> TeamPolicy:
+    """A saved SB3 model as a team policy: the shared network drives every predator.
+
+    ``deterministic=True`` takes the best action (PPO: the most likely one;
+    DQN: the largest Q-value). ``False`` samples PPO's action distribution
+    with uniforms keyed on each world's generator (so the result does not
+    depend on the batch size); DQN is always greedy. Raises ValueError if the
+    model's observation size does not match ``config``.
+    """
+    import torch
+
+    model, meta = load_model(path)
+    dim = int(np.prod(model.observation_space.shape))
+    if dim != config.obs_dim:
+        raise ValueError(f"model {path} takes {dim} inputs but the game gives {config.obs_dim} "
+                         f"(observation={config.observation!r}, sensor_range={config.sensor_range})")
+    algo = meta.get("algo", "ppo")
+    policy = model.policy
+    policy.set_training_mode(False)
+    fallback = np.random.default_rng(seed)
+
+    def sb3_team(obs: np.ndarray, state: WorldState | None) -> np.ndarray:
+        obs = np.asarray(obs, dtype=np.float32)
+        b, n = obs.shape[:2]
+        x = torch.as_tensor(obs.reshape(b * n, -1))
+        with torch.no_grad():
+            if algo == "dqn":
+                act = policy.q_net(x).argmax(dim=1).numpy()
+            elif deterministic:
+                act = policy.get_distribution(x).distribution.probs.argmax(dim=1).numpy()
+            else:
+                probs = policy.get_distribution(x).distribution.probs.numpy().astype(np.float64)
+                u = _uniforms(state, b, n, seed, fallback).reshape(-1, 1)
+                cdf = np.cumsum(probs, axis=1)
+                act = np.minimum((cdf < u * cdf[:, -1:]).sum(axis=1), probs.shape[1] - 1)
+        return act.reshape(b, n).astype(np.int64)
+
+    sb3_team.meta = meta  # type: ignore[attr-defined]
+    return sb3_team
+
+
+def training_cost(path: str | os.PathLike) -> dict[str, Any]:
+    """``{"env_steps", "agent_steps", "wall_seconds"}`` of a saved model, from its sidecar."""
+    meta = read_sidecar(path)
+    return {k: meta[k] for k in ("env_steps", "agent_steps", "wall_seconds") if k in meta}
+
+
+def config_of(path: str | os.PathLike) -> PursuitConfig | None:
+    """The game config a model was trained on (from its sidecar), if recorded."""
+    meta = read_sidecar(path)
+    return PursuitConfig.from_dict(meta["config"]) if "config" in meta else None
+
+
+__all__ = ["ALGOS", "DEFAULTS", "load_model", "load_policy", "read_sidecar", "limit_threads",
+           "train", "training_cost"]

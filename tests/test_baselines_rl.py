@@ -1,0 +1,226 @@
+"""SB3 baselines: the native VecEnv against the SuperSuit route, SB3's checks, tiny training runs."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+pytest.importorskip("supersuit")
+
+from stable_baselines3 import PPO  # noqa: E402
+from stable_baselines3.common.utils import check_for_correct_spaces  # noqa: E402
+from stable_baselines3.common.vec_env import VecCheckNan, VecEnv, VecMonitor  # noqa: E402
+
+from baselines import sb3_agents  # noqa: E402
+from baselines.vec_env import PursuitVecEnv, make_supersuit_vec_env, make_vec_env  # noqa: E402
+from evolution.cli import main as pursuit  # noqa: E402
+from pursuit_env.config import PursuitConfig  # noqa: E402
+from pursuit_env.core import BatchedPursuit  # noqa: E402
+from pursuit_env.evaluate import run_episodes  # noqa: E402
+
+pytestmark = pytest.mark.rl
+
+SMALL = PursuitConfig(grid_size=7, n_predators=5)
+
+
+# -- native VecEnv vs SuperSuit --------------------------------------------------------
+@pytest.mark.parametrize("config", [PursuitConfig(), SMALL, PursuitConfig(end_on_capture=True,
+                                                                            n_predators=30)],
+                         ids=["default", "small", "end_on_capture"])
+@pytest.mark.parametrize("n_worlds", [1, 3])
+def test_native_matches_supersuit(config, n_worlds):
+    native = PursuitVecEnv(n_worlds, config, seed=7, seed_scheme="concat", bootstrap_truncated=False)
+    ss = make_supersuit_vec_env(n_worlds, config, seed=7)
+    assert native.num_envs == ss.num_envs == n_worlds * config.n_predators
+    np.testing.assert_array_equal(native.reset(), ss.reset())
+    rng = np.random.default_rng(0)
+    ends = 0
+    for _ in range(3 * config.max_cycles + 5):  # several episodes, through auto-resets
+        a = rng.integers(0, 5, native.num_envs)
+        o1, r1, d1, i1 = native.step(a)
+        o2, r2, d2, i2 = ss.step(a)
+        np.testing.assert_array_equal(o1, o2)
+        np.testing.assert_array_equal(r1, r2)
+        np.testing.assert_array_equal(d1, d2.astype(bool))
+        for k in np.flatnonzero(d1):
+            ends += 1
+            np.testing.assert_array_equal(i1[k]["terminal_observation"], i2[k]["terminal_observation"])
+            for key in ("team_reward", "captured_steps", "capture_events", "first_capture_step"):
+                assert i1[k][key] == i2[k][key]
+    assert ends >= 3 * native.num_envs
+
+
+def test_native_sequence_seeding_matches_the_core_and_run_episodes():
+    env = PursuitVecEnv(4, PursuitConfig(), seed=11)
+    core = BatchedPursuit(PursuitConfig())
+    state = core.reset(seed=11, n_worlds=4)
+    np.testing.assert_array_equal(env.reset(), core.observe(state).reshape(80, -1))
+    # VecEnv.seed sets the next reset; without it a reset continues the generators
+    env.seed(11)
+    np.testing.assert_array_equal(env.reset(), core.observe(state).reshape(80, -1))
+    assert not np.array_equal(env.reset(), core.observe(state).reshape(80, -1))
+
+
+def test_native_slots_are_world_major_and_step_like_the_core():
+    cfg = PursuitConfig()
+    env = PursuitVecEnv(3, cfg, seed=2)
+    env.reset()
+    core = BatchedPursuit(cfg)
+    state = core.reset(seed=2, n_worlds=3)
+    rng = np.random.default_rng(1)
+    for t in range(cfg.max_cycles):
+        a = rng.integers(0, 5, (3, cfg.n_predators))
+        obs, rew, done, infos = env.step(a.reshape(-1))
+        state, out = core.step(state, a, inplace=True)
+        np.testing.assert_array_equal(rew, out.rewards.reshape(-1))
+        if t < cfg.max_cycles - 1:
+            np.testing.assert_array_equal(obs, core.observe(state).reshape(60, -1))
+            assert not done.any()
+    assert done.all()
+    final = core.observe(state)
+    for b in range(3):
+        for i in range(cfg.n_predators):
+            info = infos[b * cfg.n_predators + i]
+            np.testing.assert_array_equal(info["terminal_observation"], final[b, i])
+            assert info["TimeLimit.truncated"] is True
+            assert info["team_reward"] == state.team_reward[b]
+
+
+def test_team_reward_mode_shares_the_world_mean():
+    own = PursuitVecEnv(2, seed=3)
+    team = PursuitVecEnv(2, seed=3, reward="team")
+    own.reset(), team.reset()
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        a = rng.integers(0, 5, own.num_envs)
+        r1, r2 = own.step(a)[1], team.step(a)[1]
+        np.testing.assert_allclose(r2.reshape(2, 20), np.repeat(r1.reshape(2, 20).mean(1, keepdims=True),
+                                                                  20, axis=1), rtol=1e-6)
+    with pytest.raises(ValueError, match="reward"):
+        PursuitVecEnv(1, reward="mine")
+    with pytest.raises(ValueError, match="native"):
+        make_vec_env("supersuit", 1, reward="team")
+
+
+def test_sb3_checks_on_the_native_vec_env():
+    env = PursuitVecEnv(2, SMALL, seed=0)
+    assert isinstance(env, VecEnv)
+    check_for_correct_spaces(env, env.observation_space, env.action_space)
+    env = VecMonitor(VecCheckNan(env, raise_exception=True))
+    obs = env.reset()
+    assert obs.shape == (10, 32) and obs.dtype == np.float32
+    assert env.observation_space.contains(obs[0])
+    episodes = 0
+    for _ in range(2 * SMALL.max_cycles):
+        actions = np.array([env.action_space.sample() for _ in range(env.num_envs)])
+        obs, rew, done, infos = env.step(actions)
+        assert rew.dtype == np.float32 and done.dtype == bool and len(infos) == env.num_envs
+        assert all(env.observation_space.contains(o) for o in obs)
+        episodes += sum("episode" in i for i in infos)
+    assert episodes == 2 * env.num_envs  # VecMonitor saw every slot's two episodes
+    assert env.get_attr("render_mode") == [None] * env.num_envs
+    assert env.env_is_wrapped(object) == [False] * env.num_envs
+    PPO("MlpPolicy", env, n_steps=8, batch_size=40, device="cpu")  # SB3 accepts it
+
+
+def test_vec_env_bad_arguments():
+    with pytest.raises(ValueError, match="n_worlds"):
+        PursuitVecEnv(0)
+    with pytest.raises(ValueError, match="seed_scheme"):
+        PursuitVecEnv(1, seed_scheme="x")
+    with pytest.raises(ValueError, match="vec must be one of"):
+        make_vec_env("gpu", 1)
+    env = PursuitVecEnv(1)
+    env.reset()
+    with pytest.raises(ValueError, match="20 actions"):
+        env.step(np.zeros(3, np.int64))
+
+
+# -- training, saving, loading, evaluating ------------------------------------------------
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    root = tmp_path_factory.mktemp("sb3")
+    ppo = sb3_agents.train("ppo", 1600, seed=1, out=root / "ppo", progress=False,
+                           n_worlds=2, n_steps=20, batch_size=200, n_epochs=1)
+    dqn = sb3_agents.train("dqn", 1200, seed=1, out=root / "dqn", progress=False,
+                           n_worlds=1, learning_starts=200, buffer_size=2000, batch_size=32)
+    return root, ppo, dqn
+
+
+def test_train_saves_model_sidecar_and_tensorboard(trained):
+    root, ppo, dqn = trained
+    for algo, meta in (("ppo", ppo), ("dqn", dqn)):
+        d = root / algo
+        assert (d / "model.zip").exists()
+        side = json.loads((d / "model.json").read_text())
+        assert side == meta and side["algo"] == algo
+        assert side["agent_steps"] >= side["timesteps"]
+        assert side["env_steps"] == side["agent_steps"] // 20
+        assert side["wall_seconds"] > 0 and side["config"] == PursuitConfig().to_dict()
+        assert list((d / "tb").rglob("events.out.tfevents*"))
+
+
+@pytest.mark.parametrize("algo", ["ppo", "dqn"])
+def test_load_policy_reloads_and_evaluates(trained, algo):
+    root = trained[0]
+    cfg = PursuitConfig()
+    policy = sb3_agents.load_policy(str(root / algo / "model.zip"), cfg)
+    m = run_episodes(policy, cfg, episodes=12, seed=5, batch=12)
+    assert m["team_reward"].shape == (12,) and np.all(np.isfinite(m["team_reward"]))
+    # deterministic: the same again, and the training directory works as a path
+    m2 = run_episodes(sb3_agents.load_policy(str(root / algo), cfg), cfg, episodes=12, seed=5, batch=5)
+    np.testing.assert_array_equal(m["team_reward"], m2["team_reward"])
+    # the saved model's actions equal SB3's own predict
+    core = BatchedPursuit(cfg)
+    state = core.reset(seed=0, n_worlds=3)
+    obs = core.observe(state)
+    model, meta = sb3_agents.load_model(root / algo / "model.zip")
+    assert meta["algo"] == algo and isinstance(model, sb3_agents._CLASSES[algo])
+    want, _ = model.predict(obs.reshape(60, -1), deterministic=True)
+    np.testing.assert_array_equal(policy(obs, state), want.reshape(3, 20))
+
+
+def test_sampled_ppo_policy_is_batch_size_free(trained):
+    path = str(trained[0] / "ppo" / "model.zip")
+    cfg = PursuitConfig()
+    a = run_episodes(sb3_agents.load_policy(path, cfg, deterministic=False), cfg, 10, seed=3, batch=10)
+    b = run_episodes(sb3_agents.load_policy(path, cfg, deterministic=False), cfg, 10, seed=3, batch=3)
+    np.testing.assert_array_equal(a["team_reward"], b["team_reward"])
+
+
+def test_load_policy_detects_algo_without_sidecar_and_checks_obs(trained, tmp_path):
+    root = trained[0]
+    (tmp_path / "m.zip").write_bytes((root / "dqn" / "model.zip").read_bytes())
+    model, meta = sb3_agents.load_model(tmp_path / "m.zip")
+    assert meta == {"algo": "dqn"} or meta["algo"] == "dqn"
+    with pytest.raises(ValueError, match="inputs"):
+        sb3_agents.load_policy(str(root / "ppo" / "model.zip"), PursuitConfig(observation="sensors16"))
+    with pytest.raises(FileNotFoundError):
+        sb3_agents.load_policy(str(tmp_path / "none.zip"), PursuitConfig())
+
+
+def test_train_supersuit_route_and_bad_options(tmp_path):
+    meta = sb3_agents.train("ppo", 400, seed=0, out=tmp_path / "ss", vec="supersuit", progress=False,
+                            tensorboard=False, n_worlds=1, n_steps=20, batch_size=100, n_epochs=1)
+    assert meta["vec"] == "supersuit" and (tmp_path / "ss" / "model.zip").exists()
+    with pytest.raises(ValueError, match="unknown ppo option"):
+        sb3_agents.train("ppo", 10, out=tmp_path / "x", progress=False, buffer_size=3)
+    with pytest.raises(ValueError, match="algorithm"):
+        sb3_agents.train("a2c", 10, out=tmp_path / "x", progress=False)
+
+
+def test_cli_train(tmp_path, capsys):
+    out = tmp_path / "cli"
+    args = ["baseline", "train", "ppo", "--timesteps", "400", "--seed", "2", "--out", str(out),
+            "--n-worlds", "1", "--set", "n_steps=20", "--set", "batch_size=100", "--no-progress"]
+    assert pursuit(args) == 0
+    assert "saved" in capsys.readouterr().out
+    assert json.loads((out / "model.json").read_text())["seed"] == 2
+    assert pursuit(args) == 2  # refuses to overwrite
+    assert "--force" in capsys.readouterr().err
+    assert pursuit(args + ["--force"]) == 0
+    assert pursuit(["baseline", "train", "ppo", "--timesteps", "10", "--out", str(tmp_path / "y"),
+                    "--set", "nonsense=1"]) == 2
