@@ -1,9 +1,168 @@
-"""``pursuit baseline`` and ``pursuit compare``: placeholder until baselines land."""
+"""``pursuit baseline train`` and ``pursuit compare``.
+
+torch / Stable-Baselines3 are imported only when a command needs them, so the
+rest of the ``pursuit`` CLI works without the ``rl`` extra.
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from pursuit_env.config import PursuitConfig
+
+
+def _usage_error(msg: str) -> Exception:
+    from evolution.cli import UsageError
+
+    return UsageError(msg)
+
+
+def load_config(path: str | None) -> PursuitConfig:
+    """A :class:`PursuitConfig` from a JSON file of its fields (default config if None)."""
+    if path is None:
+        return PursuitConfig()
+    p = Path(path)
+    try:
+        d = json.loads(p.read_text())
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"--config {path}: not valid JSON: {exc}") from None
+    if not isinstance(d, dict):
+        raise ValueError(f"--config {path}: expected a JSON object of game options")
+    d = d.get("config", d) if isinstance(d.get("config"), dict) else d
+    return PursuitConfig.from_dict(d)
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return v
+
+
+def _seed(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
+    return v
+
+
+def _parse_sets(items: list[str] | None) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for item in items or []:
+        if "=" not in item:
+            raise ValueError(f"--set expects KEY=VALUE, got {item!r}")
+        k, v = item.split("=", 1)
+        try:
+            out[k.strip()] = json.loads(v)
+        except json.JSONDecodeError:
+            out[k.strip()] = v
+    return out
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    """``pursuit baseline train {ppo,dqn}``."""
+    cfg = load_config(args.config)
+    out = Path(args.out)
+    if (out / "model.zip").exists() and not args.force:
+        raise _usage_error(f"{out / 'model.zip'} exists; pass --force to overwrite it")
+    overrides = _parse_sets(args.set)
+    if args.n_worlds is not None:
+        overrides["n_worlds"] = args.n_worlds
+    try:
+        from baselines import sb3_agents
+    except ImportError as exc:
+        raise _usage_error(f"training needs the rl extra (pip install -e '.[rl]'): {exc}") from None
+    meta = sb3_agents.train(args.algo, args.timesteps, seed=args.seed, out=out, vec=args.vec,
+                            config=cfg, progress=not args.no_progress, reward=args.reward,
+                            **overrides)
+    print(f"saved {out / 'model.zip'} ({meta['algo']}, {meta['agent_steps']:,} agent-steps = "
+          f"{meta['env_steps']:,} env steps, {meta['wall_seconds']:.1f} s); "
+          f"TensorBoard logs in {out / 'tb'}")
+    return 0
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    """``pursuit compare``."""
+    from baselines import compare as cmp
+
+    cfg = load_config(args.config)
+    out = Path(args.out)
+    existing = [out / f for f in ("compare.md", "compare.csv", "compare.png") if (out / f).exists()]
+    if existing and not args.force:
+        raise _usage_error(f"{existing[0]} exists; pass --force to overwrite the comparison")
+    specs = [s for s in (t.strip() for t in args.teams.split(",")) if s]
+    if not specs:
+        raise _usage_error("--teams is empty")
+    teams, costs = cmp.resolve_teams(specs, cfg, seed=args.team_seed)
+    for label, team in teams.items():
+        meta = getattr(team, "meta", None)
+        if isinstance(meta, dict) and meta.get("seed") == args.seed:
+            print(f"pursuit compare: warning: {label} was trained with seed {args.seed}, the "
+                  "evaluation seed; its episodes are not held out", file=sys.stderr)
+        if isinstance(meta, dict) and "config" in meta and meta["config"] != cfg.to_dict():
+            print(f"pursuit compare: warning: {label} was trained on another game config "
+                  f"({meta['config']})", file=sys.stderr)
+    rows = cmp.compare(teams, cfg, args.episodes, args.seed, out, costs, batch=args.batch)
+    print((out / "compare.md").read_text(), end="")
+    print(f"wrote {out / 'compare.md'}, {out / 'compare.csv'}, {out / 'compare.png'} "
+          f"({len(rows)} teams)")
+    return 0
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Register the ``baseline`` and ``compare`` subcommands (not yet available)."""
+    """Register ``baseline`` (with ``train``) and ``compare``."""
+    from baselines.compare import EVAL_SEED
+
+    base = sub.add_parser("baseline", help="train RL baselines (PPO, DQN) with Stable-Baselines3",
+                          description="RL baselines: one policy shared by all predators.")
+    bsub = base.add_subparsers(dest="baseline_command", required=True)
+    tr = bsub.add_parser(
+        "train", help="train PPO or DQN and save the model",
+        description="Train an SB3 agent; writes OUT/model.zip, OUT/model.json (algorithm, "
+                    "config, training cost) and TensorBoard logs in OUT/tb.")
+    tr.add_argument("algo", choices=("ppo", "dqn"))
+    tr.add_argument("--timesteps", type=_positive_int, required=True,
+                    help="agent-steps to train (one per predator per step)")
+    tr.add_argument("--seed", type=_seed, default=0)
+    tr.add_argument("--out", required=True, help="output directory")
+    tr.add_argument("--vec", choices=("native", "supersuit"), default="native",
+                    help="vector env route (default: native, the batched core)")
+    tr.add_argument("--n-worlds", type=_positive_int, default=None,
+                    help="parallel worlds (default: 16 for PPO, 4 for DQN)")
+    tr.add_argument("--reward", choices=("own", "team"), default="own",
+                    help="own: each predator's reward (default); team: the world's mean reward")
+    tr.add_argument("--config", default=None, help="JSON file of game options (PursuitConfig)")
+    tr.add_argument("--set", action="append", metavar="KEY=VALUE",
+                    help="override a hyper-parameter, e.g. --set ent_coef=0.05 (repeatable)")
+    tr.add_argument("--no-progress", action="store_true", help="no progress bar")
+    tr.add_argument("--force", action="store_true", help="overwrite an existing model")
+    tr.set_defaults(func=cmd_train)
+
+    cp = sub.add_parser(
+        "compare", help="compare teams on the same held-out seeds (table + plot)",
+        description="Evaluate teams on the same episodes; writes OUT/compare.md, compare.csv "
+                    "and compare.png. Team specs: a scripted name (random, greedy, distributed, "
+                    "distributed:nearest ...), a saved SB3 model (.zip or its directory), or an "
+                    "evolved team (via evolution.teams); prefix LABEL= to name a row.")
+    cp.add_argument("--teams", default="random,greedy,distributed",
+                    help="comma-separated team specs (default: random,greedy,distributed)")
+    cp.add_argument("--episodes", type=_positive_int, default=1000)
+    cp.add_argument("--seed", type=_seed, default=EVAL_SEED,
+                    help=f"evaluation seed (default {EVAL_SEED}, held out from training)")
+    cp.add_argument("--team-seed", type=_seed, default=0,
+                    help="seed of the scripted teams' own random choices")
+    cp.add_argument("--config", default=None, help="JSON file of game options (PursuitConfig)")
+    cp.add_argument("--out", default="results/compare", help="output directory")
+    cp.add_argument("--batch", type=_positive_int, default=256, help="worlds per batch")
+    cp.add_argument("--force", action="store_true", help="overwrite an existing comparison")
+    cp.set_defaults(func=cmd_compare)

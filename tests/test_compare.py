@@ -1,0 +1,87 @@
+"""``pursuit compare`` and :func:`baselines.compare.compare` on tiny inputs."""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+
+from baselines import compare as cmp
+from baselines import scripted
+from evolution.cli import main as pursuit
+from pursuit_env.config import PursuitConfig
+from pursuit_env.evaluate import run_episodes, summarize
+
+METRIC_KEYS = ("team_reward", "captured_steps", "capture_events", "capture_rate")
+
+
+def test_compare_writes_table_csv_and_plot(tmp_path):
+    cfg = PursuitConfig()
+    teams = {n: scripted.make_team(n, cfg) for n in ("random", "greedy")}
+    rows = cmp.compare(teams, cfg, episodes=30, seed=9, out_dir=tmp_path / "c",
+                       costs={"greedy": {"env_steps": 1234, "wall_seconds": 5.5}})
+    assert [r["team"] for r in rows] == ["random", "greedy"]
+    for f in ("compare.md", "compare.csv", "compare.png"):
+        assert (tmp_path / "c" / f).stat().st_size > 0
+    assert (tmp_path / "c" / "compare.png").read_bytes()[:4] == b"\x89PNG"
+    # the rows agree with evaluating the team directly on the same seeds
+    direct = summarize(run_episodes(scripted.make_team("greedy", cfg), cfg, 30, seed=9))
+    assert rows[1]["team_reward"] == pytest.approx(direct["team_reward"]["mean"])
+    assert rows[1]["capture_rate"] == pytest.approx(direct["captured"]["mean"])
+    for r in rows:
+        for k in METRIC_KEYS:
+            assert r[f"{k}_ci_low"] <= r[k] <= r[f"{k}_ci_high"]
+    assert rows[0]["env_steps"] is None and rows[1]["env_steps"] == 1234
+    with open(tmp_path / "c" / "compare.csv") as f:
+        table = list(csv.DictReader(f))
+    assert [t["team"] for t in table] == ["random", "greedy"]
+    assert float(table[1]["team_reward"]) == pytest.approx(rows[1]["team_reward"])
+    assert table[0]["env_steps"] == "" and table[1]["env_steps"] == "1234"
+    md = (tmp_path / "c" / "compare.md").read_text()
+    assert "| team | team reward |" in md and "| greedy |" in md and "1,234" in md
+    with pytest.raises(ValueError, match="at least one team"):
+        cmp.compare({}, cfg, 5, 0, tmp_path / "d")
+
+
+def test_resolve_teams_labels_and_errors():
+    cfg = PursuitConfig()
+    teams, costs = cmp.resolve_teams(["random", "best=distributed:nearest", "random"], cfg)
+    assert list(teams) == ["random", "best", "random #2"] and costs == {}
+    with pytest.raises(ValueError, match="nope"):
+        cmp.resolve_team("nope", cfg)
+
+
+def test_cli_compare_scripted(tmp_path, capsys):
+    out = tmp_path / "cmp"
+    args = ["compare", "--teams", "random,greedy,distributed", "--episodes", "20", "--seed", "3",
+            "--out", str(out)]
+    assert pursuit(args) == 0
+    printed = capsys.readouterr().out
+    assert "| distributed |" in printed and "wrote" in printed
+    assert all((out / f).exists() for f in ("compare.md", "compare.csv", "compare.png"))
+    assert pursuit(args) == 2  # nothing overwritten without --force
+    assert "--force" in capsys.readouterr().err
+    assert pursuit(args + ["--force"]) == 0
+    capsys.readouterr()
+    assert pursuit(["compare", "--teams", "random,nope", "--episodes", "5",
+                    "--out", str(tmp_path / "x")]) == 2
+    assert "nope" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+
+
+def test_cli_compare_with_a_saved_model(tmp_path, capsys):
+    pytest.importorskip("stable_baselines3")
+    from baselines import sb3_agents
+
+    sb3_agents.train("ppo", 400, seed=1, out=tmp_path / "ppo", progress=False, tensorboard=False,
+                     n_worlds=1, n_steps=20, batch_size=100, n_epochs=1)
+    out = tmp_path / "cmp"
+    assert pursuit(["compare", "--teams", f"greedy,{tmp_path / 'ppo' / 'model.zip'}",
+                    "--episodes", "10", "--out", str(out)]) == 0
+    with open(out / "compare.csv") as f:
+        table = list(csv.DictReader(f))
+    assert [t["team"] for t in table] == ["greedy", "PPO"]
+    assert int(table[1]["agent_steps"]) >= 400 and int(table[1]["env_steps"]) >= 20
+    assert float(table[1]["wall_seconds"]) > 0
+    assert np.isfinite(float(table[1]["team_reward"]))
