@@ -15,16 +15,23 @@ class UsageError(Exception):
     """A user error: printed as one line, exit code 2, nothing overwritten."""
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (``pursuit CMD: error: ...``) and exit code 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``pursuit`` parser with every subcommand registered."""
     from baselines import cli as baselines_cli
     from evolution import commands
     from evolution.experiments import cli as experiments_cli
 
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="pursuit", description="Multi-robot pursuit: evolve, evaluate, compare."
     )
-    sub = parser.add_subparsers(dest="command", required=True)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     commands.register(sub)
     experiments_cli.register(sub)
     baselines_cli.register(sub)

@@ -110,10 +110,12 @@ def evolve(
         if resume:
             saved = load_config(out)
             config = EvolveConfig.from_dict({**saved.to_dict(), "generations": config.generations})
-        atomic_write_text(out / CONFIG_FILE, json.dumps(config.to_dict(), indent=2) + "\n")
     evo = Evolution(config)
     if resume and out is not None and (out / CHECKPOINT_FILE).exists():
-        evo.load_checkpoint(out / CHECKPOINT_FILE)
+        evo.load_checkpoint(out / CHECKPOINT_FILE)  # rejects a corrupt or foreign checkpoint
+    if out is not None:
+        # Written only once the run is known to be valid: a refused resume changes nothing.
+        atomic_write_text(out / CONFIG_FILE, json.dumps(config.to_dict(), indent=2) + "\n")
 
     def checkpoint() -> None:
         if out is not None:

@@ -76,7 +76,10 @@ class EvolveConfig:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < low:
                 raise ValueError(f"{name} must be an integer >= {low}, got {v!r}")
-        self.env_config()  # validate the game options now
+        env = self.env_config()  # validate the game options now
+        if self.evaluation == "team" and self.population != env.n_predators:
+            raise ValueError(f"team evaluation needs population size == n_predators "
+                             f"({env.n_predators}), got population {self.population}")
         selection.make(self.method, self.population, self.operators)
 
     def env_config(self) -> PursuitConfig:

@@ -76,6 +76,22 @@ COMBINED: dict[str, dict] = {
 }
 
 
+def _explore() -> dict[str, dict]:
+    """Random ties (the only way a blind robot can wander) x search settings."""
+    out = {}
+    for mapping in ("ignore", "modulo"):
+        for nd in (20, 100):
+            for eps in (1, 3):
+                out[f"rt {mapping} {nd}d {eps}ep"] = {
+                    "network": {"ties": "random", "mapping": mapping, "n_descriptors": nd},
+                    "episodes_per_generation": eps,
+                    "operators": {"mutation_unit": "descriptor", "mutation_rate": 0.05}}
+    return out
+
+
+EXPLORE = _explore()
+
+
 def make_config(overrides: dict, generations: int) -> EvolveConfig:
     """LITERAL updated by ``overrides`` (nested for network/operators)."""
     d = json.loads(json.dumps(LITERAL))
@@ -149,7 +165,7 @@ def plot(path: Path) -> None:
 def main() -> None:
     """Run a phase of the study, or plot one."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--phase", choices=["factors", "combined"], default="factors")
+    ap.add_argument("--phase", choices=["factors", "combined", "explore"], default="factors")
     ap.add_argument("--generations", type=int, default=3000)
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--eval-episodes", type=int, default=300)
@@ -164,7 +180,7 @@ def main() -> None:
     done = set()
     if a.out.exists():
         done = {json.loads(x)["name"] for x in a.out.read_text().splitlines() if x.strip()}
-    settings = FACTORS if a.phase == "factors" else COMBINED
+    settings = {"factors": FACTORS, "combined": COMBINED, "explore": EXPLORE}[a.phase]
     only = {s for s in a.only.split(",") if s}
     for name, ov in settings.items():
         if name in done or (only and name not in only):
