@@ -38,21 +38,26 @@ from pursuit_env import BatchedPursuit, PursuitConfig
 N_PRED = 20
 
 
-def timed(step, seconds: float) -> tuple[float, int]:
-    """Call ``step()`` (which returns agent-steps done) for ~``seconds``."""
+def timed(step, seconds: float) -> tuple[float, float]:
+    """Call ``step()`` (which returns agent-steps done) for ~``seconds``.
+
+    Returns agent-steps per wall-clock second and per CPU second of this
+    process (all its threads): the second stays meaningful when other
+    programs share the CPUs.
+    """
     done = 0
     calls = 0
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     while True:
         done += step()
         calls += 1
         if calls % 8 == 0 and time.perf_counter() - t0 >= seconds:
             break
-    return done / (time.perf_counter() - t0), calls
+    return done / (time.perf_counter() - t0), done / max(time.process_time() - c0, 1e-9)
 
 
 # ------------------------------------------------------------------------- rows
-def bench_parallel_env(seconds: float) -> float:
+def bench_parallel_env(seconds: float) -> tuple[float, float]:
     env = pursuit_env.parallel_env()
     rng = np.random.default_rng(0)
     env.reset(seed=0)
@@ -65,10 +70,10 @@ def bench_parallel_env(seconds: float) -> float:
         return N_PRED
 
     timed(step, min(0.3, seconds))  # warm-up
-    return timed(step, seconds)[0]
+    return timed(step, seconds)
 
 
-def bench_core(n_worlds: int, seconds: float) -> float:
+def bench_core(n_worlds: int, seconds: float) -> tuple[float, float]:
     cfg = PursuitConfig()
     core = BatchedPursuit(cfg)
     state = core.reset(seed=0, n_worlds=n_worlds)
@@ -88,10 +93,10 @@ def bench_core(n_worlds: int, seconds: float) -> float:
         return n_worlds * cfg.n_predators
 
     timed(step, min(0.3, seconds))
-    return timed(step, seconds)[0]
+    return timed(step, seconds)
 
 
-def bench_pursuit_v6(seconds: float) -> float:
+def bench_pursuit_v6(seconds: float) -> tuple[float, float]:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         from pettingzoo.sisl import pursuit_v6
@@ -108,7 +113,7 @@ def bench_pursuit_v6(seconds: float) -> float:
             return n
 
         timed(step, min(0.3, seconds))
-        return timed(step, seconds)[0]
+        return timed(step, seconds)
 
 
 class DictPursuit:
@@ -187,7 +192,7 @@ class DictPursuit:
         return self.observe(), rewards, done
 
 
-def bench_dict_env(seconds: float) -> float:
+def bench_dict_env(seconds: float) -> tuple[float, float]:
     env = DictPursuit()
     env.reset()
     rng = np.random.default_rng(0)
@@ -201,7 +206,7 @@ def bench_dict_env(seconds: float) -> float:
         return N_PRED
 
     timed(step, min(0.3, seconds))
-    return timed(step, seconds)[0]
+    return timed(step, seconds)
 
 
 # ------------------------------------------------------------------------- main
@@ -212,7 +217,8 @@ def main(argv: list[str] | None = None) -> None:
     args = ap.parse_args(argv)
     seconds = args.seconds if args.seconds is not None else (0.3 if args.quick else 2.5)
 
-    rows: list[tuple[str, str, float | None, str]] = []
+    Rate = tuple[float, float] | None
+    rows: list[tuple[str, str, Rate, str]] = []
     rows.append(("pursuit_env ParallelEnv", "1 world, dict actions", bench_parallel_env(seconds), ""))
     for b in (1, 64, 1024):
         how = "threaded" if b >= BatchedPursuit.parallel_min_worlds else "one thread"
@@ -229,21 +235,25 @@ def main(argv: list[str] | None = None) -> None:
     import numba
 
     print(f"# pursuit env throughput ({'quick, ' if args.quick else ''}{seconds:g} s a row; "
-          f"{os.cpu_count()} CPUs, numba threads {numba.get_num_threads()}, "
-          f"Python {platform.python_version()}, {platform.machine()}, "
-          f"load average at the end {os.getloadavg()[0]:.2f})")
+          f"{os.cpu_count()} CPUs, numba threads {numba.get_num_threads()} "
+          f"({numba.threading_layer()}), Python {platform.python_version()}, "
+          f"{platform.machine()}, load average {os.getloadavg()[0]:.2f})")
     print()
-    print("| env | setting | agent-steps/s | vs pursuit_v6 | note |")
-    print("|---|---|---:|---:|---|")
+    print("| env | setting | agent-steps/s | vs pursuit_v6 | agent-steps per CPU-s | note |")
+    print("|---|---|---:|---:|---:|---|")
     for name, setting, rate, note in rows:
-        rate_s = f"{rate:,.0f}" if rate is not None else "-"
-        ratio = f"{rate / v6:,.1f}x" if (rate is not None and v6) else "-"
-        print(f"| {name} | {setting} | {rate_s} | {ratio} | {note} |")
-    targets = {"ParallelEnv": (rows[0][2], 150_000), "core B=1024": (rows[3][2], 10_000_000)}
+        wall = f"{rate[0]:,.0f}" if rate else "-"
+        cpu = f"{rate[1]:,.0f}" if rate else "-"
+        ratio = f"{rate[0] / v6[0]:,.1f}x" if (rate and v6) else "-"
+        print(f"| {name} | {setting} | {wall} | {ratio} | {cpu} | {note} |")
+    targets = {"ParallelEnv": (rows[0][2][0], 150_000), "core B=1024": (rows[3][2][0], 10_000_000)}
     print()
-    print("targets: " + "; ".join(
+    print("targets (wall clock): " + "; ".join(
         f"{k} {v:,.0f} {'>=' if v >= t else '<'} {t:,} ({'met' if v >= t else 'MISSED'})"
         for k, (v, t) in targets.items()))
+    if os.getloadavg()[0] > 0.8 * (os.cpu_count() or 1):
+        print("note: the CPUs were busy with other work during this run; wall-clock rates "
+              "are lower than on an idle machine (see the per-CPU-second column).")
     sys.stdout.flush()
 
 

@@ -188,3 +188,34 @@ def test_gym_view_is_seeded():
         return np.stack(out)
 
     np.testing.assert_array_equal(run(4), run(4))
+
+
+def test_threaded_and_single_thread_kernels_agree():
+    # Batches of at least parallel_min_worlds use the threaded kernels, smaller
+    # ones the single-thread ones; both, and any thread count, give one result.
+    import numba
+
+    cfg = PursuitConfig(grid_size=6, n_predators=12, n_prey=2, max_cycles=6)
+    actions = np.random.default_rng(2).integers(0, 5, (12, 40, cfg.n_predators))
+
+    def run(min_worlds, threads):
+        core = BatchedPursuit(cfg)
+        core.parallel_min_worlds = min_worlds
+        before = numba.get_num_threads()
+        numba.set_num_threads(threads)
+        try:
+            state = core.reset(seed=8, n_worlds=40)
+            frames = []
+            for a in actions:
+                state, out = core.step(state, a, inplace=True)
+                frames += [core.observe(state), out.rewards, out.encircled, state.predators.copy(),
+                           state.prey.copy(), state.team_reward.copy()]
+                core.reset_done(state, out.truncated)
+            return frames
+        finally:
+            numba.set_num_threads(before)
+
+    ref = run(1, numba.config.NUMBA_NUM_THREADS)
+    for min_worlds, threads in ((10**9, 1), (1, 1)):
+        for x, y in zip(ref, run(min_worlds, threads)):
+            np.testing.assert_array_equal(x, y)

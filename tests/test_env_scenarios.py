@@ -49,8 +49,8 @@ def rewards_list(rewards):
 @pytest.mark.parametrize(
     ("start_cell", "action", "end_cell"),
     [
-        # left edge: col 0 - 1 = -1 -> 6        . . .        P . .
-        ((0, 0), LEFT, (0, 6)),  #            P . . . . . .  ->  . . . . . . P
+        # left edge, row 0:  P . . . . . .  ->  . . . . . . P   (col -1 -> 6)
+        ((0, 0), LEFT, (0, 6)),
         ((6, 6), RIGHT, (6, 0)),  # right edge: col 6 + 1 = 7 -> 0
         ((0, 6), UP, (6, 6)),  # top edge: row 0 - 1 = -1 -> 6
         ((6, 0), DOWN, (0, 0)),  # bottom edge: row 6 + 1 = 7 -> 0
