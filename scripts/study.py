@@ -13,6 +13,7 @@ skipping finished settings; ``--plot`` draws the table and figure for the docs.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import time
 from pathlib import Path
@@ -31,7 +32,7 @@ LITERAL = dict(
                  ties="lowest", bias=False),
     operators=dict(crossover_rate=0.6, mutation_rate=0.03, mutation_unit="bit",
                    crossover_points="bit"),
-    episodes_per_generation=1, method="tournament-2d", evaluation="class",
+    episodes_per_generation=1, method="tournament-2d", evaluation="class", env={},
 )
 
 FACTORS: dict[str, dict] = {
@@ -91,6 +92,33 @@ def _explore() -> dict[str, dict]:
 
 EXPLORE = _explore()
 
+_RT = {"ties": "random", "mapping": "modulo", "n_descriptors": 100}
+_DM = {"mutation_unit": "descriptor", "mutation_rate": 0.05}
+ROUND2: dict[str, dict] = {
+    "rtm f2x4": {"network": _RT, "operators": _DM, "env": {"reward_eat": 4.0}},
+    "rtm f2x4 3ep": {"network": _RT, "operators": _DM, "env": {"reward_eat": 4.0},
+                     "episodes_per_generation": 3},
+    "rtm mp0.15": {"network": _RT, "operators": {**_DM, "mutation_rate": 0.15}},
+    "rtm 200d": {"network": {**_RT, "n_descriptors": 200}, "operators": _DM},
+    "rtm bias": {"network": {**_RT, "bias": True}, "operators": _DM},
+    "rtm total": {"network": _RT, "operators": _DM, "method": "total"},
+    "rtm f2x4 total": {"network": _RT, "operators": _DM, "method": "total",
+                       "env": {"reward_eat": 4.0}},
+}
+
+
+_RI = {"ties": "random", "mapping": "ignore", "n_descriptors": 100}
+ROUND3: dict[str, dict] = {
+    "rtm f1 0.25 f2 4": {"network": _RT, "operators": _DM,
+                         "env": {"reward_adjacent": 0.25, "reward_eat": 4.0}},
+    "rtm f2 only": {"network": _RT, "operators": _DM,
+                    "env": {"reward_adjacent": 0.0, "reward_eat": 1.0}},
+    "rtm f2x4 5ep": {"network": _RT, "operators": _DM, "env": {"reward_eat": 4.0},
+                     "episodes_per_generation": 5},
+    "rti f2x4 3ep mp0.1": {"network": _RI, "operators": {**_DM, "mutation_rate": 0.1},
+                           "env": {"reward_eat": 4.0}, "episodes_per_generation": 3},
+}
+
 
 def make_config(overrides: dict, generations: int) -> EvolveConfig:
     """LITERAL updated by ``overrides`` (nested for network/operators)."""
@@ -104,7 +132,7 @@ def make_config(overrides: dict, generations: int) -> EvolveConfig:
         method=d["method"], generations=generations, evaluation=d["evaluation"],
         episodes_per_generation=d["episodes_per_generation"],
         network=NetworkSpec(**d["network"]), operators=Operators(**d["operators"]),
-        checkpoint_every=0, final_episodes=20,
+        env=d["env"], checkpoint_every=0, final_episodes=20,
     )
 
 
@@ -116,9 +144,11 @@ def run_setting(name: str, cfg: EvolveConfig, seeds: list[int], eval_episodes: i
         evo.step()
     fit = evo.final_fitness()
     finals = []
+    # Held-out scores always use the paper's reward weights, whatever the fitness used.
+    paper = dataclasses.replace(cfg.env_config(), reward_adjacent=1.0, reward_eat=1.0)
     for r in range(len(seeds)):
-        team = EvolvedTeam(evo.best_team(r, fit), cfg.network, cfg.env_config(), seed=r)
-        m = run_episodes(team, cfg.env_config(), eval_episodes, seed=10_000 + r)
+        team = EvolvedTeam(evo.best_team(r, fit), cfg.network, paper, seed=r)
+        m = run_episodes(team, paper, eval_episodes, seed=10_000 + r)
         finals.append((float(m["team_reward"].mean()), float(m["captured"].mean())))
     tail = max(1, cfg.generations // 10)
     curve = evo.metrics[:, :, 0]
@@ -165,7 +195,8 @@ def plot(path: Path) -> None:
 def main() -> None:
     """Run a phase of the study, or plot one."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--phase", choices=["factors", "combined", "explore"], default="factors")
+    ap.add_argument("--phase", default="factors",
+                    choices=["factors", "combined", "explore", "round2", "round3"])
     ap.add_argument("--generations", type=int, default=3000)
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--eval-episodes", type=int, default=300)
@@ -180,7 +211,8 @@ def main() -> None:
     done = set()
     if a.out.exists():
         done = {json.loads(x)["name"] for x in a.out.read_text().splitlines() if x.strip()}
-    settings = {"factors": FACTORS, "combined": COMBINED, "explore": EXPLORE}[a.phase]
+    settings = {"factors": FACTORS, "combined": COMBINED, "explore": EXPLORE,
+                "round2": ROUND2, "round3": ROUND3}[a.phase]
     only = {s for s in a.only.split(",") if s}
     for name, ov in settings.items():
         if name in done or (only and name not in only):
