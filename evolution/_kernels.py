@@ -475,7 +475,7 @@ def total_generation(pop, fitness, rng, cp, mp, at_descriptor, unit_descriptor):
 
 @njit(cache=True)
 def _tournament_replace_run(r, pop, groups, fitness, rng, cp, mp, at_descriptor, unit_descriptor, out):
-    p, length = pop.shape[1], pop.shape[2]
+    length = pop.shape[2]
     sel = np.empty(4, np.int64)
     for gi in range(4):
         k = 0

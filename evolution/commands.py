@@ -72,6 +72,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--different-episodes", action="store_true",
                    help="each genome meets its own episodes (default: a generation shares them)")
     p.add_argument("--population", type=int, default=EvolveConfig.population)
+    p.add_argument("--capture-bonus", type=float, default=EvolveConfig.capture_bonus,
+                   help="fitness bonus per step with the prey encircled (0: the paper's f1 + f2)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--descriptors", type=int, default=net.n_descriptors, help="n_descriptors")
     p.add_argument("--mapping", choices=tuple(MAPPINGS), default=net.mapping)
@@ -122,7 +124,8 @@ def config_from_args(a: argparse.Namespace) -> EvolveConfig:
         same_episodes=not a.different_episodes, seed=a.seed,
         operators=Operators(cp, mp, unit, a.crossover_points),
         network=NetworkSpec(a.descriptors, a.mapping, a.activation, a.weight_scale, ties, a.bias),
-        env=env_options(a), checkpoint_every=a.checkpoint_every, final_episodes=a.final_episodes,
+        env=env_options(a), capture_bonus=a.capture_bonus, checkpoint_every=a.checkpoint_every,
+        final_episodes=a.final_episodes,
     )
 
 

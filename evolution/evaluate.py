@@ -121,10 +121,14 @@ class Evaluator:
         episodes: episodes per evaluation (each genome's fitness is their mean).
         same_episodes: all genomes of one generation of a run meet the same
             episode seeds (common random numbers: a fairer comparison).
+        capture_bonus: added to a genome's fitness per step at which the prey
+            was encircled (0: the paper's fitness, f1 + f2 alone). The team
+            reward reported in the metrics never includes it.
     """
 
     def __init__(self, env: PursuitConfig, spec: NetworkSpec, evaluation: str = "class",
-                 episodes: int = 1, same_episodes: bool = True) -> None:
+                 episodes: int = 1, same_episodes: bool = True,
+                 capture_bonus: float = 0.0) -> None:
         if evaluation not in EVALUATIONS:
             raise ValueError(f"evaluation must be one of {EVALUATIONS}, got {evaluation!r}")
         if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
@@ -132,6 +136,7 @@ class Evaluator:
         check_compatible(env, spec)
         self.env, self.spec, self.evaluation = env, spec, evaluation
         self.episodes, self.same_episodes = episodes, same_episodes
+        self.capture_bonus = float(capture_bonus)
         self.fold = env.observation == "paper32"
 
     def world_seeds(self, episode_seed: np.ndarray, n_genomes: int) -> np.ndarray:
@@ -165,7 +170,8 @@ class Evaluator:
             rng = self.world_seeds(episode_seed, k).reshape(-1)
             res = play(nets, net_of, rng, self.env, self.spec)
             team = res.team_reward.reshape(n_runs, k, e)
-            fitness = team.mean(axis=2)
+            bonus = self.capture_bonus * res.captured_steps.reshape(n_runs, k, e)
+            fitness = (team + bonus).mean(axis=2)
             cs = res.captured_steps.reshape(n_runs, k * e)
             ce = res.capture_events.reshape(n_runs, k * e)
             team = team.reshape(n_runs, k * e)
@@ -178,8 +184,10 @@ class Evaluator:
             net_of = np.broadcast_to(net_of, (n_runs, e, n)).reshape(-1, n)
             rng = self.world_seeds(episode_seed, 1).reshape(-1)
             res = play(nets, net_of, rng, self.env, self.spec)
-            robot = res.robot_reward.reshape(n_runs, e, n).mean(axis=1)
-            fitness = np.take_along_axis(robot, asked, axis=1)
+            robot = res.robot_reward.reshape(n_runs, e, n)
+            # The bonus is the team's: every robot of an episode gets it.
+            robot = robot + self.capture_bonus * res.captured_steps.reshape(n_runs, e, 1)
+            fitness = np.take_along_axis(robot.mean(axis=1), asked, axis=1)
             team = res.team_reward.reshape(n_runs, e)
             cs = res.captured_steps.reshape(n_runs, e)
             ce = res.capture_events.reshape(n_runs, e)

@@ -136,8 +136,8 @@ def evolve(
         if bar is not None:
             bar.update(1)
             if evo.generation % 20 == 0:
-                bar.set_postfix(team_reward=f"{np.mean(recent):.1f}",
-                                capture=f"{evo.metrics[0, max(0, evo.generation - 200):evo.generation, 5].mean():.0%}")
+                window = evo.metrics[0, max(0, evo.generation - 200) : evo.generation, 5]
+                bar.set_postfix(team_reward=f"{np.mean(recent):.1f}", capture=f"{window.mean():.0%}")
         every = config.checkpoint_every
         if every and evo.generation % every == 0:
             checkpoint()

@@ -49,6 +49,8 @@ class EvolveConfig:
         operators: crossover / mutation settings.
         network: genome-to-network rules.
         env: the game's options (``PursuitConfig`` fields).
+        capture_bonus: fitness bonus per step with the prey encircled (0 = the
+            paper's fitness); metrics' team reward never includes it.
         checkpoint_every: generations between checkpoints (0: only at the end).
         final_episodes: held-out episodes per genome to pick the best team at the end.
     """
@@ -63,6 +65,7 @@ class EvolveConfig:
     operators: Operators = field(default_factory=Operators)
     network: NetworkSpec = field(default_factory=NetworkSpec)
     env: dict[str, Any] = field(default_factory=dict)
+    capture_bonus: float = 0.0
     checkpoint_every: int = 500
     final_episodes: int = 50
 
@@ -76,6 +79,9 @@ class EvolveConfig:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < low:
                 raise ValueError(f"{name} must be an integer >= {low}, got {v!r}")
+        cb = self.capture_bonus
+        if isinstance(cb, bool) or not isinstance(cb, int | float) or not 0 <= cb < 1e6:
+            raise ValueError(f"capture_bonus must be a number >= 0, got {cb!r}")
         env = self.env_config()  # validate the game options now
         if self.evaluation == "team" and self.population != env.n_predators:
             raise ValueError(f"team evaluation needs population size == n_predators "
@@ -128,7 +134,8 @@ class Evolution:
         self.env = config.env_config()
         self.selection = selection.make(config.method, config.population, config.operators)
         self.evaluator = Evaluator(self.env, config.network, config.evaluation,
-                                   config.episodes_per_generation, config.same_episodes)
+                                   config.episodes_per_generation, config.same_episodes,
+                                   config.capture_bonus)
         n_runs, p = len(self.run_seeds), config.population
         pop = np.empty((n_runs, p, config.network.genome_bits), np.uint8)
         for r, s in enumerate(self.run_seeds):
@@ -158,7 +165,8 @@ class Evolution:
     def final_fitness(self, episodes: int | None = None) -> np.ndarray:
         """Every genome's fitness on held-out episodes, (R, P); no GA state changes."""
         episodes = episodes or self.config.final_episodes
-        ev = Evaluator(self.env, self.config.network, self.config.evaluation, episodes, True)
+        ev = Evaluator(self.env, self.config.network, self.config.evaluation, episodes, True,
+                       self.config.capture_bonus)
         n_runs, p = self.state.fitness.shape
         asked = np.broadcast_to(np.arange(p), (n_runs, p)).copy()
         seeds = np.array([derived_seed(s, _FINAL_STREAM) for s in self.run_seeds], np.int64)

@@ -33,6 +33,7 @@ LITERAL = dict(
     operators=dict(crossover_rate=0.6, mutation_rate=0.03, mutation_unit="bit",
                    crossover_points="bit"),
     episodes_per_generation=1, method="tournament-2d", evaluation="class", env={},
+    capture_bonus=0.0,
 )
 
 FACTORS: dict[str, dict] = {
@@ -120,6 +121,15 @@ ROUND3: dict[str, dict] = {
 }
 
 
+ROUND4: dict[str, dict] = {
+    "rtm bonus 20": {"network": _RT, "operators": _DM, "capture_bonus": 20.0},
+    "rtm bonus 50": {"network": _RT, "operators": _DM, "capture_bonus": 50.0},
+    "rti bonus 20": {"network": _RI, "operators": _DM, "capture_bonus": 20.0},
+    "rtm bonus 20 3ep": {"network": _RT, "operators": _DM, "capture_bonus": 20.0,
+                         "episodes_per_generation": 3},
+}
+
+
 def make_config(overrides: dict, generations: int) -> EvolveConfig:
     """LITERAL updated by ``overrides`` (nested for network/operators)."""
     d = json.loads(json.dumps(LITERAL))
@@ -132,7 +142,7 @@ def make_config(overrides: dict, generations: int) -> EvolveConfig:
         method=d["method"], generations=generations, evaluation=d["evaluation"],
         episodes_per_generation=d["episodes_per_generation"],
         network=NetworkSpec(**d["network"]), operators=Operators(**d["operators"]),
-        env=d["env"], checkpoint_every=0, final_episodes=20,
+        env=d["env"], capture_bonus=d["capture_bonus"], checkpoint_every=0, final_episodes=20,
     )
 
 
@@ -196,7 +206,7 @@ def main() -> None:
     """Run a phase of the study, or plot one."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--phase", default="factors",
-                    choices=["factors", "combined", "explore", "round2", "round3"])
+                    choices=["factors", "combined", "explore", "round2", "round3", "round4"])
     ap.add_argument("--generations", type=int, default=3000)
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--eval-episodes", type=int, default=300)
@@ -212,7 +222,8 @@ def main() -> None:
     if a.out.exists():
         done = {json.loads(x)["name"] for x in a.out.read_text().splitlines() if x.strip()}
     settings = {"factors": FACTORS, "combined": COMBINED, "explore": EXPLORE,
-                "round2": ROUND2, "round3": ROUND3}[a.phase]
+                "round2": ROUND2, "round3": ROUND3,
+                "round4": ROUND4}[a.phase]
     only = {s for s in a.only.split(",") if s}
     for name, ov in settings.items():
         if name in done or (only and name not in only):

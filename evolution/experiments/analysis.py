@@ -138,7 +138,7 @@ class Analysis:
             m, lo, hi = stats.mean_ci(d["final"])
             fin_cap = d["metrics"][:, -max(1, int(round(d["metrics"].shape[1] * FINAL_SHARE))):,
                                    CAP].astype(np.float64).mean(axis=1)
-            cm, clo, chi = stats.mean_ci(fin_cap)
+            cm, clo, chi = np.clip(stats.mean_ci(fin_cap), 0.0, 1.0)
             self.summary["configurations"][name] = {
                 "method": s.method, "cp": s.cp, "mp": s.mp, "runs": int(len(d["final"])),
                 "final_reward": [float(m), float(lo), float(hi)],
@@ -157,8 +157,9 @@ class Analysis:
             color = COLORS.get(s.method) if label(s) == METHOD_LABEL.get(s.method) else None
             for ax, col in ((ax_r, TR), (ax_c, CAP)):
                 m, lo, hi = (smooth(v) for v in stats.mean_ci(d["blocks"][:, :, col]))
+                lo = np.maximum(lo, 0.0)  # every metric is non-negative
                 if col == CAP:
-                    m, lo, hi = 100 * m, 100 * lo, 100 * hi
+                    m, lo, hi = 100 * m, 100 * lo, np.minimum(100 * hi, 100.0)
                 line, = ax.plot(x, m, label=label(s), color=color, lw=1.4)
                 ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.2, lw=0)
         ax_r.set_ylabel("team reward")
@@ -183,7 +184,7 @@ class Analysis:
         if any(fig9):
             cols = [(mp, names) for mp, names in zip(FIG9_MP, fig9) if names]
             fig, axes = plt.subplots(2, len(cols), figsize=(4.6 * len(cols), 6.5), squeeze=False,
-                                     sharex=True)
+                                     sharex=True, sharey="row")
             for j, (mp, names) in enumerate(cols):
                 self._curve_axes(axes[0, j], axes[1, j], names, lambda s: METHOD_LABEL[s.method])
                 axes[0, j].set_title(f"mutation rate {mp:g}, crossover rate {BASE_CP:g}")
@@ -442,7 +443,12 @@ class Analysis:
 
         fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2))
         ks = np.array(self.robust_ks)
-        for name, ((cm, clo, chi), (rm, rlo, rhi)) in curves.items():
+        shown = [n for n in curves if n in self.settings and self.settings[n].cp == BASE_CP
+                 and self.settings[n].mp == BASE_MP] or [n for n in curves if n in self.settings]
+        shown += [n for n in curves if n not in self.settings]
+        for name in shown:
+            (cm, clo, chi), (rm, rlo, rhi) = curves[name]
+            clo, chi = np.clip(clo, 0, 1), np.clip(chi, 0, 1)
             style = "k--" if name.startswith("scripted") else "-"
             line, = a1.plot(ks, 100 * cm, style, marker="o", ms=3, label=name, lw=1.2)
             a1.fill_between(ks, 100 * clo, 100 * chi, color=line.get_color(), alpha=0.15, lw=0)
@@ -453,9 +459,10 @@ class Analysis:
         for ax in (a1, a2):
             ax.set_xlabel("robots frozen (always EAT)")
             ax.grid(alpha=0.3)
-        a2.legend(fontsize=6, ncol=1, loc="best")
+        a2.legend(fontsize=7, ncol=1, loc="best")
         fig.suptitle(f"Robustness of each run's final best team ({self.robust_episodes} episodes "
-                     f"per k; {self._scale_note()})")
+                     f"per k; {self._scale_note()}; all configurations in robustness.csv)",
+                     fontsize=10)
         _save(fig, self.out / "robustness.png")
 
     # -- all ----------------------------------------------------------------------
@@ -489,7 +496,7 @@ def _robust_row(name: str, k: int, teams: int, cap: np.ndarray, steps: np.ndarra
                 rew: np.ndarray, episodes: np.ndarray | None = None,
                 rewards: np.ndarray | None = None) -> dict[str, Any]:
     """One CSV row; CIs over teams (runs), or over episodes for a single team."""
-    c = stats.mean_ci(episodes if episodes is not None else cap)
+    c = np.clip(stats.mean_ci(episodes if episodes is not None else cap), 0.0, 1.0)
     r = stats.mean_ci(rewards if rewards is not None else rew)
     return {"config": name, "k_frozen": int(k), "teams": teams,
             "capture_rate": round(float(c[0]), 4), "capture_rate_lo": round(float(c[1]), 4),

@@ -50,7 +50,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="best-team snapshots per run for the stage analysis (default 20)")
     p.add_argument("--base", default=None,
                    help="JSON file of EvolveConfig fields to use instead of the defaults "
-                        "(method and operator rates are set per configuration)")
+                        "(method and operator rates are set per configuration), or a "
+                        "sweep.json to reuse that sweep's base")
     p.add_argument("--configs", default=None,
                    help="comma-separated configuration names: run only these")
     p.add_argument("--stage-episodes", type=int, default=20,
@@ -73,6 +74,8 @@ def _base(path: str | None) -> dict[str, Any]:
         raise ValueError(f"--base {path}: not JSON ({exc})") from None
     if not isinstance(d, dict):
         raise ValueError(f"--base {path}: expected a JSON object of EvolveConfig fields")
+    if "base" in d and "runs" in d:  # a sweep.json: continue with that sweep's base
+        d = d["base"]
     merged = EvolveConfig().to_dict()
     for k, v in d.items():
         if isinstance(v, dict) and isinstance(merged.get(k), dict):

@@ -137,10 +137,18 @@ class Sweep:
                 theirs = json.loads(path.read_text())
             except (OSError, json.JSONDecodeError) as exc:
                 raise ValueError(f"{path} is unreadable ({exc}); use another --out") from None
+            try:  # fields added to EvolveConfig since then take their defaults
+                theirs["base"] = EvolveConfig.from_dict(theirs.get("base", {})).to_dict()
+            except (TypeError, ValueError):
+                pass
             diff = sorted(k for k in set(mine) | set(theirs) if mine.get(k) != theirs.get(k))
             if diff:
+                hint = (f" (the base configuration differs: the project's defaults may have "
+                        f"changed; pass --base {path} to continue with the sweep's own)"
+                        if diff == ["base"] else "")
                 raise ValueError(f"{self.out} holds a sweep with other settings (differs in "
-                                 f"{diff}); restart with the same arguments or use another --out")
+                                 f"{diff}){hint}; restart with the same arguments or use "
+                                 f"another --out")
         else:
             atomic_write_text(path, json.dumps(mine, indent=2, sort_keys=True) + "\n")
 
