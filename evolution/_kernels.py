@@ -225,7 +225,7 @@ CACHE_BITS = 7
 def episode_world(
     b, net_of, world_rng, ptr, src, dst, w, act, random_ties, h, wd, n_prey, sensor_range,
     prey_range, max_cycles, random_order, w_adj, w_eat, end_on_capture, frozen,
-    robot_reward, team_reward, captured_steps, capture_events, first_capture,
+    robot_reward, team_reward, captured_steps, capture_events, first_capture, prey_random,
 ):
     """Play world ``b``'s whole episode (see :func:`run_episodes`)."""
     n = net_of.shape[1]
@@ -272,7 +272,7 @@ def episode_world(
                 actions[i] = choose_action(vals, random_ties, rng, 0)
         n_enc = G.step_world(
             0, actions, grid, pred, prey, rng, t, enc, tr, cs, ce, fc, rew, adj,
-            random_order, prey_range, w_adj, w_eat, order, seen,
+            random_order, prey_range, w_adj, w_eat, order, seen, prey_random,
         )
         for i in range(n):
             robot_reward[b, i] += rew[0, i]
@@ -288,7 +288,7 @@ def episode_world(
 def run_episodes(
     net_of, world_rng, ptr, src, dst, w, act, random_ties, h, wd, n_prey, sensor_range,
     prey_range, max_cycles, random_order, w_adj, w_eat, end_on_capture, frozen,
-    robot_reward, team_reward, captured_steps, capture_events, first_capture,
+    robot_reward, team_reward, captured_steps, capture_events, first_capture, prey_random,
 ):
     """Play one whole episode in each world ``b`` (prange over worlds).
 
@@ -308,6 +308,7 @@ def run_episodes(
             b, net_of, world_rng, ptr, src, dst, w, act, random_ties, h, wd, n_prey,
             sensor_range, prey_range, max_cycles, random_order, w_adj, w_eat, end_on_capture,
             frozen, robot_reward, team_reward, captured_steps, capture_events, first_capture,
+            prey_random,
         )
 
 
@@ -315,7 +316,7 @@ def run_episodes(
 def run_episodes_serial(
     net_of, world_rng, ptr, src, dst, w, act, random_ties, h, wd, n_prey, sensor_range,
     prey_range, max_cycles, random_order, w_adj, w_eat, end_on_capture, frozen,
-    robot_reward, team_reward, captured_steps, capture_events, first_capture,
+    robot_reward, team_reward, captured_steps, capture_events, first_capture, prey_random,
 ):
     """:func:`run_episodes` on the calling thread (small batches: no thread team)."""
     for b in range(net_of.shape[0]):
@@ -323,6 +324,7 @@ def run_episodes_serial(
             b, net_of, world_rng, ptr, src, dst, w, act, random_ties, h, wd, n_prey,
             sensor_range, prey_range, max_cycles, random_order, w_adj, w_eat, end_on_capture,
             frozen, robot_reward, team_reward, captured_steps, capture_events, first_capture,
+            prey_random,
         )
 
 

@@ -13,7 +13,7 @@ from evolution.network import ACTIVATIONS, MAPPINGS, TIES, NetworkSpec
 from evolution.selection import Operators
 from evolution.selection.base import CROSSOVER_POINTS, MUTATION_UNITS
 from evolution.trainer import EvolveConfig
-from pursuit_env.config import MOVE_ORDERS, OBSERVATIONS, PursuitConfig
+from pursuit_env.config import MOVE_ORDERS, OBSERVATIONS, PREY_TIES, PursuitConfig
 
 # The paper's literal reading: per-bit mutation 0.03, lowest-index ties (RULES.md).
 PAPER_PRESET = {"mutation_rate": 0.03, "mutation_unit": "bit", "ties": "lowest",
@@ -34,13 +34,15 @@ def _add_env_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--reward-eat", type=float, help="weight of f2 (default 1)")
     g.add_argument("--end-on-capture", action="store_true", default=None,
                    help="end the episode at the first capture")
+    g.add_argument("--prey-ties", choices=PREY_TIES,
+                   help="prey's tie-break: the paper's priority (default) or random")
 
 
 def env_options(args: argparse.Namespace) -> dict:
     """The game options given on the command line (unset ones left to defaults)."""
     names = ("grid_size", "n_predators", "n_prey", "sensor_range", "prey_sensor_range",
              "max_cycles", "move_order", "observation", "reward_adjacent", "reward_eat",
-             "end_on_capture")
+             "end_on_capture", "prey_ties")
     return {n: getattr(args, n) for n in names if getattr(args, n, None) is not None}
 
 

@@ -74,7 +74,7 @@ def play(
         env.prey_sensor_range, env.max_cycles, env.move_order == "random",
         env.reward_adjacent, env.reward_eat, env.end_on_capture, frozen,
         out.robot_reward, out.team_reward, out.captured_steps, out.capture_events,
-        out.first_capture,
+        out.first_capture, env.prey_ties == "random",
     )
     return out
 

@@ -213,10 +213,12 @@ def _torus_dist(r1, c1, r2, c2, h, w) -> int:
 
 
 @njit(cache=True)
-def move_prey(b, grid, prey, prey_range, seen):
+def move_prey(b, grid, prey, prey_range, seen, rng, random_ties):
     """Each prey of world ``b`` flees, in index order (RULES.md, Prey policy).
 
-    ``seen`` is a scratch ``(4 * prey_range, 2)`` array.
+    ``seen`` is a scratch ``(4 * prey_range, 2)`` array. Ties between equally
+    good candidates go by the priority left > right > up > down > stay, or,
+    with ``random_ties`` (the option ``prey_ties="random"``), uniformly.
     """
     h, w = grid.shape[1], grid.shape[2]
     for m in range(prey.shape[1]):
@@ -233,6 +235,7 @@ def move_prey(b, grid, prey, prey_range, seen):
         # keeps the earliest of tied candidates.
         best_d = 4
         best_score = -1
+        n_best = 0
         for d in range(5):
             if d < 4:
                 rr, cc = wrap(r + DR[d], h), wrap(c + DC[d], w)
@@ -246,6 +249,12 @@ def move_prey(b, grid, prey, prey_range, seen):
             if score > best_score:
                 best_score = score
                 best_d = d
+                n_best = 1
+            elif score == best_score and random_ties:
+                # Reservoir sampling: uniform among the tied candidates.
+                n_best += 1
+                if randint(rng, b, n_best) == 0:
+                    best_d = d
         if best_d < 4:
             rr, cc = wrap(r + DR[best_d], h), wrap(c + DC[best_d], w)
             grid[b, r, c] = EMPTY
@@ -313,14 +322,14 @@ def score_world(b, grid, pred, prey, actions, encircled, w_adj, w_eat, rewards, 
 def step_world(
     b, actions, grid, pred, prey, rng, t, encircled, team_reward, captured_steps,
     capture_events, first_capture, rewards, adjacent, random_order, prey_range,
-    w_adj, w_eat, order, seen,
+    w_adj, w_eat, order, seen, prey_random=False,
 ):
     """One full step of world ``b`` (RULES.md, One step); updates the metrics.
 
     Returns the number of prey encircled after the step.
     """
     move_predators(b, grid, pred, actions, rng, random_order, order)
-    move_prey(b, grid, prey, prey_range, seen)
+    move_prey(b, grid, prey, prey_range, seen, rng, prey_random)
     t[b] += 1
     n_enc = 0
     new_events = 0
@@ -346,7 +355,7 @@ def step_world(
 def step_batch(
     actions, grid, pred, prey, rng, t, encircled, team_reward, captured_steps,
     capture_events, first_capture, rewards, adjacent, random_order, prey_range,
-    w_adj, w_eat,
+    w_adj, w_eat, prey_random=False,
 ):
     """Step every world of the batch; ``actions`` is (B, N). Returns n encircled (B,)."""
     n_worlds, n = pred.shape[0], pred.shape[1]
@@ -359,7 +368,7 @@ def step_batch(
         n_enc[b] = step_world(
             b, actions[b], grid, pred, prey, rng, t, encircled, team_reward,
             captured_steps, capture_events, first_capture, rewards, adjacent,
-            random_order, prey_range, w_adj, w_eat, order[b], seen[b],
+            random_order, prey_range, w_adj, w_eat, order[b], seen[b], prey_random,
         )
     return n_enc
 
@@ -368,7 +377,7 @@ def step_batch(
 def step_batch_serial(
     actions, grid, pred, prey, rng, t, encircled, team_reward, captured_steps,
     capture_events, first_capture, rewards, adjacent, random_order, prey_range,
-    w_adj, w_eat,
+    w_adj, w_eat, prey_random=False,
 ):
     """:func:`step_batch` on one thread (small batches: no thread start-up)."""
     n_worlds, n = pred.shape[0], pred.shape[1]
@@ -379,7 +388,7 @@ def step_batch_serial(
         n_enc[b] = step_world(
             b, actions[b], grid, pred, prey, rng, t, encircled, team_reward,
             captured_steps, capture_events, first_capture, rewards, adjacent,
-            random_order, prey_range, w_adj, w_eat, order, seen,
+            random_order, prey_range, w_adj, w_eat, order, seen, prey_random,
         )
     return n_enc
 

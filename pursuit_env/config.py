@@ -12,6 +12,7 @@ from typing import Any
 
 MOVE_ORDERS = ("random", "index")
 OBSERVATIONS = ("paper32", "sensors16")
+PREY_TIES = ("priority", "random")
 
 
 def _check_int(name: str, value: Any, low: int) -> int:
@@ -56,6 +57,10 @@ class PursuitConfig:
         reward_adjacent: weight of f1 (adjacent to a prey).
         reward_eat: weight of f2 (chose EAT beside an encircled prey).
         end_on_capture: end the episode (terminated) at the first capture.
+        prey_ties: ``"priority"`` (the paper: left > right > up > down > stay)
+            or ``"random"`` (uniform among equally good moves). A deviation
+            from the paper, for studying how the evolved teams exploit the
+            prey's fixed priority (docs/study.md).
     """
 
     grid_size: int | tuple[int, int] = 10
@@ -69,6 +74,7 @@ class PursuitConfig:
     reward_adjacent: float = 1.0
     reward_eat: float = 1.0
     end_on_capture: bool = False
+    prey_ties: str = "priority"
     _shape: tuple[int, int] = field(init=False, repr=False, compare=False, default=(0, 0))
 
     def __post_init__(self) -> None:
@@ -104,6 +110,8 @@ class PursuitConfig:
             )
         for name in ("reward_adjacent", "reward_eat"):
             object.__setattr__(self, name, _check_real(name, getattr(self, name)))
+        if self.prey_ties not in PREY_TIES:
+            raise ValueError(f"prey_ties must be one of {PREY_TIES}, got {self.prey_ties!r}")
         if not isinstance(self.end_on_capture, bool):
             raise ValueError(f"end_on_capture must be True or False, got {self.end_on_capture!r}")
         object.__setattr__(self, "_shape", (h, w))

@@ -264,7 +264,7 @@ class BatchedPursuit:
             a, s.grid, s.predators, s.prey, s.rng, s.t, s.encircled, s.team_reward,
             s.captured_steps, s.capture_events, s.first_capture, rewards, adjacent,
             cfg.move_order == "random", cfg.prey_sensor_range, cfg.reward_adjacent,
-            cfg.reward_eat,
+            cfg.reward_eat, cfg.prey_ties == "random",
         )
         terminated = (n_enc > 0) if cfg.end_on_capture else np.zeros(s.n_worlds, np.bool_)
         truncated = (s.t >= cfg.max_cycles) & ~terminated

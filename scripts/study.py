@@ -130,6 +130,15 @@ ROUND4: dict[str, dict] = {
 }
 
 
+ROUND5: dict[str, dict] = {
+    "rtm prey-ties random": {"network": _RT, "operators": _DM, "env": {"prey_ties": "random"}},
+    "rtm prey-ties random bonus 20": {"network": _RT, "operators": _DM, "capture_bonus": 20.0,
+                                      "env": {"prey_ties": "random"}},
+    "rtm bias prey-ties random": {"network": {**_RT, "bias": True}, "operators": _DM,
+                                  "env": {"prey_ties": "random"}},
+}
+
+
 def make_config(overrides: dict, generations: int) -> EvolveConfig:
     """LITERAL updated by ``overrides`` (nested for network/operators)."""
     d = json.loads(json.dumps(LITERAL))
@@ -206,7 +215,8 @@ def main() -> None:
     """Run a phase of the study, or plot one."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--phase", default="factors",
-                    choices=["factors", "combined", "explore", "round2", "round3", "round4"])
+                    choices=["factors", "combined", "explore", "round2", "round3", "round4",
+                             "round5"])
     ap.add_argument("--generations", type=int, default=3000)
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--eval-episodes", type=int, default=300)
@@ -223,7 +233,7 @@ def main() -> None:
         done = {json.loads(x)["name"] for x in a.out.read_text().splitlines() if x.strip()}
     settings = {"factors": FACTORS, "combined": COMBINED, "explore": EXPLORE,
                 "round2": ROUND2, "round3": ROUND3,
-                "round4": ROUND4}[a.phase]
+                "round4": ROUND4, "round5": ROUND5}[a.phase]
     only = {s for s in a.only.split(",") if s}
     for name, ov in settings.items():
         if name in done or (only and name not in only):

@@ -1,0 +1,45 @@
+"""The prey_ties option: the paper's fixed priority versus uniform tie-breaking."""
+
+import collections
+
+import pytest
+
+import pursuit_env
+
+
+def first_prey_move(prey_ties, seed):
+    # One predator far away (out of the prey's sight); the prey at (3, 3) of a 7x7
+    # torus sees nothing, so all five candidates (4 moves + stay) tie at score 0.
+    env = pursuit_env.parallel_env(grid_size=7, n_predators=1, prey_ties=prey_ties)
+    env.reset(seed=seed, options={"predators": [[0, 0]], "prey": [[3, 3]]})
+    env.step({"predator_0": 0})
+    return env.prey_positions[0]
+
+
+def test_priority_prey_moves_left_when_unthreatened():
+    assert {first_prey_move("priority", s) for s in range(20)} == {(3, 2)}
+
+
+def test_random_prey_picks_uniformly_among_tied_moves():
+    counts = collections.Counter(first_prey_move("random", s) for s in range(1000))
+    assert set(counts) == {(3, 2), (3, 4), (2, 3), (4, 3), (3, 3)}
+    assert all(150 < c < 250 for c in counts.values()), counts
+
+
+def test_random_prey_still_flees():
+    # Predator directly left at distance 1: right is the unique best move (distance 2
+    # -> moving right gives 2, up/down give 2 as well?  left is blocked).  Work it out:
+    # predator (3, 2), prey (3, 3). right (3, 4): dist 2; up (2, 3): 2; down (4, 3): 2;
+    # stay: 1. Three-way tie among right, up, down: never stays, never moves left.
+    seen = set()
+    for s in range(200):
+        env = pursuit_env.parallel_env(grid_size=7, n_predators=1, prey_ties="random")
+        env.reset(seed=s, options={"predators": [[3, 2]], "prey": [[3, 3]]})
+        env.step({"predator_0": 0})
+        seen.add(env.prey_positions[0])
+    assert seen == {(3, 4), (2, 3), (4, 3)}
+
+
+def test_bad_prey_ties():
+    with pytest.raises(ValueError, match="prey_ties"):
+        pursuit_env.parallel_env(prey_ties="left")
