@@ -27,10 +27,9 @@ def test_random_prey_picks_uniformly_among_tied_moves():
 
 
 def test_random_prey_still_flees():
-    # Predator directly left at distance 1: right is the unique best move (distance 2
-    # -> moving right gives 2, up/down give 2 as well?  left is blocked).  Work it out:
-    # predator (3, 2), prey (3, 3). right (3, 4): dist 2; up (2, 3): 2; down (4, 3): 2;
-    # stay: 1. Three-way tie among right, up, down: never stays, never moves left.
+    # Predator (3, 2) directly left of the prey (3, 3); left is blocked.
+    # Distances to the predator: right (3, 4) 2, up (2, 3) 2, down (4, 3) 2, stay 1.
+    # A three-way tie among right, up, down: the prey never stays.
     seen = set()
     for s in range(200):
         env = pursuit_env.parallel_env(grid_size=7, n_predators=1, prey_ties="random")
