@@ -138,7 +138,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--vec", choices=("native", "supersuit"), default="native",
                     help="vector env route (default: native, the batched core)")
     tr.add_argument("--n-worlds", type=_positive_int, default=None,
-                    help="parallel worlds (default: 16 for PPO, 4 for DQN)")
+                    help="parallel worlds (default: 32 for PPO, 4 for DQN)")
     tr.add_argument("--reward", choices=("own", "team"), default="own",
                     help="own: each predator's reward (default); team: the world's mean reward")
     tr.add_argument("--config", default=None, help="JSON file of game options (PursuitConfig)")

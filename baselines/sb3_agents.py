@@ -41,10 +41,10 @@ _CLASSES = {"ppo": PPO, "dqn": DQN}
 #: Default hyper-parameters (``n_worlds`` is the number of parallel worlds).
 DEFAULTS: dict[str, dict[str, Any]] = {
     "ppo": {
-        "n_worlds": 16,          # 16 x 20 = 320 slots
-        "n_steps": 40,           # two 20-step episodes per rollout: 12,800 samples
+        "n_worlds": 32,          # 32 x 20 = 640 slots
+        "n_steps": 40,           # two 20-step episodes per rollout: 25,600 samples
         "batch_size": 1280,
-        "n_epochs": 4,
+        "n_epochs": 1,           # 1, 2 and 4 epochs all plateau at the same reward (3M steps)
         "learning_rate": 3e-4,
         "gamma": 0.95,
         "gae_lambda": 0.95,
@@ -288,15 +288,18 @@ def _uniforms(state: WorldState | None, n_worlds: int, n: int, seed: int,
     return (z >> np.uint64(11)).astype(np.float64) / float(2**53)
 
 
-def load_policy(path: str, config: PursuitConfig, deterministic: bool = True,
+def load_policy(path: str, config: PursuitConfig, deterministic: bool = False,
                 seed: int = 0) -> TeamPolicy:
     """A saved SB3 model as a team policy: the shared network drives every predator.
 
-    ``deterministic=True`` takes the best action (PPO: the most likely one;
-    DQN: the largest Q-value). ``False`` samples PPO's action distribution
-    with uniforms keyed on each world's generator (so the result does not
-    depend on the batch size); DQN is always greedy. Raises ValueError if the
-    model's observation size does not match ``config``.
+    PPO, by default, samples its action distribution -- the stochastic policy
+    it was trained to optimise; for a homogeneous team that randomness is also
+    what breaks the symmetry between robots that see the same thing (the
+    most-likely action scores lower, see docs/baselines.md). The uniforms are
+    keyed on each world's generator state, so results do not depend on the
+    batch size. ``deterministic=True`` takes PPO's most likely action. DQN
+    always takes the largest Q-value. Raises ValueError if the model's
+    observation size does not match ``config``.
     """
     import torch
 

@@ -64,9 +64,13 @@ class PursuitVecEnv(VecEnv):
         reward: ``"own"`` (default, the game's per-predator reward) or
             ``"team"`` (every predator of a world gets the world's mean
             reward that step: shared credit, an option for learners).
-        bootstrap_truncated: mark time-limit ends with
-            ``info["TimeLimit.truncated"]`` so that PPO bootstraps the value
-            there (SuperSuit's route does not; pass False to match it).
+        bootstrap_truncated: mark the ``max_cycles`` end with
+            ``info["TimeLimit.truncated"] = True`` so that SB3 bootstraps the
+            value there, as for a time limit. Default False: the episode is
+            the robots' whole "life time" and the objective is its 20-step
+            reward sum, so the end is final (as on the SuperSuit route, which
+            never sets the key). True also costs SB3 one value pass per slot
+            at every episode end.
 
     At the end of a world's episode, every slot of that world gets
     ``info["terminal_observation"]`` and the episode metrics
@@ -76,7 +80,7 @@ class PursuitVecEnv(VecEnv):
     """
 
     def __init__(self, n_worlds: int, config: PursuitConfig | None = None, seed: int = 0,
-                 seed_scheme: str = "sequence", bootstrap_truncated: bool = True,
+                 seed_scheme: str = "sequence", bootstrap_truncated: bool = False,
                  reward: str = "own") -> None:
         if seed_scheme not in SEED_SCHEMES:
             raise ValueError(f"seed_scheme must be one of {SEED_SCHEMES}, got {seed_scheme!r}")
@@ -154,12 +158,12 @@ class PursuitVecEnv(VecEnv):
                      "captured_steps": int(metrics["captured_steps"][b]),
                      "capture_events": int(metrics["capture_events"][b]),
                      "first_capture_step": int(metrics["first_capture_step"][b])}
-                trunc = bool(out.truncated[b]) and self.bootstrap_truncated
                 for i in range(n):
                     info = infos[b * n + i]
                     info.update(m)
                     info["terminal_observation"] = obs[b, i].copy()
-                    info["TimeLimit.truncated"] = trunc
+                    if self.bootstrap_truncated:
+                        info["TimeLimit.truncated"] = bool(out.truncated[b])
             self.core.reset_done(state, done_w)
             obs = self.core.observe(state, self._obs)
         return obs.reshape(self.num_envs, -1).copy(), rewards, dones, infos

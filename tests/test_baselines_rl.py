@@ -32,7 +32,7 @@ SMALL = PursuitConfig(grid_size=7, n_predators=5)
                          ids=["default", "small", "end_on_capture"])
 @pytest.mark.parametrize("n_worlds", [1, 3])
 def test_native_matches_supersuit(config, n_worlds):
-    native = PursuitVecEnv(n_worlds, config, seed=7, seed_scheme="concat", bootstrap_truncated=False)
+    native = PursuitVecEnv(n_worlds, config, seed=7, seed_scheme="concat")
     ss = make_supersuit_vec_env(n_worlds, config, seed=7)
     assert native.num_envs == ss.num_envs == n_worlds * config.n_predators
     np.testing.assert_array_equal(native.reset(), ss.reset())
@@ -66,7 +66,7 @@ def test_native_sequence_seeding_matches_the_core_and_run_episodes():
 
 def test_native_slots_are_world_major_and_step_like_the_core():
     cfg = PursuitConfig()
-    env = PursuitVecEnv(3, cfg, seed=2)
+    env = PursuitVecEnv(3, cfg, seed=2, bootstrap_truncated=True)
     env.reset()
     core = BatchedPursuit(cfg)
     state = core.reset(seed=2, n_worlds=3)
@@ -167,11 +167,12 @@ def test_train_saves_model_sidecar_and_tensorboard(trained):
 def test_load_policy_reloads_and_evaluates(trained, algo):
     root = trained[0]
     cfg = PursuitConfig()
-    policy = sb3_agents.load_policy(str(root / algo / "model.zip"), cfg)
+    policy = sb3_agents.load_policy(str(root / algo / "model.zip"), cfg, deterministic=True)
     m = run_episodes(policy, cfg, episodes=12, seed=5, batch=12)
     assert m["team_reward"].shape == (12,) and np.all(np.isfinite(m["team_reward"]))
     # deterministic: the same again, and the training directory works as a path
-    m2 = run_episodes(sb3_agents.load_policy(str(root / algo), cfg), cfg, episodes=12, seed=5, batch=5)
+    m2 = run_episodes(sb3_agents.load_policy(str(root / algo), cfg, deterministic=True), cfg,
+                      episodes=12, seed=5, batch=5)
     np.testing.assert_array_equal(m["team_reward"], m2["team_reward"])
     # the saved model's actions equal SB3's own predict
     core = BatchedPursuit(cfg)
@@ -186,8 +187,8 @@ def test_load_policy_reloads_and_evaluates(trained, algo):
 def test_sampled_ppo_policy_is_batch_size_free(trained):
     path = str(trained[0] / "ppo" / "model.zip")
     cfg = PursuitConfig()
-    a = run_episodes(sb3_agents.load_policy(path, cfg, deterministic=False), cfg, 10, seed=3, batch=10)
-    b = run_episodes(sb3_agents.load_policy(path, cfg, deterministic=False), cfg, 10, seed=3, batch=3)
+    a = run_episodes(sb3_agents.load_policy(path, cfg), cfg, 10, seed=3, batch=10)  # samples
+    b = run_episodes(sb3_agents.load_policy(path, cfg), cfg, 10, seed=3, batch=3)
     np.testing.assert_array_equal(a["team_reward"], b["team_reward"])
 
 
