@@ -67,9 +67,10 @@ def compare(
         row: dict[str, Any] = {"team": label, "episodes": summary["episodes"]}
         for key, skey, _ in COLUMNS:
             s = summary[skey]
+            # normal-approximation CI, clipped to the metric's range (>= 0; a rate <= 1)
             row[key] = s["mean"]
-            row[f"{key}_ci_low"] = s["ci_low"]
-            row[f"{key}_ci_high"] = s["ci_high"]
+            row[f"{key}_ci_low"] = max(0.0, s["ci_low"])
+            row[f"{key}_ci_high"] = min(1.0, s["ci_high"]) if key == "capture_rate" else s["ci_high"]
         cost = costs.get(label) or {}
         for k in COST_KEYS:
             row[k] = cost.get(k)
@@ -111,7 +112,7 @@ def markdown_table(rows: list[dict[str, Any]], config: PursuitConfig, episodes: 
     """The Markdown table: mean [95% CI] per metric, then the training cost."""
     lines = [
         f"Each team: {episodes} episodes, evaluation seed {seed} (the same placements for "
-        f"every team); mean [95% CI].",
+        f"every team); mean [95% CI] (normal approximation, clipped at 0 and at 1 for the rate).",
         f"Game: {config.shape[0]}x{config.shape[1]} torus, {config.n_predators} predators, "
         f"{config.n_prey} prey, {config.max_cycles} steps, move order {config.move_order}.",
         "",
@@ -130,7 +131,7 @@ def markdown_table(rows: list[dict[str, Any]], config: PursuitConfig, episodes: 
 
 
 def plot(rows: list[dict[str, Any]], path: str | os.PathLike, episodes: int, seed: int) -> None:
-    """One figure, four bar panels (one per metric) with 95% CI error bars."""
+    """One figure, four bar panels (2 x 2, one per metric) with 95% CI error bars."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -138,10 +139,10 @@ def plot(rows: list[dict[str, Any]], path: str | os.PathLike, episodes: int, see
 
     labels = [r["team"] for r in rows]
     x = np.arange(len(rows))
-    width = max(6.0, 1.1 * len(rows) + 2)
-    fig, axes = plt.subplots(1, len(COLUMNS), figsize=(width * 1.6, 3.6), squeeze=False)
+    width = max(7.0, 0.55 * len(rows) + 3)
+    fig, axes = plt.subplots(2, 2, figsize=(width, 7.5), squeeze=False)
     colors = plt.get_cmap("tab10")(np.arange(len(rows)) % 10)
-    for ax, (key, _, title) in zip(axes[0], COLUMNS):
+    for ax, (key, _, title) in zip(axes.ravel(), COLUMNS):
         mean = np.array([r[key] for r in rows], dtype=float)
         lo = mean - np.array([r[f"{key}_ci_low"] for r in rows], dtype=float)
         hi = np.array([r[f"{key}_ci_high"] for r in rows], dtype=float) - mean
@@ -224,7 +225,16 @@ def _evolved_name(spec: str) -> str:
 
 
 def _evolved_cost(spec: str, team: Any) -> dict[str, Any] | None:
-    """Training cost of an evolved team: an attribute, else the run's ``summary.json``."""
+    """Training cost of an evolved team: an attribute, else its run folder's files.
+
+    From ``summary.json``: ``env_steps``/``agent_steps`` if recorded, and the
+    wall seconds. Without recorded env steps they are derived from
+    ``config.json`` for class evaluation (RULES.md): each generation plays
+    ``episodes_per_generation`` episodes for each class it evaluates (all of
+    the population under total competition, the 16 of a tournament), plus the
+    final pick of the best team (``population x final_episodes``), 20 steps
+    (``max_cycles``) each.
+    """
     for attr in ("training_cost", "cost"):
         c = getattr(team, attr, None)
         if isinstance(c, dict):
@@ -237,6 +247,19 @@ def _evolved_cost(spec: str, team: Any) -> dict[str, Any] | None:
         return None
     cost = {"env_steps": summary.get("env_steps"), "agent_steps": summary.get("agent_steps"),
             "wall_seconds": summary.get("wall_seconds", summary.get("wall_seconds_this_session"))}
+    if cost["env_steps"] is None:
+        try:
+            cfg = json.loads((folder / "config.json").read_text())
+            if cfg.get("evaluation") == "class":
+                per_gen = cfg["population"] if cfg["method"] == "total" else 16
+                episodes = (int(summary.get("generations", cfg["generations"])) * per_gen
+                            * int(cfg["episodes_per_generation"])
+                            + int(cfg["population"]) * int(cfg.get("final_episodes", 0)))
+                steps = int(cfg["env"]["max_cycles"])
+                cost["env_steps"] = episodes * steps
+                cost["agent_steps"] = episodes * steps * int(cfg["env"]["n_predators"])
+        except (OSError, ValueError, KeyError, TypeError):
+            pass
     return {k: v for k, v in cost.items() if v is not None} or None
 
 

@@ -85,3 +85,29 @@ def test_cli_compare_with_a_saved_model(tmp_path, capsys):
     assert int(table[1]["agent_steps"]) >= 400 and int(table[1]["env_steps"]) >= 20
     assert float(table[1]["wall_seconds"]) > 0
     assert np.isfinite(float(table[1]["team_reward"]))
+
+
+def test_compare_resolves_an_evolved_run_folder(tmp_path):
+    teams_mod = pytest.importorskip("evolution.teams")
+    from evolution.network import NetworkSpec
+
+    cfg = PursuitConfig()
+    spec = NetworkSpec()
+    genomes = np.random.default_rng(0).integers(0, 2, (1, 20 * spec.n_descriptors), dtype=np.uint8)
+    run = tmp_path / "evo_total"
+    run.mkdir()
+    teams_mod.EvolvedTeam(genomes, spec, cfg).save(run / "team.npz")
+    (run / "summary.json").write_text('{"generations": 10, "wall_seconds_this_session": 2.5}')
+    (run / "config.json").write_text(
+        '{"method": "total", "generations": 10, "population": 20, "evaluation": "class", '
+        '"episodes_per_generation": 1, "final_episodes": 50, '
+        '"env": {"max_cycles": 20, "n_predators": 20}}')
+    label, policy, cost = cmp.resolve_team(str(run), cfg)
+    assert label == "evolved:evo_total"
+    # 10 generations x 20 classes x 1 episode + 20 x 50 final episodes, 20 steps each
+    assert cost == {"env_steps": (10 * 20 + 20 * 50) * 20, "agent_steps": (10 * 20 + 20 * 50) * 400,
+                    "wall_seconds": 2.5}
+    rows = cmp.compare({label: policy}, cfg, 8, 0, tmp_path / "c", {label: cost})
+    assert rows[0]["env_steps"] == 24_000
+    label2, _, _ = cmp.resolve_team(f"GA={run / 'team.npz'}", cfg)
+    assert label2 == "GA"
