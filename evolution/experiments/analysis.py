@@ -339,24 +339,32 @@ class Analysis:
             env, spec = cfg.env_config(), cfg.network
             teams = unpack(d["snap_teams"], d["genome_bits"])  # (R, S, T, L)
             gens = d["snap_generations"]
+            r, n_snap = teams.shape[:2]
+            e = self.stage_episodes
+            flat = teams.reshape(r * n_snap, *teams.shape[2:])
+            feats = []
+            step = max(1, 4096 // e)  # worlds per replay batch
+            for lo in range(0, len(flat), step):
+                tr = replay_teams(flat[lo:lo + step], e, seed, env, spec)
+                feats.append(classify(tr, criteria))
+            stage = np.concatenate([f.stage for f in feats]).reshape(r, n_snap, e)
+            looped = np.concatenate([f.looped for f in feats]).reshape(r, n_snap, e)
+            appr = np.concatenate([f.approach for f in feats]).reshape(r, n_snap, e)
+            hold = np.concatenate([f.hold for f in feats]).reshape(r, n_snap, e)
             shares = np.zeros((len(gens), 3))
             loops2 = np.zeros(len(gens))
-            approach = np.zeros(len(gens))
             for si, g in enumerate(gens):
-                tr = replay_teams(teams[:, si], self.stage_episodes, seed, env, spec)
-                f = classify(tr, criteria)
-                shares[si] = [(f.stage == k).mean() for k in (1, 2, 3)]
-                s2 = f.stage == 2
-                loops2[si] = f.looped[s2].mean() if s2.any() else 0.0
-                approach[si] = f.approach.mean()
-                rows.append({"config": name, "generation": int(g),
-                             "episodes": int(f.stage.size),
+                st, lp = stage[:, si].ravel(), looped[:, si].ravel()
+                shares[si] = [(st == k).mean() for k in (1, 2, 3)]
+                s2 = st == 2
+                loops2[si] = lp[s2].mean() if s2.any() else 0.0
+                rows.append({"config": name, "generation": int(g), "episodes": int(st.size),
                              **{f"stage{k}_share": round(float(shares[si, k - 1]), 4)
                                 for k in (1, 2, 3)},
                              "stage2_looping_share": round(float(loops2[si]), 4),
-                             "looping_share_all": round(float(f.looped.mean()), 4),
-                             "mean_d4_second_half": round(float(approach[si]), 4),
-                             "mean_hold": round(float(f.hold.mean()), 4)})
+                             "looping_share_all": round(float(lp.mean()), 4),
+                             "mean_d4_second_half": round(float(appr[:, si].mean()), 4),
+                             "mean_hold": round(float(hold[:, si].mean()), 4)})
             per_config[name] = (gens, shares, loops2)
         _write_csv(self.out / "stages.csv", rows)
         self.summary["stages"] = {

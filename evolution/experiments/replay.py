@@ -14,7 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from evolution import _kernels as K
 from evolution.network import ACTIVATIONS, NetworkSpec, decode
@@ -49,12 +49,12 @@ class Trajectories:
         return int(self.predators.shape[0])
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def _team_actions(grid, pred, net_of, ptr, src, dst, w, act, random_ties, rng,  # noqa: ANN001
                   sensor_range, frozen, actions):  # noqa: ANN001, ANN202
     n_worlds, n = net_of.shape
-    for b in prange(n_worlds):
-        vals = np.zeros(K.N_NODES, np.float64)
+    vals = np.zeros(K.N_NODES, np.float64)
+    for b in range(n_worlds):
         for i in range(n):
             if frozen[b, i]:
                 actions[b, i] = 0

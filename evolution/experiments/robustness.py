@@ -44,9 +44,10 @@ def frozen_masks(k: int, episodes: int, n: int, seed: int) -> np.ndarray:
     if not 0 <= k <= n:
         raise ValueError(f"k must be in 0..{n}, got {k}")
     rng = np.random.default_rng([int(seed), int(k), 0x5EED])
+    # the k robots with the smallest random keys: a uniform k-subset per episode
+    chosen = np.argsort(rng.random((episodes, n)), axis=1)[:, :k]
     masks = np.zeros((episodes, n), np.bool_)
-    for e in range(episodes):
-        masks[e, rng.choice(n, size=k, replace=False)] = True
+    np.put_along_axis(masks, chosen, True, axis=1)
     return masks
 
 

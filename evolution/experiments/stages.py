@@ -126,19 +126,12 @@ def loop_share(tr: Trajectories, radius: int = 2) -> np.ndarray:
     near = (dr + dc) <= radius
     code = np.where(near, rel[..., 0] * w + rel[..., 1], -1)
     code = np.sort(code, axis=2)  # (B, T+1, N), order-free
-    b, t1, _ = code.shape
-    enc = tr.encircled[:, :, 0]
-    out = np.zeros(b)
-    for e in range(b):
-        seen = {code[e, 0].tobytes()}
-        rep = 0
-        for t in range(1, t1):
-            key = code[e, t].tobytes()
-            if near[e, t].any() and not enc[e, t] and key in seen:
-                rep += 1
-            seen.add(key)
-        out[e] = rep / max(1, t1 - 1)
-    return out
+    t1 = code.shape[1]
+    same = (code[:, :, None, :] == code[:, None, :, :]).all(axis=3)  # (B, T+1, T+1)
+    earlier = np.tril(np.ones((t1, t1), np.bool_), k=-1)              # t' < t
+    repeat = (same & earlier).any(axis=2)[:, 1:]
+    counted = near[:, 1:].any(axis=2) & ~tr.encircled[:, 1:, 0]
+    return (repeat & counted).sum(axis=1) / max(1, t1 - 1)
 
 
 def classify(tr: Trajectories, criteria: StageCriteria | None = None) -> EpisodeFeatures:

@@ -9,6 +9,7 @@ is installed.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -59,6 +60,7 @@ def t_cdf(x: float, df: float) -> float:
     return 1.0 - tail if x > 0 else tail
 
 
+@functools.lru_cache(maxsize=256)
 def t_quantile(p: float, df: float) -> float:
     """Inverse of :func:`t_cdf` (bisection; ``0 < p < 1``)."""
     lo, hi = -1e3, 1e3
