@@ -7,6 +7,7 @@ rest of the ``pursuit`` CLI works without the ``rl`` extra.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -19,6 +20,28 @@ def _usage_error(msg: str) -> Exception:
     from evolution.cli import UsageError
 
     return UsageError(msg)
+
+
+def _add_game_args(p: argparse.ArgumentParser) -> None:
+    """``--config JSON`` plus the game flags ``pursuit evolve``/``eval`` take (if available)."""
+    p.add_argument("--config", default=None,
+                   help="JSON file of game options (PursuitConfig fields, or a model.json)")
+    try:
+        from evolution.commands import _add_env_args
+    except ImportError:  # pragma: no cover - the flags are a convenience
+        return
+    _add_env_args(p)
+
+
+def game_config(args: argparse.Namespace) -> PursuitConfig:
+    """``--config`` (or the default game), then the individual game flags on top."""
+    cfg = load_config(args.config)
+    try:
+        from evolution.commands import env_options
+    except ImportError:  # pragma: no cover
+        return cfg
+    opts = env_options(args)
+    return dataclasses.replace(cfg, **opts) if opts else cfg
 
 
 def load_config(path: str | None) -> PursuitConfig:
@@ -71,7 +94,7 @@ def _parse_sets(items: list[str] | None) -> dict[str, Any]:
 
 def cmd_train(args: argparse.Namespace) -> int:
     """``pursuit baseline train {ppo,dqn}``."""
-    cfg = load_config(args.config)
+    cfg = game_config(args)
     out = Path(args.out)
     if (out / "model.zip").exists() and not args.force:
         raise _usage_error(f"{out / 'model.zip'} exists; pass --force to overwrite it")
@@ -95,7 +118,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     """``pursuit compare``."""
     from baselines import compare as cmp
 
-    cfg = load_config(args.config)
+    cfg = game_config(args)
     out = Path(args.out)
     existing = [out / f for f in ("compare.md", "compare.csv", "compare.png") if (out / f).exists()]
     if existing and not args.force:
@@ -141,11 +164,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                     help="parallel worlds (default: 32 for PPO, 4 for DQN)")
     tr.add_argument("--reward", choices=("own", "team"), default="own",
                     help="own: each predator's reward (default); team: the world's mean reward")
-    tr.add_argument("--config", default=None, help="JSON file of game options (PursuitConfig)")
     tr.add_argument("--set", action="append", metavar="KEY=VALUE",
                     help="override a hyper-parameter, e.g. --set ent_coef=0.05 (repeatable)")
     tr.add_argument("--no-progress", action="store_true", help="no progress bar")
     tr.add_argument("--force", action="store_true", help="overwrite an existing model")
+    _add_game_args(tr)
     tr.set_defaults(func=cmd_train)
 
     cp = sub.add_parser(
@@ -161,8 +184,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                     help=f"evaluation seed (default {EVAL_SEED}, held out from training)")
     cp.add_argument("--team-seed", type=_seed, default=0,
                     help="seed of the scripted teams' own random choices")
-    cp.add_argument("--config", default=None, help="JSON file of game options (PursuitConfig)")
     cp.add_argument("--out", default="results/compare", help="output directory")
     cp.add_argument("--batch", type=_positive_int, default=256, help="worlds per batch")
     cp.add_argument("--force", action="store_true", help="overwrite an existing comparison")
+    _add_game_args(cp)
     cp.set_defaults(func=cmd_compare)

@@ -111,3 +111,15 @@ def test_compare_resolves_an_evolved_run_folder(tmp_path):
     assert rows[0]["env_steps"] == 24_000
     label2, _, _ = cmp.resolve_team(f"GA={run / 'team.npz'}", cfg)
     assert label2 == "GA"
+
+
+def test_cli_compare_game_options(tmp_path, capsys):
+    cfg = tmp_path / "game.json"
+    cfg.write_text('{"n_predators": 8, "max_cycles": 12}')
+    assert pursuit(["compare", "--teams", "greedy,distributed", "--episodes", "10", "--config", str(cfg),
+                    "--grid-size", "7", "--out", str(tmp_path / "c")]) == 0
+    assert "7x7 torus, 8 predators, 1 prey, 12 steps" in (tmp_path / "c" / "compare.md").read_text()
+    capsys.readouterr()
+    cfg.write_text('{"n_predators": 8, "colour": "red"}')
+    assert pursuit(["compare", "--teams", "greedy", "--config", str(cfg), "--out", str(tmp_path / "d")]) == 2
+    assert "colour" in capsys.readouterr().err
