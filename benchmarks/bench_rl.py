@@ -23,13 +23,16 @@ import time
 import numpy as np
 
 
-def ppo_throughput(route: str, n_worlds: int, timesteps: int, seed: int = 0) -> dict:
+def ppo_throughput(route: str, n_worlds: int, timesteps: int, seed: int = 0,
+                   n_epochs: int | None = None) -> dict:
     from stable_baselines3 import PPO
 
     from baselines.sb3_agents import DEFAULTS, _model_kwargs
     from baselines.vec_env import make_vec_env
 
     hp = {**DEFAULTS["ppo"], "n_worlds": n_worlds}
+    if n_epochs is not None:
+        hp["n_epochs"] = n_epochs
     env = make_vec_env(route, n_worlds, seed=seed)
     model = PPO("MlpPolicy", env, seed=seed, device="cpu", verbose=0, **_model_kwargs("ppo", hp))
     model.learn(hp["n_steps"] * env.num_envs)  # warm-up: one rollout + update
@@ -53,25 +56,29 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--timesteps", type=int, default=128_000, help="agent-steps per route")
     parser.add_argument("--n-worlds", type=int, default=32,
                         help="worlds (x20 predators = slots; the PPO default is 32)")
+    parser.add_argument("--n-epochs", type=int, default=None,
+                        help="PPO epochs per rollout (default: the baseline's, 1)")
     parser.add_argument("--json", default=None, help="also write the results here")
     args = parser.parse_args(argv)
 
-    from baselines.sb3_agents import limit_threads
+    from baselines.sb3_agents import DEFAULTS, limit_threads
 
     limit_threads()
     res = {"machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores",
            "n_worlds": args.n_worlds, "slots": args.n_worlds * 20, "timesteps": args.timesteps,
            "routes": {}}
     for route in ("native", "supersuit"):
-        r = ppo_throughput(route, args.n_worlds, args.timesteps)
+        r = ppo_throughput(route, args.n_worlds, args.timesteps, n_epochs=args.n_epochs)
         r["env_agent_steps_per_s"] = env_throughput(route, args.n_worlds,
                                                      200 if route == "native" else 40)
         res["routes"][route] = r
     nat, ss = res["routes"]["native"], res["routes"]["supersuit"]
     res["speedup_ppo"] = nat["agent_steps_per_s"] / ss["agent_steps_per_s"]
     res["speedup_env"] = nat["env_agent_steps_per_s"] / ss["env_agent_steps_per_s"]
+    epochs = args.n_epochs or DEFAULTS["ppo"]["n_epochs"]
     print(f"PPO training throughput, {args.timesteps:,} agent-steps per route, "
-          f"{args.n_worlds} worlds x 20 predators = {args.n_worlds * 20} slots ({res['machine']})")
+          f"{args.n_worlds} worlds x 20 predators = {args.n_worlds * 20} slots, {epochs} epoch(s) "
+          f"per rollout ({res['machine']})")
     print()
     print("| route | PPO learn (agent-steps/s) | env only, random actions (agent-steps/s) |")
     print("|---|---|---|")
