@@ -136,6 +136,7 @@ class Analysis:
                         round(float(m[b]), 4), round(float(lo[b]), 4), round(float(hi[b]), 4))
                 rows.append(row)
             m, lo, hi = stats.mean_ci(d["final"])
+            lo = max(0.0, float(lo))  # a reward is never negative
             fin_cap = d["metrics"][:, -max(1, int(round(d["metrics"].shape[1] * FINAL_SHARE))):,
                                    CAP].astype(np.float64).mean(axis=1)
             cm, clo, chi = np.clip(stats.mean_ci(fin_cap), 0.0, 1.0)
@@ -275,7 +276,7 @@ class Analysis:
         df = min(len(f) for f in finals) - 1
         half = stats.t_quantile(0.975, df) * se
         m = float(np.mean(means))
-        return m, m - half, m + half
+        return m, max(0.0, m - half), m + half  # a reward is never negative
 
     def _tests_md(self) -> str:
         out = io.StringIO()
