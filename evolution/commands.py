@@ -15,9 +15,10 @@ from evolution.selection.base import CROSSOVER_POINTS, MUTATION_UNITS
 from evolution.trainer import EvolveConfig
 from pursuit_env.config import MOVE_ORDERS, OBSERVATIONS, PREY_TIES, PursuitConfig
 
-# The paper's literal reading: per-bit mutation 0.03, lowest-index ties (RULES.md).
+# The paper's literal reading (RULES.md): cp 0.6, mp 0.03 per bit, lowest-index
+# ties, descriptors that name no node ignored, no bias input.
 PAPER_PRESET = {"mutation_rate": 0.03, "mutation_unit": "bit", "ties": "lowest",
-                "crossover_rate": 0.6}
+                "crossover_rate": 0.6, "mapping": "ignore", "bias": False}
 
 
 def _add_env_args(p: argparse.ArgumentParser) -> None:
@@ -85,7 +86,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--bias", action=argparse.BooleanOptionalAction, default=net.bias,
                    help="constant-1 input node 58")
     p.add_argument("--paper", action="store_true",
-                   help="the paper's literal settings: cp 0.6, mp 0.03 per bit, lowest-index ties")
+                   help="the paper's literal settings: cp 0.6, mp 0.03 per bit, lowest-index "
+                        "ties, ignore mapping, no bias")
     p.add_argument("--checkpoint-every", type=int, default=EvolveConfig.checkpoint_every)
     p.add_argument("--final-episodes", type=int, default=EvolveConfig.final_episodes,
                    help="held-out episodes per genome to pick the best team")
@@ -117,15 +119,17 @@ def register(sub: argparse._SubParsersAction) -> None:
 def config_from_args(a: argparse.Namespace) -> EvolveConfig:
     """Build the :class:`EvolveConfig` from ``pursuit evolve`` arguments."""
     cp, mp, unit, ties = a.crossover_rate, a.mutation_rate, a.mutation_unit, a.ties
+    mapping, bias = a.mapping, a.bias
     if a.paper:
         cp, mp, unit, ties = (PAPER_PRESET["crossover_rate"], PAPER_PRESET["mutation_rate"],
                               PAPER_PRESET["mutation_unit"], PAPER_PRESET["ties"])
+        mapping, bias = PAPER_PRESET["mapping"], PAPER_PRESET["bias"]
     return EvolveConfig(
         method=a.method, generations=a.generations, population=a.population,
         evaluation=a.evaluation, episodes_per_generation=a.episodes_per_generation,
         same_episodes=not a.different_episodes, seed=a.seed,
         operators=Operators(cp, mp, unit, a.crossover_points),
-        network=NetworkSpec(a.descriptors, a.mapping, a.activation, a.weight_scale, ties, a.bias),
+        network=NetworkSpec(a.descriptors, mapping, a.activation, a.weight_scale, ties, bias),
         env=env_options(a), capture_bonus=a.capture_bonus, checkpoint_every=a.checkpoint_every,
         final_episodes=a.final_episodes,
     )

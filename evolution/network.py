@@ -47,12 +47,14 @@ class NetworkSpec:
         bias: add node 58, a constant-1 input.
     """
 
+    # Defaults from the study (docs/study.md): modulo mapping, random ties and
+    # the bias input learned fastest and keep a blind robot able to wander.
     n_descriptors: int = 100
-    mapping: str = "ignore"
+    mapping: str = "modulo"
     activation: str = "tanh"
     weight_scale: float = 0.125
     ties: str = "random"
-    bias: bool = False
+    bias: bool = True
 
     def __post_init__(self) -> None:
         n = self.n_descriptors

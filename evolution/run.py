@@ -152,7 +152,13 @@ def evolve(
     fitness = evo.final_fitness()
     team = EvolvedTeam(evo.best_team(0, fitness), config.network, evo.env, seed=config.seed)
     held_out = run_episodes(team, evo.env, eval_episodes, seed=config.seed + 1_000_003)
+    # Episodes per generation: class evaluation plays every asked genome (all P
+    # under total competition, the 16 of a tournament); team plays one shared one.
+    per_gen = (config.population if config.method == "total" else 16) \
+        if config.evaluation == "class" else 1
+    env_steps = evo.generation * per_gen * config.episodes_per_generation * evo.env.max_cycles
     summary = {"held_out": summarize(held_out), "generations": evo.generation,
+               "env_steps": env_steps, "agent_steps": env_steps * evo.env.n_predators,
                "wall_seconds_this_session": time.time() - t0}
     if out is not None:
         atomic_savez(out / "population.npz", population=evo.state.population[0],

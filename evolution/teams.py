@@ -116,13 +116,13 @@ def load_team(spec: str, config: PursuitConfig | None = None, seed: int = 0
     if spec in scripted.SCRIPTED_TEAMS:
         return scripted.make_team(spec, cfg, seed), cfg
     path = Path(spec)
-    if path.suffix == ".zip":
-        from baselines import sb3_agents
+    if path.suffix == ".zip" or (path.is_dir() and (path / "model.json").exists()):
+        from baselines import sb3_agents  # an SB3 model, or its training folder
 
         return sb3_agents.load_policy(str(path), cfg), cfg
     if path.is_dir() or path.suffix == ".npz":
         team = EvolvedTeam.load(path, seed)
         return team, (config or team.env)
-    names = ", ".join(("random", *scripted.SCRIPTED_TEAMS))
+    names = ", ".join(dict.fromkeys(("random", *scripted.SCRIPTED_TEAMS)))
     raise ValueError(f"unknown team {spec!r}: give one of {names}, an SB3 .zip model, "
                      f"or an evolved run folder / team.npz")

@@ -56,7 +56,7 @@ class EvolveConfig:
     """
 
     method: str = "tournament-2d"
-    generations: int = 3000
+    generations: int = 5000
     population: int = 20
     evaluation: str = "class"
     episodes_per_generation: int = 1

@@ -89,6 +89,7 @@ def test_cli_paper_preset(tmp_path):
     assert saved["operators"] == {"crossover_rate": 0.6, "mutation_rate": 0.03,
                                   "mutation_unit": "bit", "crossover_points": "bit"}
     assert saved["network"]["ties"] == "lowest"
+    assert saved["network"]["mapping"] == "ignore" and saved["network"]["bias"] is False
 
 
 def one_line_error(capsys, argv, match):

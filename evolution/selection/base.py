@@ -38,7 +38,7 @@ class Operators:
     """
 
     crossover_rate: float = 0.6
-    mutation_rate: float = 0.03
+    mutation_rate: float = 0.05  # per descriptor: the study's choice (docs/study.md)
     mutation_unit: str = "descriptor"
     crossover_points: str = "bit"
 
