@@ -139,6 +139,30 @@ ROUND5: dict[str, dict] = {
 }
 
 
+ROUND6: dict[str, dict] = {
+    "curriculum: random-tie prey + bonus 20, then paper prey + bonus 20": {
+        "stages": [{"network": _RT, "operators": _DM, "capture_bonus": 20.0,
+                    "env": {"prey_ties": "random"}}],
+        "network": _RT, "operators": _DM, "capture_bonus": 20.0},
+    "curriculum: random-tie prey + bonus 20, then paper prey, paper fitness": {
+        "stages": [{"network": _RT, "operators": _DM, "capture_bonus": 20.0,
+                    "env": {"prey_ties": "random"}}],
+        "network": _RT, "operators": _DM},
+    "curriculum (bias): random-tie prey + bonus 20, then paper prey + bonus 20": {
+        "stages": [{"network": {**_RT, "bias": True}, "operators": _DM, "capture_bonus": 20.0,
+                    "env": {"prey_ties": "random"}}],
+        "network": {**_RT, "bias": True}, "operators": _DM, "capture_bonus": 20.0},
+}
+
+
+ROUND7: dict[str, dict] = {  # full length (run with --generations 20000)
+    "20k: rtm prey-ties random bonus 20": {"network": _RT, "operators": _DM,
+                                          "capture_bonus": 20.0, "env": {"prey_ties": "random"}},
+    "20k: defaults (rtm bias), paper prey, bonus 20": {"network": {**_RT, "bias": True},
+                                                       "operators": _DM, "capture_bonus": 20.0},
+}
+
+
 def make_config(overrides: dict, generations: int) -> EvolveConfig:
     """LITERAL updated by ``overrides`` (nested for network/operators)."""
     d = json.loads(json.dumps(LITERAL))
@@ -155,12 +179,25 @@ def make_config(overrides: dict, generations: int) -> EvolveConfig:
     )
 
 
-def run_setting(name: str, cfg: EvolveConfig, seeds: list[int], eval_episodes: int) -> dict:
-    """Evolve, then score each run's best team on held-out episodes."""
+def run_setting(name: str, cfg: EvolveConfig, seeds: list[int], eval_episodes: int,
+                stages: list[EvolveConfig] = ()) -> dict:
+    """Evolve (through each stage in turn), then score each run's best team on held-out episodes.
+
+    A stage continues from the previous stage's population (a curriculum);
+    the reported config and scores are the last stage's.
+    """
     t0 = time.time()
-    evo = Evolution(cfg, seeds)
-    for _ in range(cfg.generations):
-        evo.step()
+    curve_parts = []
+    population = None
+    for stage_cfg in [*stages, cfg]:
+        evo = Evolution(stage_cfg, seeds)
+        if population is not None:
+            evo.state.population[:] = population
+        for _ in range(stage_cfg.generations):
+            evo.step()
+        population = evo.state.population.copy()
+        curve_parts.append(evo.metrics)
+    metrics = np.concatenate(curve_parts, axis=1)
     fit = evo.final_fitness()
     finals = []
     # Held-out scores always use the paper's reward weights, whatever the fitness used.
@@ -169,15 +206,17 @@ def run_setting(name: str, cfg: EvolveConfig, seeds: list[int], eval_episodes: i
         team = EvolvedTeam(evo.best_team(r, fit), cfg.network, paper, seed=r)
         m = run_episodes(team, paper, eval_episodes, seed=10_000 + r)
         finals.append((float(m["team_reward"].mean()), float(m["captured"].mean())))
-    tail = max(1, cfg.generations // 10)
-    curve = evo.metrics[:, :, 0]
-    w = max(1, cfg.generations // 50)
+    total = metrics.shape[1]
+    tail = max(1, total // 10)
+    curve = metrics[:, :, 0]
+    w = max(1, total // 50)
     smooth = np.stack([np.convolve(c, np.ones(w) / w, mode="valid")[::w] for c in curve])
     return {
         "name": name, "config": cfg.to_dict(), "seeds": seeds, "wall_s": time.time() - t0,
         "train_reward_first": float(curve[:, :tail].mean()),
         "train_reward_last": float(curve[:, -tail:].mean()),
-        "train_capture_last": float(evo.metrics[:, -tail:, 5].mean()),
+        "train_capture_last": float(metrics[:, -tail:, 5].mean()),
+        "stages": [st.to_dict() for st in stages],
         "heldout_reward": [f[0] for f in finals], "heldout_capture": [f[1] for f in finals],
         "curve": smooth.mean(axis=0).round(3).tolist(),
     }
@@ -199,7 +238,7 @@ def plot(path: Path) -> None:
         lines.append(f"| {r['name']} | {r['train_reward_first']:.1f} | {r['train_reward_last']:.1f} "
                      f"| {hr.mean():.1f} ± {hr.std():.1f} | {hc.mean():.0%} ± {hc.std():.0%} "
                      f"| {r['wall_s']:.0f} |")
-        gens = r["config"]["generations"]
+        gens = r["config"]["generations"] + sum(st["generations"] for st in r.get("stages", []))
         x = np.linspace(0, gens, len(r["curve"]))
         ax.plot(x, r["curve"], label=r["name"])
     ax.set_xlabel("generation (tournament)")
@@ -216,7 +255,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--phase", default="factors",
                     choices=["factors", "combined", "explore", "round2", "round3", "round4",
-                             "round5"])
+                             "round5", "round6", "round7"])
     ap.add_argument("--generations", type=int, default=3000)
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--eval-episodes", type=int, default=300)
@@ -233,13 +272,16 @@ def main() -> None:
         done = {json.loads(x)["name"] for x in a.out.read_text().splitlines() if x.strip()}
     settings = {"factors": FACTORS, "combined": COMBINED, "explore": EXPLORE,
                 "round2": ROUND2, "round3": ROUND3,
-                "round4": ROUND4, "round5": ROUND5}[a.phase]
+                "round4": ROUND4, "round5": ROUND5,
+                "round6": ROUND6, "round7": ROUND7}[a.phase]
     only = {s for s in a.only.split(",") if s}
     for name, ov in settings.items():
         if name in done or (only and name not in only):
             continue
+        ov = dict(ov)
+        stages = [make_config(st, a.generations) for st in ov.pop("stages", [])]
         cfg = make_config(ov, a.generations)
-        res = run_setting(name, cfg, list(range(a.seeds)), a.eval_episodes)
+        res = run_setting(name, cfg, list(range(a.seeds)), a.eval_episodes, stages)
         with a.out.open("a") as f:
             f.write(json.dumps(res) + "\n")
         print(f"{name}: train {res['train_reward_first']:.1f} -> {res['train_reward_last']:.1f}, "

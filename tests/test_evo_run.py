@@ -172,3 +172,15 @@ def test_config_validation_names_fields():
     with pytest.raises(ValueError, match="population size == n_predators"):
         EvolveConfig(evaluation="team", population=24, method="total")
     assert Operators().mutation_rate <= 1
+
+
+def test_a_short_run_learns():
+    # The defaults, 400 tournaments, 3 seeds in lockstep: the last 50 generations'
+    # team reward is clearly above the first 50's in every run (seen: ~10 -> ~20).
+    evo = Evolution(EvolveConfig(generations=400), [0, 1, 2])
+    for _ in range(400):
+        evo.step()
+    reward = evo.metrics[:, :, 0]
+    first, last = reward[:, :50].mean(axis=1), reward[:, -50:].mean(axis=1)
+    assert (last > first + 4).all(), (first, last)
+    assert last.mean() > 1.6 * first.mean()
