@@ -22,7 +22,7 @@ import numpy as np
 
 from evolution.evaluate import play
 from evolution.network import NetworkSpec, decode, random_genomes
-from evolution.trainer import EvolveConfig, Evolution
+from evolution.trainer import Evolution, EvolveConfig
 from pursuit_env import _kernels as PK
 from pursuit_env.config import PursuitConfig
 
