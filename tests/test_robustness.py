@@ -8,6 +8,8 @@ from evolution.network import NetworkSpec, encode_genome
 from pursuit_env.config import PursuitConfig
 
 ENV = PursuitConfig()
+# Hand-made genomes are written for the ignore mapping; pin it (the defaults may change).
+EAT_SPEC = NetworkSpec(mapping="ignore", bias=True)
 
 
 def test_frozen_masks_have_exactly_k_robots_and_are_reproducible():
@@ -23,7 +25,7 @@ def test_frozen_masks_have_exactly_k_robots_and_are_reproducible():
 
 
 def test_a_team_that_always_eats_does_not_care_which_robots_are_frozen():
-    spec = NetworkSpec(bias=True)
+    spec = EAT_SPEC
     eat = encode_genome([(58, 53, 31)], spec.n_descriptors)[None]  # bias -> EAT
     res = measure(eat, ENV, spec, ks=(0, 1, 3, 5), episodes=60, seed=1)
     for j in range(1, 4):
@@ -32,7 +34,7 @@ def test_a_team_that_always_eats_does_not_care_which_robots_are_frozen():
 
 
 def test_freezing_every_robot_of_a_capturing_team_leaves_a_still_team():
-    spec = NetworkSpec(bias=True)
+    spec = EAT_SPEC
     eat = encode_genome([(58, 53, 31)], spec.n_descriptors)[None]
     team = scripted_team(spec)
     res = measure(team, ENV, spec, ks=(0, 5, 20), episodes=300, seed=2)
@@ -54,3 +56,14 @@ def test_one_genome_per_robot_team():
     np.testing.assert_array_equal(a.team_reward, b.team_reward)
     with pytest.raises(ValueError):
         measure(team[:3], ENV, spec)
+
+
+def test_scripted_team_is_the_same_network_under_either_mapping():
+    from evolution.network import decode
+
+    mats = []
+    for mapping in ("ignore", "modulo"):
+        spec = NetworkSpec(mapping=mapping, bias=False)
+        mats.append(decode(scripted_team(spec), spec).matrix(0))
+    np.testing.assert_array_equal(mats[0], mats[1])
+    assert (mats[0] != 0).sum() == 8
