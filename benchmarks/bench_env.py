@@ -15,7 +15,11 @@ Rows (agent-steps/s = predator actions applied per second):
   rewards), as a reference for what plain Python costs.
 
 Each row is warmed up first (numba compiled, caches hot), then timed for about
-``--seconds`` (default 2.5; ``--quick``: 0.3). Run::
+``--seconds`` (default 2.5; ``--quick``: 0.3). The last column divides by the
+process's CPU time instead of wall time. Run it on otherwise idle CPUs: when
+other programs keep them busy, the threaded rows (numba's OpenMP layer, whose
+threads spin-wait for descheduled peers) fall 10x or more; setting
+``OMP_WAIT_POLICY=passive`` before starting Python limits that. Run::
 
     python benchmarks/bench_env.py [--quick] [--seconds S]
 """
