@@ -58,7 +58,7 @@ def inner_loop(spec: NetworkSpec, worlds: int, seconds: float) -> float:
 
 def generations(method: str, runs: int, seconds: float) -> float:
     """Generations per second of ``runs`` lockstep runs of ``method`` (defaults otherwise)."""
-    evo = Evolution(EvolveConfig(method=method, generations=10**9), list(range(runs)))
+    evo = Evolution(EvolveConfig(method=method, generations=100_000 // runs), list(range(runs)))
     n, dt = timed(evo.step, seconds)
     return n / dt
 

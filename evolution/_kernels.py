@@ -91,12 +91,26 @@ def _decode_one(bits, g, n_desc, mapping, use_bias, fold, weight_scale, mat):
 
 
 @njit(cache=True)
-def _decode_sparse(bits, g, n_desc, mapping, use_bias, fold, weight_scale, t_src, t_dst, t_w):
+def _decode_sparse(bits, g, n_desc, mapping, use_bias, fold, weight_scale, prune, t_src, t_dst,
+                   t_w):
     """Decode genome ``g`` into row ``g`` of the scratch edge arrays; return #edges."""
     mat = np.empty((N_NODES, N_NODES), np.float64)
     _decode_one(bits, g, n_desc, mapping, use_bias, fold, weight_scale, mat)
+    # Prune hidden nodes with no path to an output: they cannot change the
+    # action, so their edges (and activations) are dropped. Exact.
+    useful = np.zeros(N_NODES, np.bool_)
+    useful[OUTPUT0:BIAS] = True
+    if not prune:
+        useful[HIDDEN0:OUTPUT0] = True
+    for h in range(OUTPUT0 - 1, HIDDEN0 - 1, -1):
+        for t in range(h + 1, BIAS):
+            if useful[t] and mat[h, t] != 0.0:
+                useful[h] = True
+                break
     c = 0
     for t in range(HIDDEN0, BIAS):
+        if not useful[t]:
+            continue
         for f in range(N_NODES):
             if mat[f, t] != 0.0:
                 t_src[g, c] = f
@@ -107,23 +121,26 @@ def _decode_sparse(bits, g, n_desc, mapping, use_bias, fold, weight_scale, t_src
 
 
 @njit(cache=True, parallel=True)
-def _decode_all_parallel(bits, n_desc, mapping, use_bias, fold, weight_scale, t_src, t_dst, t_w,
-                         counts):
+def _decode_all_parallel(bits, n_desc, mapping, use_bias, fold, weight_scale, prune, t_src, t_dst,
+                         t_w, counts):
     for g in prange(bits.shape[0]):
         counts[g + 1] = _decode_sparse(bits, g, n_desc, mapping, use_bias, fold, weight_scale,
-                                       t_src, t_dst, t_w)
+                                       prune, t_src, t_dst, t_w)
 
 
 @njit(cache=True)
-def _decode_all_serial(bits, n_desc, mapping, use_bias, fold, weight_scale, t_src, t_dst, t_w,
-                       counts):
+def _decode_all_serial(bits, n_desc, mapping, use_bias, fold, weight_scale, prune, t_src, t_dst,
+                       t_w, counts):
     for g in range(bits.shape[0]):
         counts[g + 1] = _decode_sparse(bits, g, n_desc, mapping, use_bias, fold, weight_scale,
-                                       t_src, t_dst, t_w)
+                                       prune, t_src, t_dst, t_w)
 
 
-def decode_population(bits, n_desc, mapping, use_bias, fold, weight_scale):
+def decode_population(bits, n_desc, mapping, use_bias, fold, weight_scale, prune=False):
     """Decode genomes ``bits`` (G, L) into sparse edge lists.
+
+    ``prune`` drops edges into hidden nodes that have no path to an output
+    (they cannot change the action): for playing, not for reading the matrix.
 
     Returns ``(ptr, src, dst, w)``: edges of genome ``g`` are
     ``ptr[g]:ptr[g + 1]``, sorted by destination then source; zero-sum
@@ -136,7 +153,7 @@ def decode_population(bits, n_desc, mapping, use_bias, fold, weight_scale):
     t_w = np.empty((n, k), np.float64)
     counts = np.zeros(n + 1, np.int64)
     kernel = _decode_all_parallel if n >= PARALLEL_MIN else _decode_all_serial
-    kernel(bits, n_desc, mapping, use_bias, fold, weight_scale, t_src, t_dst, t_w, counts)
+    kernel(bits, n_desc, mapping, use_bias, fold, weight_scale, prune, t_src, t_dst, t_w, counts)
     ptr = np.cumsum(counts)
     keep = np.arange(k)[None, :] < counts[1:, None]
     return ptr, t_src[keep], t_dst[keep], t_w[keep]
@@ -218,7 +235,7 @@ def choose_action(vals, random_ties, rng, b) -> int:
     return pick(output_mask(vals), random_ties, rng, b)
 
 
-CACHE_BITS = 7
+CACHE_BITS = 8
 
 
 @njit(cache=True)

@@ -165,7 +165,7 @@ class Evaluator:
         if self.evaluation == "class":
             k = asked.shape[1]
             genomes = population[np.arange(n_runs)[:, None], asked]
-            nets = decode(genomes, self.spec, self.fold)
+            nets = decode(genomes, self.spec, self.fold, prune=True)
             net_of = np.repeat(np.arange(n_runs * k), e)[:, None].repeat(n, axis=1)
             rng = self.world_seeds(episode_seed, k).reshape(-1)
             res = play(nets, net_of, rng, self.env, self.spec)
@@ -179,7 +179,7 @@ class Evaluator:
             if p != n:
                 raise ValueError(f"team evaluation needs population size == n_predators "
                                  f"({n}), got {p}")
-            nets = decode(population, self.spec, self.fold)
+            nets = decode(population, self.spec, self.fold, prune=True)
             net_of = (np.arange(n_runs)[:, None, None] * p + np.arange(n)[None, None, :])
             net_of = np.broadcast_to(net_of, (n_runs, e, n)).reshape(-1, n)
             rng = self.world_seeds(episode_seed, 1).reshape(-1)

@@ -130,17 +130,20 @@ class Networks:
         return m
 
 
-def decode(genomes: np.ndarray, spec: NetworkSpec, fold_copy: bool = False) -> Networks:
+def decode(genomes: np.ndarray, spec: NetworkSpec, fold_copy: bool = False,
+           prune: bool = False) -> Networks:
     """Decode genomes (..., L) into :class:`Networks` (flattened over leading axes).
 
     ``fold_copy`` moves edges from inputs 16..31 onto 0..15; exact when the
     inputs are the paper's duplicated 16 bits (``observation="paper32"``).
+    ``prune`` drops hidden nodes with no path to an output; the outputs, and
+    so the actions, are unchanged (for playing; keep it off to read the matrix).
     """
     g = np.ascontiguousarray(genomes, dtype=np.uint8).reshape(-1, genomes.shape[-1])
     if g.shape[1] != spec.genome_bits:
         raise ValueError(f"genomes have {g.shape[1]} bits, spec needs {spec.genome_bits}")
     ptr, src, dst, w = K.decode_population(g, spec.n_descriptors, MAPPINGS[spec.mapping],
-                                           spec.bias, fold_copy, float(spec.weight_scale))
+                                           spec.bias, fold_copy, float(spec.weight_scale), prune)
     return Networks(ptr, src, dst, w)
 
 

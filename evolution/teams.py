@@ -57,7 +57,7 @@ class EvolvedTeam:
         self.genomes, self.spec, self.env = genomes, spec, env
         # Decode without folding: the policy reads the first 16 bits only and the
         # copy's edges are folded onto them below, exact for paper32.
-        self.nets = decode(genomes, spec, fold_copy=env.observation == "paper32")
+        self.nets = decode(genomes, spec, fold_copy=env.observation == "paper32", prune=True)
         self.robot_net = (np.zeros(env.n_predators, np.int64) if genomes.shape[0] == 1
                           else np.arange(env.n_predators, dtype=np.int64))
         self.seed = seed

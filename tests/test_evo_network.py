@@ -125,8 +125,8 @@ def test_fold_copy_moves_duplicate_inputs():
     assert m[3, 40] == 3 and m[19, 40] == 0
 
 
-def forward_compiled(genome, spec, inputs16):
-    nets = decode(genome[None], spec, fold_copy=True)
+def forward_compiled(genome, spec, inputs16, prune=True):
+    nets = decode(genome[None], spec, fold_copy=True, prune=prune)
     code = sum(int(b) << i for i, b in enumerate(inputs16))
     vals = np.zeros(K.N_NODES)
     K.forward(
@@ -182,6 +182,16 @@ def test_compiled_forward_matches_dense_reference(seed, activation, mapping, bia
     dense = decode(g[None], spec).matrix(0)
     ref = forward_reference(dense, np.concatenate([bits16, bits16]), activation, bias)
     np.testing.assert_allclose(forward_compiled(g, spec, bits16), ref, atol=1e-9)
+    np.testing.assert_allclose(forward_compiled(g, spec, bits16, prune=False), ref, atol=1e-9)
+
+
+def test_prune_drops_only_dead_ends():
+    # 0 -> h40 -> EAT is live; 1 -> h41 leads nowhere; 2 -> h42 -> h43 -> (nothing).
+    g = encode_genome([(0, 40, 1), (40, 53, 1), (1, 41, 1), (2, 42, 1), (42, 43, 1)], 5)
+    spec = NetworkSpec(n_descriptors=5, weight_scale=1.0, mapping="ignore", bias=False)
+    full, pruned = decode(g[None], spec), decode(g[None], spec, prune=True)
+    assert len(full.src) == 5
+    assert sorted(zip(pruned.src.tolist(), pruned.dst.tolist())) == [(0, 40), (40, 53)]
 
 
 def test_spec_validation_names_field():
