@@ -92,7 +92,7 @@ def _decode_one(bits, g, n_desc, mapping, use_bias, fold, weight_scale, mat):
 
 @njit(cache=True)
 def _decode_sparse(bits, g, n_desc, mapping, use_bias, fold, weight_scale, prune, t_src, t_dst,
-                   t_w):
+                   t_w, t_soff):
     """Decode genome ``g`` into row ``g`` of the scratch edge arrays; return #edges."""
     mat = np.empty((N_NODES, N_NODES), np.float64)
     _decode_one(bits, g, n_desc, mapping, use_bias, fold, weight_scale, mat)
@@ -107,33 +107,36 @@ def _decode_sparse(bits, g, n_desc, mapping, use_bias, fold, weight_scale, prune
             if useful[t] and mat[h, t] != 0.0:
                 useful[h] = True
                 break
+    # Edges in source order (inputs, hidden, bias: numeric order) with each
+    # source's range in ``t_soff``, so a forward pass visits only the edges of
+    # the input bits that are set.
     c = 0
-    for t in range(HIDDEN0, BIAS):
-        if not useful[t]:
-            continue
-        for f in range(N_NODES):
-            if mat[f, t] != 0.0:
+    for f in range(N_NODES):
+        t_soff[g, f] = c
+        for t in range(HIDDEN0, BIAS):
+            if useful[t] and mat[f, t] != 0.0:
                 t_src[g, c] = f
                 t_dst[g, c] = t
                 t_w[g, c] = mat[f, t]
                 c += 1
+    t_soff[g, N_NODES] = c
     return c
 
 
 @njit(cache=True, parallel=True)
 def _decode_all_parallel(bits, n_desc, mapping, use_bias, fold, weight_scale, prune, t_src, t_dst,
-                         t_w, counts):
+                         t_w, t_soff, counts):
     for g in prange(bits.shape[0]):
         counts[g + 1] = _decode_sparse(bits, g, n_desc, mapping, use_bias, fold, weight_scale,
-                                       prune, t_src, t_dst, t_w)
+                                       prune, t_src, t_dst, t_w, t_soff)
 
 
 @njit(cache=True)
 def _decode_all_serial(bits, n_desc, mapping, use_bias, fold, weight_scale, prune, t_src, t_dst,
-                       t_w, counts):
+                       t_w, t_soff, counts):
     for g in range(bits.shape[0]):
         counts[g + 1] = _decode_sparse(bits, g, n_desc, mapping, use_bias, fold, weight_scale,
-                                       prune, t_src, t_dst, t_w)
+                                       prune, t_src, t_dst, t_w, t_soff)
 
 
 def decode_population(bits, n_desc, mapping, use_bias, fold, weight_scale, prune=False):
@@ -142,21 +145,25 @@ def decode_population(bits, n_desc, mapping, use_bias, fold, weight_scale, prune
     ``prune`` drops edges into hidden nodes that have no path to an output
     (they cannot change the action): for playing, not for reading the matrix.
 
-    Returns ``(ptr, src, dst, w)``: edges of genome ``g`` are
-    ``ptr[g]:ptr[g + 1]``, sorted by destination then source; zero-sum
-    entries (and duplicates, summed) are merged as ``matrix[from][to] += w``.
+    Returns ``(ptr, soff, src, dst, w)``: edges of genome ``g`` are
+    ``ptr[g]:ptr[g + 1]``, sorted by source then destination, those of source
+    node ``f`` at ``soff[g, f]:soff[g, f + 1]``; zero-sum entries (and
+    duplicates, summed) are merged as ``matrix[from][to] += w``.
     """
     n = bits.shape[0]
     k = max(n_desc, 1)
     t_src = np.empty((n, k), np.int64)
     t_dst = np.empty((n, k), np.int64)
     t_w = np.empty((n, k), np.float64)
+    t_soff = np.zeros((n, N_NODES + 1), np.int64)
     counts = np.zeros(n + 1, np.int64)
     kernel = _decode_all_parallel if n >= PARALLEL_MIN else _decode_all_serial
-    kernel(bits, n_desc, mapping, use_bias, fold, weight_scale, prune, t_src, t_dst, t_w, counts)
+    kernel(bits, n_desc, mapping, use_bias, fold, weight_scale, prune, t_src, t_dst, t_w, t_soff,
+           counts)
     ptr = np.cumsum(counts)
     keep = np.arange(k)[None, :] < counts[1:, None]
-    return ptr, t_src[keep], t_dst[keep], t_w[keep]
+    soff = t_soff + ptr[:-1, None]
+    return ptr, soff, t_src[keep], t_dst[keep], t_w[keep]
 
 
 @njit(cache=True, inline="always")
@@ -171,31 +178,34 @@ def _activate(x, act):
 
 
 @njit(cache=True)
-def forward(code, g, ptr, src, dst, w, act, vals):
+def forward(code, g, soff, dst, w, act, vals):
     """Evaluate network ``g`` on packed input bits ``code``; fill ``vals``.
 
-    ``vals`` (N_NODES,) receives hidden activations and raw output sums
-    (outputs are linear: the action is their argmax). A hidden node with no
-    incoming edge stays 0, which equals act(0) for every activation offered.
+    ``vals`` (N_NODES,) receives the hidden nodes' pre-activations and the raw
+    output sums (outputs are linear: the action is their argmax). Inputs are
+    binary, so only the edges of the set bits (and the bias) are visited; then
+    each hidden node, in increasing number, is activated once all its inputs
+    are in (feed-forward: they all come from lower numbers) and sends its value
+    on. A hidden node with no incoming edge has act(0) = 0 for every
+    activation offered.
     """
-    for i in range(HIDDEN0, N_NODES):
+    for i in range(HIDDEN0, BIAS):
         vals[i] = 0.0
     vals[BIAS] = 1.0
-    cur = -1
-    for e in range(ptr[g], ptr[g + 1]):
-        t = dst[e]
-        if t != cur:
-            if HIDDEN0 <= cur < OUTPUT0:
-                vals[cur] = _activate(vals[cur], act)
-            cur = t
-        f = src[e]
-        if f < N_INPUT:
-            if (code >> f) & 1:
-                vals[t] += w[e]
-        else:
-            vals[t] += w[e] * vals[f]
-    if HIDDEN0 <= cur < OUTPUT0:
-        vals[cur] = _activate(vals[cur], act)
+    for e in range(soff[g, BIAS], soff[g, BIAS + 1]):
+        vals[dst[e]] += w[e]
+    for f in range(N_INPUT):
+        if (code >> f) & 1:
+            for e in range(soff[g, f], soff[g, f + 1]):
+                vals[dst[e]] += w[e]
+    for h in range(HIDDEN0, OUTPUT0):
+        lo, hi = soff[g, h], soff[g, h + 1]
+        if lo == hi:
+            continue
+        x = _activate(vals[h], act)
+        if x != 0.0:
+            for e in range(lo, hi):
+                vals[dst[e]] += w[e] * x
 
 
 @njit(cache=True, inline="always")
@@ -240,7 +250,7 @@ CACHE_BITS = 8
 
 @njit(cache=True)
 def episode_world(
-    b, net_of, world_rng, ptr, src, dst, w, act, random_ties, h, wd, n_prey, sensor_range,
+    b, net_of, world_rng, soff, dst, w, act, random_ties, h, wd, n_prey, sensor_range,
     prey_range, max_cycles, random_order, w_adj, w_eat, end_on_capture, frozen,
     robot_reward, team_reward, captured_steps, capture_events, first_capture, prey_random,
 ):
@@ -280,12 +290,12 @@ def episode_world(
             if shared:
                 slot = (code * 0x9E3779B1) >> 9 & ((1 << CACHE_BITS) - 1)
                 if cache_key[slot] != code:
-                    forward(code, net_of[b, i], ptr, src, dst, w, act, vals)
+                    forward(code, net_of[b, i], soff, dst, w, act, vals)
                     cache_key[slot] = code
                     cache_mask[slot] = output_mask(vals)
                 actions[i] = pick(cache_mask[slot], random_ties, rng, 0)
             else:
-                forward(code, net_of[b, i], ptr, src, dst, w, act, vals)
+                forward(code, net_of[b, i], soff, dst, w, act, vals)
                 actions[i] = choose_action(vals, random_ties, rng, 0)
         n_enc = G.step_world(
             0, actions, grid, pred, prey, rng, t, enc, tr, cs, ce, fc, rew, adj,
@@ -303,7 +313,7 @@ def episode_world(
 
 @njit(cache=True, parallel=True)
 def run_episodes(
-    net_of, world_rng, ptr, src, dst, w, act, random_ties, h, wd, n_prey, sensor_range,
+    net_of, world_rng, soff, dst, w, act, random_ties, h, wd, n_prey, sensor_range,
     prey_range, max_cycles, random_order, w_adj, w_eat, end_on_capture, frozen,
     robot_reward, team_reward, captured_steps, capture_events, first_capture, prey_random,
 ):
@@ -322,7 +332,7 @@ def run_episodes(
     # Worlds are independent (own generator each): any thread count, same result.
     for b in prange(net_of.shape[0]):
         episode_world(
-            b, net_of, world_rng, ptr, src, dst, w, act, random_ties, h, wd, n_prey,
+            b, net_of, world_rng, soff, dst, w, act, random_ties, h, wd, n_prey,
             sensor_range, prey_range, max_cycles, random_order, w_adj, w_eat, end_on_capture,
             frozen, robot_reward, team_reward, captured_steps, capture_events, first_capture,
             prey_random,
@@ -331,14 +341,14 @@ def run_episodes(
 
 @njit(cache=True)
 def run_episodes_serial(
-    net_of, world_rng, ptr, src, dst, w, act, random_ties, h, wd, n_prey, sensor_range,
+    net_of, world_rng, soff, dst, w, act, random_ties, h, wd, n_prey, sensor_range,
     prey_range, max_cycles, random_order, w_adj, w_eat, end_on_capture, frozen,
     robot_reward, team_reward, captured_steps, capture_events, first_capture, prey_random,
 ):
     """:func:`run_episodes` on the calling thread (small batches: no thread team)."""
     for b in range(net_of.shape[0]):
         episode_world(
-            b, net_of, world_rng, ptr, src, dst, w, act, random_ties, h, wd, n_prey,
+            b, net_of, world_rng, soff, dst, w, act, random_ties, h, wd, n_prey,
             sensor_range, prey_range, max_cycles, random_order, w_adj, w_eat, end_on_capture,
             frozen, robot_reward, team_reward, captured_steps, capture_events, first_capture,
             prey_random,

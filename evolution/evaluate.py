@@ -69,7 +69,7 @@ def play(
     kernel = K.run_episodes if n_worlds >= K.PARALLEL_MIN else K.run_episodes_serial
     kernel(
         np.ascontiguousarray(net_of, np.int64), np.ascontiguousarray(world_rng, np.uint64),
-        nets.ptr, nets.src, nets.dst, nets.w,
+        nets.soff, nets.dst, nets.w,
         _act_code(spec), spec.ties == "random", h, w, env.n_prey, env.sensor_range,
         env.prey_sensor_range, env.max_cycles, env.move_order == "random",
         env.reward_adjacent, env.reward_eat, env.end_on_capture, frozen,

@@ -111,10 +111,12 @@ def encode_genome(descriptors: list[tuple[int, int, int]], n_descriptors: int | 
 class Networks:
     """Decoded networks of many genomes as one sparse edge list.
 
-    Edges of network ``g`` are ``ptr[g]:ptr[g+1]`` of ``src``, ``dst``, ``w``.
+    Edges of network ``g`` are ``ptr[g]:ptr[g+1]`` of ``src``, ``dst``, ``w``,
+    in source order; those leaving node ``f`` are ``soff[g, f]:soff[g, f+1]``.
     """
 
     ptr: np.ndarray
+    soff: np.ndarray
     src: np.ndarray
     dst: np.ndarray
     w: np.ndarray
@@ -142,9 +144,9 @@ def decode(genomes: np.ndarray, spec: NetworkSpec, fold_copy: bool = False,
     g = np.ascontiguousarray(genomes, dtype=np.uint8).reshape(-1, genomes.shape[-1])
     if g.shape[1] != spec.genome_bits:
         raise ValueError(f"genomes have {g.shape[1]} bits, spec needs {spec.genome_bits}")
-    ptr, src, dst, w = K.decode_population(g, spec.n_descriptors, MAPPINGS[spec.mapping],
+    ptr, soff, src, dst, w = K.decode_population(g, spec.n_descriptors, MAPPINGS[spec.mapping],
                                            spec.bias, fold_copy, float(spec.weight_scale), prune)
-    return Networks(ptr, src, dst, w)
+    return Networks(ptr, soff, src, dst, w)
 
 
 def forward_reference(matrix: np.ndarray, inputs: np.ndarray, activation: str, bias: bool

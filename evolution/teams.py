@@ -27,7 +27,7 @@ TEAM_FILE = "team.npz"
 
 
 @njit(cache=True, parallel=True)
-def _act(obs, robot_net, ptr, src, dst, w, act, random_ties, rng, n_bits, out):
+def _act(obs, robot_net, soff, dst, w, act, random_ties, rng, n_bits, out):
     for b in prange(obs.shape[0]):
         vals = np.zeros(K.N_NODES, np.float64)
         for i in range(obs.shape[1]):
@@ -35,7 +35,7 @@ def _act(obs, robot_net, ptr, src, dst, w, act, random_ties, rng, n_bits, out):
             for k in range(n_bits):
                 if obs[b, i, k] > 0.5:
                     code |= 1 << k
-            K.forward(code, robot_net[i], ptr, src, dst, w, act, vals)
+            K.forward(code, robot_net[i], soff, dst, w, act, vals)
             out[b, i] = K.choose_action(vals, random_ties, rng, b)
 
 
@@ -71,7 +71,7 @@ class EvolvedTeam:
         if self._rng is None or len(self._rng) != b:
             self._rng = PK.seed_worlds(self.seed, b, 0)
         out = np.empty(obs.shape[:2], np.int64)
-        _act(np.ascontiguousarray(obs, np.float32), self.robot_net, self.nets.ptr, self.nets.src,
+        _act(np.ascontiguousarray(obs, np.float32), self.robot_net, self.nets.soff,
              self.nets.dst, self.nets.w, ACTIVATIONS[self.spec.activation],
              self.spec.ties == "random", self._rng, self.env.n_sensor_bits, out)
         return out

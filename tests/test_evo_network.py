@@ -132,8 +132,7 @@ def forward_compiled(genome, spec, inputs16, prune=True):
     K.forward(
         code,
         0,
-        nets.ptr,
-        nets.src,
+        nets.soff,
         nets.dst,
         nets.w,
         {"identity": 0, "tanh": 1, "relu": 2, "step": 3}[spec.activation],

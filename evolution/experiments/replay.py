@@ -50,7 +50,7 @@ class Trajectories:
 
 
 @njit(cache=True)
-def _team_actions(grid, pred, net_of, ptr, src, dst, w, act, random_ties, rng,  # noqa: ANN001
+def _team_actions(grid, pred, net_of, soff, dst, w, act, random_ties, rng,  # noqa: ANN001
                   sensor_range, frozen, actions):  # noqa: ANN001, ANN202
     n_worlds, n = net_of.shape
     vals = np.zeros(K.N_NODES, np.float64)
@@ -60,7 +60,7 @@ def _team_actions(grid, pred, net_of, ptr, src, dst, w, act, random_ties, rng,  
                 actions[b, i] = 0
                 continue
             code = PK.sense_code(grid, b, pred[b, i, 0], pred[b, i, 1], sensor_range)
-            K.forward(code, net_of[b, i], ptr, src, dst, w, act, vals)
+            K.forward(code, net_of[b, i], soff, dst, w, act, vals)
             actions[b, i] = K.choose_action(vals, random_ties, rng, b)
 
 
@@ -93,7 +93,7 @@ def replay(teams: np.ndarray, net_of: np.ndarray, world_rng: np.ndarray, env: Pu
     pred[:, 0], prey[:, 0], enc[:, 0] = state.predators, state.prey, state.encircled
     a = np.zeros((b, n), np.int64)
     for t in range(t_max):
-        _team_actions(state.grid, state.predators, net_of, nets.ptr, nets.src, nets.dst, nets.w,
+        _team_actions(state.grid, state.predators, net_of, nets.soff, nets.dst, nets.w,
                       ACTIVATIONS[spec.activation], spec.ties == "random", state.rng,
                       env.sensor_range, frozen, a)
         acts[:, t] = a
