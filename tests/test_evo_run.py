@@ -184,3 +184,18 @@ def test_a_short_run_learns():
     first, last = reward[:, :50].mean(axis=1), reward[:, -50:].mean(axis=1)
     assert (last > first + 4).all(), (first, last)
     assert last.mean() > 1.6 * first.mean()
+
+
+def test_example_evolve_script_runs(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parent.parent / "examples" / "evolve.py"
+    out = tmp_path / "ex"
+    res = subprocess.run([sys.executable, str(script), "--generations", "30", "--out", str(out)],
+                         capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr
+    assert "held-out best team" in res.stdout
+    assert (out / "example_curve.png").stat().st_size > 0
+    assert (out / "reward.png").exists() and (out / "best_episode.gif").exists()
