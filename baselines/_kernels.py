@@ -10,24 +10,15 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-EAT, LEFT, RIGHT, UP, DOWN = 0, 1, 2, 3, 4
-# (d_row, d_col) of the moves left, right, up, down (actions 1..4), as in the core.
-_DR = np.array([0, 0, -1, 1], dtype=np.int64)
-_DC = np.array([-1, 1, 0, 0], dtype=np.int64)
+# The core's direction tables and SplitMix64 mixer: one definition of each.
+from pursuit_env._kernels import _GOLDEN, _M2, _mix
+from pursuit_env._kernels import DC as _DC
+from pursuit_env._kernels import DR as _DR
 
-_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
-_M1 = np.uint64(0xBF58476D1CE4E5B9)
-_M2 = np.uint64(0x94D049BB133111EB)
+EAT, LEFT, RIGHT, UP, DOWN = 0, 1, 2, 3, 4
 
 
 # -- randomness ----------------------------------------------------------------
-@njit(cache=True, inline="always")
-def _mix(z: np.uint64) -> np.uint64:
-    z = (z ^ (z >> np.uint64(30))) * _M1
-    z = (z ^ (z >> np.uint64(27))) * _M2
-    return z ^ (z >> np.uint64(31))
-
-
 @njit(cache=True, inline="always")
 def _rand_action(key: np.uint64, t: int, i: int) -> int:
     """A uniform action 0..4 from a world key, a step and a predator index."""

@@ -217,13 +217,17 @@ class Evolution:
         self.metrics[:, :g] = data["metrics"]
 
 
-def atomic_savez(path: str | Path, **arrays: Any) -> None:
-    """``np.savez`` to ``path`` via a temporary file and ``os.replace``: never half-written."""
+def _atomic_write(path: str | Path, mode: str, write) -> None:  # noqa: ANN001
+    """Write ``path`` via a temporary file in the same folder, then ``os.replace``.
+
+    A reader (or a crash at any moment) sees the old file or the new one, never
+    a half-written one.
+    """
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez(f, **arrays)
+        with os.fdopen(fd, mode) as f:
+            write(f)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
@@ -231,19 +235,13 @@ def atomic_savez(path: str | Path, **arrays: Any) -> None:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def atomic_savez(path: str | Path, **arrays: Any) -> None:
+    """``np.savez`` to ``path`` atomically (temp file, then rename)."""
+    _atomic_write(path, "wb", lambda f: np.savez(f, **arrays))
 
 
 def atomic_write_text(path: str | Path, text: str) -> None:
     """Write text atomically (temp file, then rename)."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    _atomic_write(path, "w", lambda f: f.write(text))

@@ -16,6 +16,12 @@ from evolution.selection.base import GAState, Selection
 class Tournament(Selection):
     """Base of the tournament methods; subclasses implement :meth:`groups`."""
 
+    def __init__(self, population: int, operators) -> None:  # noqa: ANN001
+        if population < 16:
+            raise ValueError(f"population must be >= 16 for tournaments (four groups of four), "
+                             f"got {population}")
+        super().__init__(population, operators)
+
     def groups(self, state: GAState) -> np.ndarray:
         """(R, 4, 4) slots: groups 0, 1 give the parents, 2, 3 the losers."""
         raise NotImplementedError

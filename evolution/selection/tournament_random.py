@@ -22,11 +22,6 @@ def _draw(rng, p, out):  # noqa: ANN001, ANN202
 class RandomTournament(Tournament):
     """Four groups of four drawn uniformly from the population."""
 
-    def __init__(self, population: int, operators) -> None:  # noqa: ANN001
-        if population < 16:
-            raise ValueError(f"population must be >= 16 for tournaments, got {population}")
-        super().__init__(population, operators)
-
     def groups(self, state: GAState) -> np.ndarray:
         """(R, 4, 4) uniformly drawn distinct slots."""
         out = np.empty((state.population.shape[0], 16), np.int64)
