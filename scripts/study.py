@@ -33,7 +33,7 @@ LITERAL = dict(
     operators=dict(crossover_rate=0.6, mutation_rate=0.03, mutation_unit="bit",
                    crossover_points="bit"),
     episodes_per_generation=1, method="tournament-2d", evaluation="class", env={},
-    capture_bonus=0.0,
+    capture_bonus=0.0, population=20,
 )
 
 FACTORS: dict[str, dict] = {
@@ -163,6 +163,15 @@ ROUND7: dict[str, dict] = {  # full length (run with --generations 20000)
 }
 
 
+ROUND8: dict[str, dict] = {
+    "defaults, population 100": {"network": {**_RT, "bias": True}, "operators": _DM,
+                                 "population": 100},
+    "defaults, population 100, capture bonus 20": {"network": {**_RT, "bias": True},
+                                                   "operators": _DM, "population": 100,
+                                                   "capture_bonus": 20.0},
+}
+
+
 def make_config(overrides: dict, generations: int) -> EvolveConfig:
     """LITERAL updated by ``overrides`` (nested for network/operators)."""
     d = json.loads(json.dumps(LITERAL))
@@ -175,7 +184,8 @@ def make_config(overrides: dict, generations: int) -> EvolveConfig:
         method=d["method"], generations=generations, evaluation=d["evaluation"],
         episodes_per_generation=d["episodes_per_generation"],
         network=NetworkSpec(**d["network"]), operators=Operators(**d["operators"]),
-        env=d["env"], capture_bonus=d["capture_bonus"], checkpoint_every=0, final_episodes=20,
+        env=d["env"], capture_bonus=d["capture_bonus"], population=d["population"],
+        checkpoint_every=0, final_episodes=20,
     )
 
 
@@ -255,7 +265,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--phase", default="factors",
                     choices=["factors", "combined", "explore", "round2", "round3", "round4",
-                             "round5", "round6", "round7"])
+                             "round5", "round6", "round7",
+                             "round8"])
     ap.add_argument("--generations", type=int, default=3000)
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--eval-episodes", type=int, default=300)
@@ -273,7 +284,8 @@ def main() -> None:
     settings = {"factors": FACTORS, "combined": COMBINED, "explore": EXPLORE,
                 "round2": ROUND2, "round3": ROUND3,
                 "round4": ROUND4, "round5": ROUND5,
-                "round6": ROUND6, "round7": ROUND7}[a.phase]
+                "round6": ROUND6, "round7": ROUND7,
+                "round8": ROUND8}[a.phase]
     only = {s for s in a.only.split(",") if s}
     for name, ov in settings.items():
         if name in done or (only and name not in only):
