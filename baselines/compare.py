@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from pursuit_env.atomic import atomic_savefig, atomic_write, atomic_write_text
 from pursuit_env.config import PursuitConfig
 from pursuit_env.evaluate import TeamPolicy, run_episodes, summarize
 
@@ -79,7 +80,7 @@ def compare(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     write_csv(rows, out / "compare.csv")
-    (out / "compare.md").write_text(markdown_table(rows, cfg, episodes, seed))
+    atomic_write_text(out / "compare.md", markdown_table(rows, cfg, episodes, seed))
     plot(rows, out / "compare.png", episodes, seed)
     return rows
 
@@ -87,11 +88,14 @@ def compare(
 def write_csv(rows: list[dict[str, Any]], path: str | os.PathLike) -> None:
     """All row fields as CSV (empty cells for unknown costs)."""
     fields = list(rows[0])
-    with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=fields)
+
+    def write(f: Any) -> None:
+        w = csv.DictWriter(f, fieldnames=fields, lineterminator="\n")
         w.writeheader()
         for row in rows:
             w.writerow({k: ("" if v is None else v) for k, v in row.items()})
+
+    atomic_write(path, "w", write)
 
 
 def _fmt(x: float, digits: int) -> str:
@@ -155,7 +159,7 @@ def plot(rows: list[dict[str, Any]], path: str | os.PathLike, episodes: int, see
             ax.set_ylim(0, 1.05)
     fig.suptitle(f"{episodes} episodes per team, seed {seed}, 95% CI", fontsize=9)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    atomic_savefig(fig, path, dpi=120)
     plt.close(fig)
 
 

@@ -31,6 +31,7 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.vec_env import VecMonitor
 
 from baselines.vec_env import VEC_ROUTES, make_vec_env
+from pursuit_env.atomic import atomic_write_text
 from pursuit_env.config import PursuitConfig
 from pursuit_env.core import WorldState
 from pursuit_env.evaluate import TeamPolicy
@@ -201,7 +202,9 @@ def train(
     model.learn(total_timesteps=timesteps, callback=callbacks, tb_log_name=algo)
     wall = time.perf_counter() - t0
     model_path = out / "model.zip"
-    model.save(model_path)
+    tmp_model = out / ".model.tmp.zip"
+    model.save(tmp_model)  # then rename: a killed run never leaves a half-written model
+    os.replace(tmp_model, model_path)
     import stable_baselines3
 
     meta = {
@@ -217,7 +220,7 @@ def train(
         "hyperparameters": hp,
         "stable_baselines3": stable_baselines3.__version__,
     }
-    sidecar_path(model_path).write_text(json.dumps(meta, indent=2) + "\n")
+    atomic_write_text(sidecar_path(model_path), json.dumps(meta, indent=2) + "\n")
     env.close()
     return meta
 

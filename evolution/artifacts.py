@@ -11,6 +11,7 @@ import numpy as np
 from evolution import _kernels as K
 from evolution.network import NetworkSpec, decode
 from pursuit_env import render
+from pursuit_env.atomic import atomic_savefig
 from pursuit_env.config import PursuitConfig
 from pursuit_env.core import BatchedPursuit
 from pursuit_env.evaluate import TeamPolicy
@@ -58,7 +59,7 @@ def plot_reward(metrics: np.ndarray, path: str | Path, title: str = "") -> None:
     ax.legend(h1 + h2, l1 + l2, loc="upper left", fontsize=8)
     ax.set_title(title or "evolution")
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    atomic_savefig(fig, path, dpi=100)
     plt.close(fig)
 
 
@@ -157,6 +158,6 @@ def draw_network(genome: np.ndarray, spec: NetworkSpec, env: PursuitConfig, path
     ax.set_title(title or f"decoded network: {len(src)} edges "
                  f"(blue +, red -, width |w|, faded = unused)")
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    atomic_savefig(fig, path, dpi=100)
     plt.close(fig)
     return int(len(src))

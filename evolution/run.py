@@ -19,13 +19,8 @@ import numpy as np
 
 from evolution import artifacts
 from evolution.teams import TEAM_FILE, EvolvedTeam
-from evolution.trainer import (
-    METRIC_COLUMNS,
-    Evolution,
-    EvolveConfig,
-    atomic_savez,
-    atomic_write_text,
-)
+from evolution.trainer import METRIC_COLUMNS, Evolution, EvolveConfig
+from pursuit_env.atomic import atomic_savez, atomic_write_text
 from pursuit_env.evaluate import run_episodes, summarize
 
 CONFIG_FILE, METRICS_FILE, CHECKPOINT_FILE = "config.json", "metrics.csv", "checkpoint.npz"

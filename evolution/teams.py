@@ -17,8 +17,8 @@ from numba import njit, prange
 
 from evolution import _kernels as K
 from evolution.network import NetworkSpec, decode
-from evolution.trainer import atomic_savez
 from pursuit_env import _kernels as PK
+from pursuit_env.atomic import atomic_savez
 from pursuit_env.config import PursuitConfig
 from pursuit_env.core import WorldState
 from pursuit_env.evaluate import TeamPolicy, random_policy

@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -24,6 +22,7 @@ from evolution.evaluate import EVALUATIONS, Evaluator
 from evolution.network import NetworkSpec, random_genomes
 from evolution.selection import GAState, Operators
 from pursuit_env import _kernels as PK
+from pursuit_env.atomic import atomic_savez
 from pursuit_env.config import PursuitConfig
 
 METRIC_COLUMNS = ("team_reward", "captured_steps", "capture_events", "best_fitness",
@@ -215,33 +214,3 @@ class Evolution:
         self.state = GAState(data["population"].copy(), data["fitness"].copy(),
                              data["rng"].copy(), g)
         self.metrics[:, :g] = data["metrics"]
-
-
-def _atomic_write(path: str | Path, mode: str, write) -> None:  # noqa: ANN001
-    """Write ``path`` via a temporary file in the same folder, then ``os.replace``.
-
-    A reader (or a crash at any moment) sees the old file or the new one, never
-    a half-written one.
-    """
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, mode) as f:
-            write(f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
-def atomic_savez(path: str | Path, **arrays: Any) -> None:
-    """``np.savez`` to ``path`` atomically (temp file, then rename)."""
-    _atomic_write(path, "wb", lambda f: np.savez(f, **arrays))
-
-
-def atomic_write_text(path: str | Path, text: str) -> None:
-    """Write text atomically (temp file, then rename)."""
-    _atomic_write(path, "w", lambda f: f.write(text))

@@ -47,7 +47,8 @@ from evolution.experiments.configs import (
     TOURNAMENTS,
     Setting,
 )
-from evolution.trainer import METRIC_COLUMNS, EvolveConfig, atomic_savez, atomic_write_text
+from evolution.trainer import METRIC_COLUMNS, EvolveConfig
+from pursuit_env.atomic import atomic_savez, atomic_write_text
 
 FINAL_SHARE = 0.05
 N_BLOCKS = 200

@@ -89,7 +89,8 @@ def run_chunk(task: ChunkTask, progress: Callable[[int], None] | None = None) ->
         import numba
 
         numba.set_num_threads(max(1, min(int(task.threads), numba.config.NUMBA_NUM_THREADS)))
-    from evolution.trainer import Evolution, EvolveConfig, atomic_savez
+    from evolution.trainer import Evolution, EvolveConfig
+    from pursuit_env.atomic import atomic_savez
 
     cfg = EvolveConfig.from_dict(task.config)
     ev = Evolution(cfg, list(task.run_seeds))

@@ -143,6 +143,6 @@ def _record_timing(out: Path, args: argparse.Namespace, facts: dict[str, Any], w
 
 
 def _write_timing(out: Path, timing: dict[str, Any]) -> None:
-    from evolution.trainer import atomic_write_text
+    from pursuit_env.atomic import atomic_write_text
 
     atomic_write_text(out / "timing.json", json.dumps(timing, indent=1) + "\n")

@@ -1,0 +1,47 @@
+"""Atomic file writes: a temporary file in the same folder, then ``os.replace``.
+
+A reader, or a run killed at any moment, sees the old file or the new one,
+never a half-written one. Every artifact of the toolkit goes through here.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+from typing import IO, Any
+
+
+def atomic_write(path: str | os.PathLike, mode: str, write: Callable[[IO], Any]) -> None:
+    """Call ``write(file)`` on a temporary file opened with ``mode``, then rename it to ``path``."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, mode) as f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def atomic_write_text(path: str | os.PathLike, text: str) -> None:
+    """Write text atomically."""
+    atomic_write(path, "w", lambda f: f.write(text))
+
+
+def atomic_savez(path: str | os.PathLike, **arrays: Any) -> None:
+    """``np.savez`` to ``path`` atomically."""
+    import numpy as np
+
+    atomic_write(path, "wb", lambda f: np.savez(f, **arrays))
+
+
+def atomic_savefig(fig: Any, path: str | os.PathLike, **kwargs: Any) -> None:
+    """``fig.savefig`` to ``path`` atomically (the format from the path's suffix)."""
+    fmt = Path(path).suffix.lstrip(".") or "png"
+    atomic_write(path, "wb", lambda f: fig.savefig(f, format=fmt, **kwargs))
