@@ -23,7 +23,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from llvmlite import ir
 from numba import njit, prange
+from numba.extending import intrinsic
 
 from pursuit_env import _kernels as G
 
@@ -166,6 +168,22 @@ def decode_population(bits, n_desc, mapping, use_bias, fold, weight_scale, prune
     return ptr, soff, t_src[keep], t_dst[keep], t_w[keep]
 
 
+@intrinsic
+def _cttz(typingctx, x):
+    """LLVM's count-trailing-zeros of a (non-zero) integer."""
+
+    def codegen(context, builder, signature, args):
+        return builder.cttz(args[0], ir.Constant(ir.IntType(1), 1))
+
+    return x(x), codegen
+
+
+@njit(cache=True, inline="always")
+def _lowest_bit(x) -> int:
+    """Index of the lowest set bit of ``x > 0``."""
+    return _cttz(np.int64(x))
+
+
 @njit(cache=True, inline="always")
 def _activate(x, act):
     if act == ACT_TANH:
@@ -194,14 +212,16 @@ def forward(code, g, soff, dst, w, act, vals):
     vals[BIAS] = 1.0
     for e in range(soff[g, BIAS], soff[g, BIAS + 1]):
         vals[dst[e]] += w[e]
-    for f in range(N_INPUT):
-        if (code >> f) & 1:
-            for e in range(soff[g, f], soff[g, f + 1]):
-                vals[dst[e]] += w[e]
+    bits = code
+    while bits:  # the set input bits, lowest first (the summation order is fixed)
+        f = _lowest_bit(bits)
+        bits &= bits - 1
+        for e in range(soff[g, f], soff[g, f + 1]):
+            vals[dst[e]] += w[e]
     for h in range(HIDDEN0, OUTPUT0):
         lo, hi = soff[g, h], soff[g, h + 1]
-        if lo == hi:
-            continue
+        if lo == hi or vals[h] == 0.0:
+            continue  # act(0) = 0 for every activation offered
         x = _activate(vals[h], act)
         if x != 0.0:
             for e in range(lo, hi):
@@ -221,22 +241,24 @@ def output_mask(vals) -> int:
     return mask
 
 
+# For each tie mask: how many outputs are tied, and the j-th tied output
+# (table lookups instead of data-dependent loops in the hottest code).
+TIE_COUNT = np.array([bin(m).count("1") for m in range(1 << N_OUTPUT)], np.int64)
+TIE_OUTPUT = np.zeros((1 << N_OUTPUT, N_OUTPUT), np.int64)
+for _m in range(1, 1 << N_OUTPUT):
+    _tied = [k for k in range(N_OUTPUT) if (_m >> k) & 1]
+    TIE_OUTPUT[_m, : len(_tied)] = _tied
+
+
 @njit(cache=True, inline="always")
 def pick(mask, random_ties, rng, b) -> int:
     """The action from a tie mask: the lowest tied output, or a uniform one.
 
     A random draw is made only when there is a real tie and ``random_ties``.
     """
-    n_tied = 0
-    for k in range(N_OUTPUT):
-        n_tied += (mask >> k) & 1
+    n_tied = TIE_COUNT[mask]
     j = G.randint(rng, b, n_tied) if (random_ties and n_tied > 1) else 0
-    for k in range(N_OUTPUT):
-        if (mask >> k) & 1:
-            if j == 0:
-                return k
-            j -= 1
-    return 0
+    return TIE_OUTPUT[mask, j]
 
 
 @njit(cache=True, inline="always")
@@ -245,19 +267,20 @@ def choose_action(vals, random_ties, rng, b) -> int:
     return pick(output_mask(vals), random_ties, rng, b)
 
 
-CACHE_BITS = 8
+CACHE_BITS = 10
 
 
 @njit(cache=True)
 def episode_world(
-    b, net_of, world_rng, soff, dst, w, act, random_ties, h, wd, n_prey, sensor_range,
-    prey_range, max_cycles, random_order, w_adj, w_eat, end_on_capture, frozen,
-    robot_reward, team_reward, captured_steps, capture_events, first_capture, prey_random,
+    b, net_of, world_rng, soff, dst, w, act, random_ties, geo, n_prey, max_cycles,
+    random_order, w_adj, w_eat, end_on_capture, frozen, robot_reward, team_reward,
+    captured_steps, capture_events, first_capture, prey_random,
 ):
     """Play world ``b``'s whole episode (see :func:`run_episodes`)."""
     n = net_of.shape[1]
+    hw = geo.rc.shape[0]
     rng = world_rng[b : b + 1].copy()
-    grid = np.zeros((1, h, wd), np.int8)
+    grid = np.zeros((1, hw), np.int8)
     pred = np.zeros((1, n, 2), np.int64)
     prey = np.zeros((1, n_prey, 2), np.int64)
     t = np.zeros(1, np.int64)
@@ -269,8 +292,8 @@ def episode_world(
     rew = np.zeros((1, n), np.float64)
     adj = np.zeros((1, n), np.bool_)
     order = np.empty(n, np.int64)
-    seen = np.empty((4 * prey_range, 2), np.int64)
-    cells = np.empty(h * wd, np.int64)
+    seen = np.empty(geo.prey_ray.shape[1], np.int64)
+    cells = np.empty(hw, np.int64)
     actions = np.zeros(n, np.int64)
     vals = np.zeros(N_NODES, np.float64)
     shared = True
@@ -279,16 +302,16 @@ def episode_world(
             shared = False
     cache_key = np.full(1 << CACHE_BITS, -1, np.int64)
     cache_mask = np.zeros(1 << CACHE_BITS, np.int64)
-    G.place_world(0, grid, pred, prey, rng, cells)
-    G.update_encircled(0, grid, prey, enc)
+    G.place_world(0, grid, pred, prey, rng, cells, geo)
+    G.update_encircled(0, grid, prey, enc, geo)
     for _ in range(max_cycles):
         for i in range(n):
             if frozen[b, i]:
                 actions[i] = 0
                 continue
-            code = G.sense_code(grid, 0, pred[0, i, 0], pred[0, i, 1], sensor_range)
+            code = G.sense_code(grid, 0, G.cell_of(pred, 0, i, geo.width), geo.ray)
             if shared:
-                slot = (code * 0x9E3779B1) >> 9 & ((1 << CACHE_BITS) - 1)
+                slot = ((code * 0x9E3779B1) & 0xFFFFFFFF) >> (32 - CACHE_BITS)
                 if cache_key[slot] != code:
                     forward(code, net_of[b, i], soff, dst, w, act, vals)
                     cache_key[slot] = code
@@ -299,7 +322,7 @@ def episode_world(
                 actions[i] = choose_action(vals, random_ties, rng, 0)
         n_enc = G.step_world(
             0, actions, grid, pred, prey, rng, t, enc, tr, cs, ce, fc, rew, adj,
-            random_order, prey_range, w_adj, w_eat, order, seen, prey_random,
+            random_order, geo, w_adj, w_eat, order, seen, prey_random,
         )
         for i in range(n):
             robot_reward[b, i] += rew[0, i]
@@ -313,14 +336,15 @@ def episode_world(
 
 @njit(cache=True, parallel=True)
 def run_episodes(
-    net_of, world_rng, soff, dst, w, act, random_ties, h, wd, n_prey, sensor_range,
-    prey_range, max_cycles, random_order, w_adj, w_eat, end_on_capture, frozen,
-    robot_reward, team_reward, captured_steps, capture_events, first_capture, prey_random,
+    net_of, world_rng, soff, dst, w, act, random_ties, geo, n_prey, max_cycles,
+    random_order, w_adj, w_eat, end_on_capture, frozen, robot_reward, team_reward,
+    captured_steps, capture_events, first_capture, prey_random,
 ):
     """Play one whole episode in each world ``b`` (prange over worlds).
 
     ``net_of[b, i]`` is the network driving robot ``i`` in world ``b``;
-    ``world_rng[b]`` the world's generator state (placement, move order, ties).
+    ``world_rng[b]`` the world's generator state (placement, move order, ties);
+    ``geo`` the game's ``pursuit_env._kernels.Geometry``.
     ``frozen[b, i]`` robots always EAT (for robustness studies). Outputs are
     per world: summed robot rewards (B, N) and the episode metrics.
 
@@ -332,26 +356,24 @@ def run_episodes(
     # Worlds are independent (own generator each): any thread count, same result.
     for b in prange(net_of.shape[0]):
         episode_world(
-            b, net_of, world_rng, soff, dst, w, act, random_ties, h, wd, n_prey,
-            sensor_range, prey_range, max_cycles, random_order, w_adj, w_eat, end_on_capture,
-            frozen, robot_reward, team_reward, captured_steps, capture_events, first_capture,
-            prey_random,
+            b, net_of, world_rng, soff, dst, w, act, random_ties, geo, n_prey, max_cycles,
+            random_order, w_adj, w_eat, end_on_capture, frozen, robot_reward, team_reward,
+            captured_steps, capture_events, first_capture, prey_random,
         )
 
 
 @njit(cache=True)
 def run_episodes_serial(
-    net_of, world_rng, soff, dst, w, act, random_ties, h, wd, n_prey, sensor_range,
-    prey_range, max_cycles, random_order, w_adj, w_eat, end_on_capture, frozen,
-    robot_reward, team_reward, captured_steps, capture_events, first_capture, prey_random,
+    net_of, world_rng, soff, dst, w, act, random_ties, geo, n_prey, max_cycles,
+    random_order, w_adj, w_eat, end_on_capture, frozen, robot_reward, team_reward,
+    captured_steps, capture_events, first_capture, prey_random,
 ):
     """:func:`run_episodes` on the calling thread (small batches: no thread team)."""
     for b in range(net_of.shape[0]):
         episode_world(
-            b, net_of, world_rng, soff, dst, w, act, random_ties, h, wd, n_prey,
-            sensor_range, prey_range, max_cycles, random_order, w_adj, w_eat, end_on_capture,
-            frozen, robot_reward, team_reward, captured_steps, capture_events, first_capture,
-            prey_random,
+            b, net_of, world_rng, soff, dst, w, act, random_ties, geo, n_prey, max_cycles,
+            random_order, w_adj, w_eat, end_on_capture, frozen, robot_reward, team_reward,
+            captured_steps, capture_events, first_capture, prey_random,
         )
 
 

@@ -58,7 +58,6 @@ def play(
         raise ValueError(f"net_of has {n} robots per world, the game has {env.n_predators}")
     if frozen is None:
         frozen = np.zeros((n_worlds, n), np.bool_)
-    h, w = env.shape
     out = EpisodeBatch(
         robot_reward=np.zeros((n_worlds, n)),
         team_reward=np.zeros(n_worlds),
@@ -70,8 +69,9 @@ def play(
     kernel(
         np.ascontiguousarray(net_of, np.int64), np.ascontiguousarray(world_rng, np.uint64),
         nets.soff, nets.dst, nets.w,
-        _act_code(spec), spec.ties == "random", h, w, env.n_prey, env.sensor_range,
-        env.prey_sensor_range, env.max_cycles, env.move_order == "random",
+        _act_code(spec), spec.ties == "random",
+        PK.geometry(env.shape, env.sensor_range, env.prey_sensor_range), env.n_prey,
+        env.max_cycles, env.move_order == "random",
         env.reward_adjacent, env.reward_eat, env.end_on_capture, frozen,
         out.robot_reward, out.team_reward, out.captured_steps, out.capture_events,
         out.first_capture, env.prey_ties == "random",

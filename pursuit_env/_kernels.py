@@ -12,6 +12,8 @@ Directions, in the rules' order: left, right, up, down.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit, prange
 
@@ -59,16 +61,14 @@ def randint(rng: np.ndarray, b: int, n: int) -> int:
 
 @njit(cache=True, inline="always")
 def wrap(x, n):
-    """``x mod n`` for the small offsets used here (a step or a sensor ray).
+    """``x mod n`` for ``-n <= x < 2 * n``: a step or a sensor ray off the edge.
 
-    A compare-and-add instead of an integer division: the hot loops wrap
-    coordinates that are off by less than ``n`` (any ``x`` is still handled).
+    One compare-and-add each way instead of an integer division; it compiles
+    to selects, not branches. Every caller adds an offset smaller than the side
+    (``PursuitConfig`` keeps the sensor ranges below half of it).
     """
-    while x < 0:
-        x += n
-    while x >= n:
-        x -= n
-    return x
+    x = x + n if x < 0 else x
+    return x - n if x >= n else x
 
 
 @njit(cache=True)
@@ -85,58 +85,119 @@ def seed_worlds(seed: int, n_worlds: int, offset: int) -> np.ndarray:
     return out
 
 
-@njit(cache=True)
-def place_world(b, grid, pred, prey, rng, cells):
-    """Put world ``b``'s agents on distinct uniformly random cells.
+class Geometry(NamedTuple):
+    """Lookup tables of one grid shape and sensor ranges (see :func:`geometry`).
 
-    ``cells`` is a scratch array of length ``H * W``. Predators take the first
-    draws of a partial Fisher-Yates shuffle, prey the next ones.
+    Cells are numbered ``row * W + col``; the kernels index a world's grid as a
+    flat ``(H * W,)`` row. Tables replace the wrap-around arithmetic of every
+    neighbour and sensor cell in the hot loops.
+
+    Attributes:
+        nbr: (H*W, 4) the neighbour of each cell to the left, right, up, down.
+        ray: (H*W, 4R) the cells a predator senses, in sensor-bit order: entry
+            ``d * R + k - 1`` is ``k`` cells away in direction ``d``.
+        prey_ray: (H*W, 4Rp) the same for the prey's sensor range.
+        rc: (H*W, 2) each cell's ``(row, col)``.
+        width: W.
     """
-    h, w = grid.shape[1], grid.shape[2]
-    n, m = pred.shape[1], prey.shape[1]
-    for i in range(h * w):
-        cells[i] = i
-    grid[b, :, :] = EMPTY
-    for i in range(n + m):
-        j = i + randint(rng, b, h * w - i)
-        tmp = cells[i]
-        cells[i] = cells[j]
-        cells[j] = tmp
-        r, c = cells[i] // w, cells[i] % w
-        if i < n:
-            pred[b, i, 0] = r
-            pred[b, i, 1] = c
-            grid[b, r, c] = PREDATOR
-        else:
-            prey[b, i - n, 0] = r
-            prey[b, i - n, 1] = c
-            grid[b, r, c] = PREY
+
+    nbr: np.ndarray
+    ray: np.ndarray
+    prey_ray: np.ndarray
+    rc: np.ndarray
+    width: int
+
+
+@njit(cache=True)
+def _rays(h, w, reach):
+    out = np.empty((h * w, 4 * reach), np.int64)
+    for r in range(h):
+        for c in range(w):
+            for d in range(4):
+                rr, cc = r, c
+                for k in range(reach):
+                    rr = wrap(rr + DR[d], h)
+                    cc = wrap(cc + DC[d], w)
+                    out[r * w + c, d * reach + k] = rr * w + cc
+    return out
+
+
+def geometry(shape: tuple[int, int], sensor_range: int, prey_range: int) -> Geometry:
+    """The :class:`Geometry` tables of an ``(H, W)`` torus and the two sensor ranges."""
+    h, w = int(shape[0]), int(shape[1])
+    cells = np.arange(h * w, dtype=np.int64)
+    rc = np.stack([cells // w, cells % w], axis=1)
+    return Geometry(
+        nbr=_rays(h, w, 1), ray=_rays(h, w, int(sensor_range)),
+        prey_ray=_rays(h, w, int(prey_range)), rc=np.ascontiguousarray(rc), width=w,
+    )
+
+
+def flat_grid(grid: np.ndarray) -> np.ndarray:
+    """A ``(B, H * W)`` view of a ``(B, H, W)`` grid (never a copy: the kernels write to it)."""
+    if grid.ndim != 3 or not grid.flags.c_contiguous:
+        raise ValueError(f"grid must be a C-contiguous (B, H, W) array, got shape {grid.shape}")
+    return grid.reshape(grid.shape[0], grid.shape[1] * grid.shape[2])
 
 
 @njit(cache=True, inline="always")
-def is_encircled(grid, b, r, c) -> bool:
-    """All four neighbours of cell ``(r, c)`` hold predators."""
-    h, w = grid.shape[1], grid.shape[2]
+def cell_of(pos, b, i, width) -> int:
+    """The flat cell of agent ``i`` of world ``b`` in a (B, K, 2) position array."""
+    return pos[b, i, 0] * width + pos[b, i, 1]
+
+
+@njit(cache=True)
+def place_world(b, g, pred, prey, rng, cells, geo):
+    """Put world ``b``'s agents on distinct uniformly random cells.
+
+    ``g`` is the flat (B, H*W) grid, ``cells`` a scratch array of length
+    ``H * W``. Predators take the first draws of a partial Fisher-Yates
+    shuffle, prey the next ones.
+    """
+    hw = g.shape[1]
+    n, m = pred.shape[1], prey.shape[1]
+    for i in range(hw):
+        cells[i] = i
+    g[b, :] = EMPTY
+    for i in range(n + m):
+        j = i + randint(rng, b, hw - i)
+        tmp = cells[i]
+        cells[i] = cells[j]
+        cells[j] = tmp
+        x = cells[i]
+        if i < n:
+            pred[b, i, 0] = geo.rc[x, 0]
+            pred[b, i, 1] = geo.rc[x, 1]
+            g[b, x] = PREDATOR
+        else:
+            prey[b, i - n, 0] = geo.rc[x, 0]
+            prey[b, i - n, 1] = geo.rc[x, 1]
+            g[b, x] = PREY
+
+
+@njit(cache=True, inline="always")
+def is_encircled(g, b, x, nbr) -> bool:
+    """All four neighbours of flat cell ``x`` hold predators."""
     for d in range(4):
-        if grid[b, wrap(r + DR[d], h), wrap(c + DC[d], w)] != PREDATOR:
+        if g[b, nbr[x, d]] != PREDATOR:
             return False
     return True
 
 
 @njit(cache=True)
-def update_encircled(b, grid, prey, encircled):
+def update_encircled(b, g, prey, encircled, geo):
     """Recompute ``encircled[b, :]`` from the grid; return how many are encircled."""
     k = 0
     for m in range(prey.shape[1]):
-        e = is_encircled(grid, b, prey[b, m, 0], prey[b, m, 1])
+        e = is_encircled(g, b, cell_of(prey, b, m, geo.width), geo.nbr)
         encircled[b, m] = e
         k += e
     return k
 
 
 @njit(cache=True, inline="always")
-def sense_bits(grid, b, r, c, rng_range, out, i, dup):
-    """Write the ``8 * R`` sensor bits of a robot at ``(r, c)`` into ``out[b, i]``.
+def sense_bits(g, b, x, ray, out, i, dup):
+    """Write the ``8 * R`` sensor bits of a robot on flat cell ``x`` into ``out[b, i]``.
 
     ``out`` is the (B, N, D) observation array. Bits ``d * R + k - 1`` are
     predators at distance ``k`` in direction ``d``; bits ``4R + d * R + k - 1``
@@ -144,65 +205,51 @@ def sense_bits(grid, b, r, c, rng_range, out, i, dup):
     paper's 32 inputs). Indexes ``out`` directly: a per-robot array view costs
     a reference count update each.
     """
-    h, w = grid.shape[1], grid.shape[2]
-    nb = 8 * rng_range
-    for d in range(4):
-        dr, dc = DR[d], DC[d]
-        rr, cc = r, c
-        for k in range(rng_range):
-            rr = wrap(rr + dr, h)
-            cc = wrap(cc + dc, w)
-            cell = grid[b, rr, cc]
-            j = d * rng_range + k
-            out[b, i, j] = 1.0 if cell == PREDATOR else 0.0
-            out[b, i, j + 4 * rng_range] = 1.0 if cell == PREY else 0.0
+    nr = ray.shape[1]
+    for j in range(nr):
+        v = g[b, ray[x, j]]
+        # Cell codes 0 / 1 / 2: bit 0 is "predator", bit 1 is "prey".
+        out[b, i, j] = v & 1
+        out[b, i, j + nr] = v >> 1
     if dup:
-        for j in range(nb):
-            out[b, i, nb + j] = out[b, i, j]
+        for j in range(2 * nr):
+            out[b, i, 2 * nr + j] = out[b, i, j]
 
 
 @njit(cache=True, inline="always")
-def sense_code(grid, b, r, c, rng_range) -> int:
-    """The ``8 * R`` sensor bits of a robot at ``(r, c)`` packed into an int.
+def sense_code(g, b, x, ray) -> int:
+    """The ``8 * R`` sensor bits of a robot on flat cell ``x`` packed into an int.
 
     Bit ``i`` of the result is sensor bit ``i`` of :func:`sense_bits`.
     """
-    h, w = grid.shape[1], grid.shape[2]
+    nr = ray.shape[1]
     code = 0
-    for d in range(4):
-        dr, dc = DR[d], DC[d]
-        rr, cc = r, c
-        for k in range(1, rng_range + 1):
-            rr = wrap(rr + dr, h)
-            cc = wrap(cc + dc, w)
-            cell = grid[b, rr, cc]
-            i = d * rng_range + k - 1
-            if cell == PREDATOR:
-                code |= 1 << i
-            elif cell == PREY:
-                code |= 1 << (4 * rng_range + i)
+    for j in range(nr):
+        # Branch-free: the cells a robot sees are unpredictable.
+        v = np.int64(g[b, ray[x, j]])
+        code |= ((v & 1) << j) | ((v >> 1) << (nr + j))
     return code
 
 
 @njit(cache=True, inline="always")
-def observe_world(b, grid, pred, sensor_range, dup, out):
+def observe_world(b, g, pred, geo, dup, out):
     """Observations of world ``b``'s predators into ``out[b]`` (N, D)."""
     for i in range(pred.shape[1]):
-        sense_bits(grid, b, pred[b, i, 0], pred[b, i, 1], sensor_range, out, i, dup)
+        sense_bits(g, b, cell_of(pred, b, i, geo.width), geo.ray, out, i, dup)
 
 
 @njit(cache=True, parallel=True)
-def observe_batch(grid, pred, sensor_range, dup, out):
+def observe_batch(g, pred, geo, dup, out):
     """Observations of every predator of every world into ``out`` (B, N, D)."""
     for b in prange(pred.shape[0]):
-        observe_world(b, grid, pred, sensor_range, dup, out)
+        observe_world(b, g, pred, geo, dup, out)
 
 
 @njit(cache=True)
-def observe_batch_serial(grid, pred, sensor_range, dup, out):
+def observe_batch_serial(g, pred, geo, dup, out):
     """:func:`observe_batch` on one thread (small batches: no thread start-up)."""
     for b in range(pred.shape[0]):
-        observe_world(b, grid, pred, sensor_range, dup, out)
+        observe_world(b, g, pred, geo, dup, out)
 
 
 @njit(cache=True, inline="always")
@@ -213,24 +260,24 @@ def _torus_dist(r1, c1, r2, c2, h, w) -> int:
 
 
 @njit(cache=True)
-def move_prey(b, grid, prey, prey_range, seen, rng, random_ties):
+def move_prey(b, g, prey, geo, seen, rng, random_ties):
     """Each prey of world ``b`` flees, in index order (RULES.md, Prey policy).
 
-    ``seen`` is a scratch ``(4 * prey_range, 2)`` array. Ties between equally
+    ``seen`` is a scratch ``(4 * prey_range,)`` array. Ties between equally
     good candidates go by the priority left > right > up > down > stay, or,
     with ``random_ties`` (the option ``prey_ties="random"``), uniformly.
     """
-    h, w = grid.shape[1], grid.shape[2]
+    w = geo.width
+    h = g.shape[1] // w
+    nbr, rc = geo.nbr, geo.rc
     for m in range(prey.shape[1]):
-        r, c = prey[b, m, 0], prey[b, m, 1]
+        x = cell_of(prey, b, m, w)
         n_seen = 0
-        for d in range(4):
-            for k in range(1, prey_range + 1):
-                rr, cc = wrap(r + DR[d] * k, h), wrap(c + DC[d] * k, w)
-                if grid[b, rr, cc] == PREDATOR:
-                    seen[n_seen, 0] = rr
-                    seen[n_seen, 1] = cc
-                    n_seen += 1
+        for j in range(geo.prey_ray.shape[1]):
+            y = geo.prey_ray[x, j]
+            if g[b, y] == PREDATOR:
+                seen[n_seen] = y
+                n_seen += 1
         # Candidates in priority order left, right, up, down, stay; strict '>'
         # keeps the earliest of tied candidates.
         best_d = 4
@@ -238,14 +285,14 @@ def move_prey(b, grid, prey, prey_range, seen, rng, random_ties):
         n_best = 0
         for d in range(5):
             if d < 4:
-                rr, cc = wrap(r + DR[d], h), wrap(c + DC[d], w)
-                if grid[b, rr, cc] != EMPTY:
+                y = nbr[x, d]
+                if g[b, y] != EMPTY:
                     continue
             else:
-                rr, cc = r, c
+                y = x
             score = 0
             for s in range(n_seen):
-                score += _torus_dist(rr, cc, seen[s, 0], seen[s, 1], h, w)
+                score += _torus_dist(rc[y, 0], rc[y, 1], rc[seen[s], 0], rc[seen[s], 1], h, w)
             if score > best_score:
                 best_score = score
                 best_d = d
@@ -256,21 +303,20 @@ def move_prey(b, grid, prey, prey_range, seen, rng, random_ties):
                 if randint(rng, b, n_best) == 0:
                     best_d = d
         if best_d < 4:
-            rr, cc = wrap(r + DR[best_d], h), wrap(c + DC[best_d], w)
-            grid[b, r, c] = EMPTY
-            grid[b, rr, cc] = PREY
-            prey[b, m, 0] = rr
-            prey[b, m, 1] = cc
+            y = nbr[x, best_d]
+            g[b, x] = EMPTY
+            g[b, y] = PREY
+            prey[b, m, 0] = rc[y, 0]
+            prey[b, m, 1] = rc[y, 1]
 
 
 @njit(cache=True)
-def move_predators(b, grid, pred, actions, rng, random_order, order):
+def move_predators(b, g, pred, actions, rng, random_order, order, geo):
     """Apply world ``b``'s predator moves one at a time; blocked moves stay.
 
     ``order`` is a scratch int array of length N. With ``random_order`` a fresh
     uniform permutation is drawn from the world's generator every step.
     """
-    h, w = grid.shape[1], grid.shape[2]
     n = pred.shape[1]
     for i in range(n):
         order[i] = i
@@ -285,22 +331,23 @@ def move_predators(b, grid, pred, actions, rng, random_order, order):
         a = actions[i]
         if a == 0:
             continue
-        r, c = pred[b, i, 0], pred[b, i, 1]
-        rr, cc = wrap(r + DR[a - 1], h), wrap(c + DC[a - 1], w)
-        if grid[b, rr, cc] == EMPTY:
-            grid[b, r, c] = EMPTY
-            grid[b, rr, cc] = PREDATOR
-            pred[b, i, 0] = rr
-            pred[b, i, 1] = cc
+        x = cell_of(pred, b, i, geo.width)
+        y = geo.nbr[x, a - 1]
+        if g[b, y] == EMPTY:
+            g[b, x] = EMPTY
+            g[b, y] = PREDATOR
+            pred[b, i, 0] = geo.rc[y, 0]
+            pred[b, i, 1] = geo.rc[y, 1]
 
 
 @njit(cache=True)
-def score_world(b, grid, pred, prey, actions, encircled, w_adj, w_eat, rewards, adjacent):
+def score_world(b, g, pred, prey, actions, encircled, w_adj, w_eat, rewards, adjacent, geo):
     """Rewards of world ``b`` after the moves: ``f1 * w_adj + f2 * w_eat``.
 
     Fills ``rewards[b]`` and ``adjacent[b]``; returns the team's sum.
     """
-    h, w = grid.shape[1], grid.shape[2]
+    w = geo.width
+    h = g.shape[1] // w
     total = 0.0
     for i in range(pred.shape[1]):
         r, c = pred[b, i, 0], pred[b, i, 1]
@@ -320,28 +367,29 @@ def score_world(b, grid, pred, prey, actions, encircled, w_adj, w_eat, rewards, 
 
 @njit(cache=True)
 def step_world(
-    b, actions, grid, pred, prey, rng, t, encircled, team_reward, captured_steps,
-    capture_events, first_capture, rewards, adjacent, random_order, prey_range,
-    w_adj, w_eat, order, seen, prey_random=False,
+    b, actions, g, pred, prey, rng, t, encircled, team_reward, captured_steps,
+    capture_events, first_capture, rewards, adjacent, random_order, geo,
+    w_adj, w_eat, order, seen, prey_random,
 ):
     """One full step of world ``b`` (RULES.md, One step); updates the metrics.
 
+    ``g`` is the flat (B, H*W) grid, ``geo`` the :class:`Geometry` of the game.
     Returns the number of prey encircled after the step.
     """
-    move_predators(b, grid, pred, actions, rng, random_order, order)
-    move_prey(b, grid, prey, prey_range, seen, rng, prey_random)
+    move_predators(b, g, pred, actions, rng, random_order, order, geo)
+    move_prey(b, g, prey, geo, seen, rng, prey_random)
     t[b] += 1
     n_enc = 0
     new_events = 0
     for m in range(prey.shape[1]):
         was = encircled[b, m]
-        e = is_encircled(grid, b, prey[b, m, 0], prey[b, m, 1])
+        e = is_encircled(g, b, cell_of(prey, b, m, geo.width), geo.nbr)
         encircled[b, m] = e
         n_enc += e
         if e and not was:
             new_events += 1
     team_reward[b] += score_world(
-        b, grid, pred, prey, actions, encircled, w_adj, w_eat, rewards, adjacent
+        b, g, pred, prey, actions, encircled, w_adj, w_eat, rewards, adjacent, geo
     )
     if n_enc > 0:
         captured_steps[b] += 1
@@ -353,53 +401,52 @@ def step_world(
 
 @njit(cache=True, parallel=True)
 def step_batch(
-    actions, grid, pred, prey, rng, t, encircled, team_reward, captured_steps,
-    capture_events, first_capture, rewards, adjacent, random_order, prey_range,
-    w_adj, w_eat, prey_random=False,
+    actions, g, pred, prey, rng, t, encircled, team_reward, captured_steps,
+    capture_events, first_capture, rewards, adjacent, random_order, geo,
+    w_adj, w_eat, prey_random,
 ):
     """Step every world of the batch; ``actions`` is (B, N). Returns n encircled (B,)."""
     n_worlds, n = pred.shape[0], pred.shape[1]
     n_enc = np.zeros(n_worlds, dtype=np.int64)
     order = np.empty((n_worlds, n), dtype=np.int64)
-    seen = np.empty((n_worlds, 4 * prey_range, 2), dtype=np.int64)
+    seen = np.empty((n_worlds, geo.prey_ray.shape[1]), dtype=np.int64)
     # Worlds are independent (each has its own generator), so the parallel loop
     # gives the same result on any number of threads.
     for b in prange(n_worlds):
         n_enc[b] = step_world(
-            b, actions[b], grid, pred, prey, rng, t, encircled, team_reward,
+            b, actions[b], g, pred, prey, rng, t, encircled, team_reward,
             captured_steps, capture_events, first_capture, rewards, adjacent,
-            random_order, prey_range, w_adj, w_eat, order[b], seen[b], prey_random,
+            random_order, geo, w_adj, w_eat, order[b], seen[b], prey_random,
         )
     return n_enc
 
 
 @njit(cache=True)
 def step_batch_serial(
-    actions, grid, pred, prey, rng, t, encircled, team_reward, captured_steps,
-    capture_events, first_capture, rewards, adjacent, random_order, prey_range,
-    w_adj, w_eat, prey_random=False,
+    actions, g, pred, prey, rng, t, encircled, team_reward, captured_steps,
+    capture_events, first_capture, rewards, adjacent, random_order, geo,
+    w_adj, w_eat, prey_random,
 ):
     """:func:`step_batch` on one thread (small batches: no thread start-up)."""
     n_worlds, n = pred.shape[0], pred.shape[1]
     n_enc = np.zeros(n_worlds, dtype=np.int64)
     order = np.empty(n, dtype=np.int64)
-    seen = np.empty((4 * prey_range, 2), dtype=np.int64)
+    seen = np.empty(geo.prey_ray.shape[1], dtype=np.int64)
     for b in range(n_worlds):
         n_enc[b] = step_world(
-            b, actions[b], grid, pred, prey, rng, t, encircled, team_reward,
+            b, actions[b], g, pred, prey, rng, t, encircled, team_reward,
             captured_steps, capture_events, first_capture, rewards, adjacent,
-            random_order, prey_range, w_adj, w_eat, order, seen, prey_random,
+            random_order, geo, w_adj, w_eat, order, seen, prey_random,
         )
     return n_enc
 
 
 @njit(cache=True)
-def place_batch(mask, grid, pred, prey, rng, t, encircled):
+def place_batch(mask, g, pred, prey, rng, t, encircled, geo):
     """Randomly re-place every world ``b`` with ``mask[b]``; reset its clock."""
-    h, w = grid.shape[1], grid.shape[2]
-    cells = np.empty(h * w, dtype=np.int64)
+    cells = np.empty(g.shape[1], dtype=np.int64)
     for b in range(pred.shape[0]):
         if mask[b]:
-            place_world(b, grid, pred, prey, rng, cells)
+            place_world(b, g, pred, prey, rng, cells, geo)
             t[b] = 0
-            update_encircled(b, grid, prey, encircled)
+            update_encircled(b, g, prey, encircled, geo)

@@ -136,6 +136,7 @@ class BatchedPursuit:
         elif options:
             config = dataclasses.replace(config, **options)
         self.config = config
+        self.geometry = K.geometry(config.shape, config.sensor_range, config.prey_sensor_range)
 
     # -- reset -----------------------------------------------------------------
     def reset(
@@ -182,8 +183,8 @@ class BatchedPursuit:
             first_capture=np.full(b, -1, np.int64),
         )
         if predators is None and prey is None:
-            K.place_batch(np.ones(b, np.bool_), state.grid, state.predators, state.prey,
-                          state.rng, state.t, state.encircled)
+            K.place_batch(np.ones(b, np.bool_), K.flat_grid(state.grid), state.predators,
+                          state.prey, state.rng, state.t, state.encircled, self.geometry)
             return state
         if predators is None or prey is None:
             raise ValueError("options 'predators' and 'prey' must be given together")
@@ -198,8 +199,9 @@ class BatchedPursuit:
         state.grid[:, p[:, 0], p[:, 1]] = K.PREDATOR
         if m:
             state.grid[:, q[:, 0], q[:, 1]] = K.PREY
+        g = K.flat_grid(state.grid)
         for i in range(b):
-            K.update_encircled(i, state.grid, state.prey, state.encircled)
+            K.update_encircled(i, g, state.prey, state.encircled, self.geometry)
         return state
 
     def reset_done(self, state: WorldState, done: np.ndarray) -> None:
@@ -208,8 +210,8 @@ class BatchedPursuit:
         Each world continues its own generator, so this is deterministic.
         """
         done = np.asarray(done, dtype=np.bool_)
-        K.place_batch(done, state.grid, state.predators, state.prey, state.rng, state.t,
-                      state.encircled)
+        K.place_batch(done, K.flat_grid(state.grid), state.predators, state.prey, state.rng,
+                      state.t, state.encircled, self.geometry)
         state.team_reward[done] = 0.0
         state.captured_steps[done] = 0
         state.capture_events[done] = 0
@@ -223,7 +225,8 @@ class BatchedPursuit:
         if out is None:
             out = np.empty(shape, np.float32)
         kernel = K.observe_batch if state.n_worlds >= self.parallel_min_worlds else K.observe_batch_serial
-        kernel(state.grid, state.predators, cfg.sensor_range, cfg.observation == "paper32", out)
+        kernel(K.flat_grid(state.grid), state.predators, self.geometry,
+               cfg.observation == "paper32", out)
         return out
 
     # -- step ------------------------------------------------------------------
@@ -261,9 +264,9 @@ class BatchedPursuit:
         adjacent = np.empty((s.n_worlds, cfg.n_predators), np.bool_)
         kernel = K.step_batch if s.n_worlds >= self.parallel_min_worlds else K.step_batch_serial
         n_enc = kernel(
-            a, s.grid, s.predators, s.prey, s.rng, s.t, s.encircled, s.team_reward,
+            a, K.flat_grid(s.grid), s.predators, s.prey, s.rng, s.t, s.encircled, s.team_reward,
             s.captured_steps, s.capture_events, s.first_capture, rewards, adjacent,
-            cfg.move_order == "random", cfg.prey_sensor_range, cfg.reward_adjacent,
+            cfg.move_order == "random", self.geometry, cfg.reward_adjacent,
             cfg.reward_eat, cfg.prey_ties == "random",
         )
         terminated = (n_enc > 0) if cfg.end_on_capture else np.zeros(s.n_worlds, np.bool_)

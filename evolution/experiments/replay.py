@@ -51,7 +51,7 @@ class Trajectories:
 
 @njit(cache=True)
 def _team_actions(grid, pred, net_of, soff, dst, w, act, random_ties, rng,  # noqa: ANN001
-                  sensor_range, frozen, actions):  # noqa: ANN001, ANN202
+                  geo, frozen, actions):  # noqa: ANN001, ANN202
     n_worlds, n = net_of.shape
     vals = np.zeros(K.N_NODES, np.float64)
     for b in range(n_worlds):
@@ -59,7 +59,7 @@ def _team_actions(grid, pred, net_of, soff, dst, w, act, random_ties, rng,  # no
             if frozen[b, i]:
                 actions[b, i] = 0
                 continue
-            code = PK.sense_code(grid, b, pred[b, i, 0], pred[b, i, 1], sensor_range)
+            code = PK.sense_code(grid, b, PK.cell_of(pred, b, i, geo.width), geo.ray)
             K.forward(code, net_of[b, i], soff, dst, w, act, vals)
             actions[b, i] = K.choose_action(vals, random_ties, rng, b)
 
@@ -93,9 +93,9 @@ def replay(teams: np.ndarray, net_of: np.ndarray, world_rng: np.ndarray, env: Pu
     pred[:, 0], prey[:, 0], enc[:, 0] = state.predators, state.prey, state.encircled
     a = np.zeros((b, n), np.int64)
     for t in range(t_max):
-        _team_actions(state.grid, state.predators, net_of, nets.soff, nets.dst, nets.w,
-                      ACTIVATIONS[spec.activation], spec.ties == "random", state.rng,
-                      env.sensor_range, frozen, a)
+        _team_actions(PK.flat_grid(state.grid), state.predators, net_of, nets.soff, nets.dst,
+                      nets.w, ACTIVATIONS[spec.activation], spec.ties == "random", state.rng,
+                      core.geometry, frozen, a)
         acts[:, t] = a
         core.step(state, a, inplace=True, validate=False)
         pred[:, t + 1], prey[:, t + 1], enc[:, t + 1] = state.predators, state.prey, state.encircled
