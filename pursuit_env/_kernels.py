@@ -94,6 +94,8 @@ class Geometry(NamedTuple):
 
     Attributes:
         nbr: (H*W, 4) the neighbour of each cell to the left, right, up, down.
+        target: (H*W, 5) the cell each action 0..4 aims at: the cell itself for
+            EAT, then the four neighbours.
         ray: (H*W, 4R) the cells a predator senses, in sensor-bit order: entry
             ``d * R + k - 1`` is ``k`` cells away in direction ``d``.
         prey_ray: (H*W, 4Rp) the same for the prey's sensor range.
@@ -102,6 +104,7 @@ class Geometry(NamedTuple):
     """
 
     nbr: np.ndarray
+    target: np.ndarray
     ray: np.ndarray
     prey_ray: np.ndarray
     rc: np.ndarray
@@ -127,8 +130,10 @@ def geometry(shape: tuple[int, int], sensor_range: int, prey_range: int) -> Geom
     h, w = int(shape[0]), int(shape[1])
     cells = np.arange(h * w, dtype=np.int64)
     rc = np.stack([cells // w, cells % w], axis=1)
+    nbr = _rays(h, w, 1)
     return Geometry(
-        nbr=_rays(h, w, 1), ray=_rays(h, w, int(sensor_range)),
+        nbr=nbr, target=np.ascontiguousarray(np.concatenate([cells[:, None], nbr], axis=1)),
+        ray=_rays(h, w, int(sensor_range)),
         prey_ray=_rays(h, w, int(prey_range)), rc=np.ascontiguousarray(rc), width=w,
     )
 
@@ -328,16 +333,15 @@ def move_predators(b, g, pred, actions, rng, random_order, order, geo):
             order[j] = tmp
     for s in range(n):
         i = order[s]
-        a = actions[i]
-        if a == 0:
-            continue
         x = cell_of(pred, b, i, geo.width)
-        y = geo.nbr[x, a - 1]
-        if g[b, y] == EMPTY:
-            g[b, x] = EMPTY
-            g[b, y] = PREDATOR
-            pred[b, i, 0] = geo.rc[y, 0]
-            pred[b, i, 1] = geo.rc[y, 1]
+        y = geo.target[x, actions[i]]
+        # Branch-free (moves are unpredictable): EAT aims at the robot's own,
+        # non-empty cell, so it stays like any blocked move.
+        z = y if g[b, y] == EMPTY else x
+        g[b, x] = EMPTY
+        g[b, z] = PREDATOR
+        pred[b, i, 0] = geo.rc[z, 0]
+        pred[b, i, 1] = geo.rc[z, 1]
 
 
 @njit(cache=True)
