@@ -268,15 +268,27 @@ def choose_action(vals, random_ties, rng, b) -> int:
 
 
 CACHE_BITS = 10
+CACHE_SIZE = 1 << CACHE_BITS
+MASK_BITS = N_OUTPUT  # a cache entry is ``code << MASK_BITS | tie mask``; -1 is empty
+
+
+@njit(cache=True, inline="always")
+def cache_slot(code) -> int:
+    """Slot of sensor ``code`` in a direct-mapped action cache (multiplicative hash)."""
+    return ((code * 0x9E3779B1) & 0xFFFFFFFF) >> (32 - CACHE_BITS)
 
 
 @njit(cache=True)
 def episode_world(
     b, net_of, world_rng, soff, dst, w, act, random_ties, geo, n_prey, max_cycles,
     random_order, w_adj, w_eat, end_on_capture, frozen, robot_reward, team_reward,
-    captured_steps, capture_events, first_capture, prey_random,
+    captured_steps, capture_events, first_capture, prey_random, cache, crow,
 ):
-    """Play world ``b``'s whole episode (see :func:`run_episodes`)."""
+    """Play world ``b``'s whole episode (see :func:`run_episodes`).
+
+    When every robot runs one network, ``cache[crow]`` is its action cache
+    (row of ``CACHE_SIZE`` packed entries, kept by the caller).
+    """
     n = net_of.shape[1]
     hw = geo.rc.shape[0]
     rng = world_rng[b : b + 1].copy()
@@ -300,8 +312,6 @@ def episode_world(
     for i in range(1, n):
         if net_of[b, i] != net_of[b, 0]:
             shared = False
-    cache_key = np.full(1 << CACHE_BITS, -1, np.int64)
-    cache_mask = np.zeros(1 << CACHE_BITS, np.int64)
     G.place_world(0, grid, pred, prey, rng, cells, geo)
     G.update_encircled(0, grid, prey, enc, geo)
     for _ in range(max_cycles):
@@ -311,12 +321,13 @@ def episode_world(
                 continue
             code = G.sense_code(grid, 0, G.cell_of(pred, 0, i, geo.width), geo.ray)
             if shared:
-                slot = ((code * 0x9E3779B1) & 0xFFFFFFFF) >> (32 - CACHE_BITS)
-                if cache_key[slot] != code:
+                slot = cache_slot(code)
+                entry = cache[crow, slot]
+                if (entry >> MASK_BITS) != code:
                     forward(code, net_of[b, i], soff, dst, w, act, vals)
-                    cache_key[slot] = code
-                    cache_mask[slot] = output_mask(vals)
-                actions[i] = pick(cache_mask[slot], random_ties, rng, 0)
+                    entry = (code << MASK_BITS) | output_mask(vals)
+                    cache[crow, slot] = entry
+                actions[i] = pick(entry & ((1 << MASK_BITS) - 1), random_ties, rng, 0)
             else:
                 forward(code, net_of[b, i], soff, dst, w, act, vals)
                 actions[i] = choose_action(vals, random_ties, rng, 0)
@@ -355,10 +366,11 @@ def run_episodes(
     """
     # Worlds are independent (own generator each): any thread count, same result.
     for b in prange(net_of.shape[0]):
+        cache = np.full((1, CACHE_SIZE), -1, np.int64)
         episode_world(
             b, net_of, world_rng, soff, dst, w, act, random_ties, geo, n_prey, max_cycles,
             random_order, w_adj, w_eat, end_on_capture, frozen, robot_reward, team_reward,
-            captured_steps, capture_events, first_capture, prey_random,
+            captured_steps, capture_events, first_capture, prey_random, cache, 0,
         )
 
 
@@ -369,12 +381,106 @@ def run_episodes_serial(
     captured_steps, capture_events, first_capture, prey_random,
 ):
     """:func:`run_episodes` on the calling thread (small batches: no thread team)."""
+    cache = np.empty((1, CACHE_SIZE), np.int64)
     for b in range(net_of.shape[0]):
+        cache[:] = -1
         episode_world(
             b, net_of, world_rng, soff, dst, w, act, random_ties, geo, n_prey, max_cycles,
             random_order, w_adj, w_eat, end_on_capture, frozen, robot_reward, team_reward,
-            captured_steps, capture_events, first_capture, prey_random,
+            captured_steps, capture_events, first_capture, prey_random, cache, 0,
         )
+
+
+@njit(cache=True)
+def _class_group(k, n_ep, net_of, world_rng, soff, dst, w, act, random_ties, geo, n_prey,
+                 max_cycles, random_order, w_adj, w_eat, end_on_capture, frozen, robot_reward,
+                 team_reward, captured_steps, capture_events, first_capture, prey_random, cache):
+    for e in range(n_ep):
+        b = k * n_ep + e
+        episode_world(
+            b, net_of, world_rng, soff, dst, w, act, random_ties, geo, n_prey, max_cycles,
+            random_order, w_adj, w_eat, end_on_capture, frozen, robot_reward, team_reward,
+            captured_steps, capture_events, first_capture, prey_random, cache, net_of[b, 0],
+        )
+
+
+@njit(cache=True, parallel=True)
+def run_class_episodes(
+    n_ep, net_of, world_rng, soff, dst, w, act, random_ties, geo, n_prey, max_cycles,
+    random_order, w_adj, w_eat, end_on_capture, frozen, robot_reward, team_reward,
+    captured_steps, capture_events, first_capture, prey_random, cache,
+):
+    """Class evaluation with action caches that outlive the call.
+
+    Worlds ``k * n_ep .. k * n_ep + n_ep - 1`` are genome ``k``'s episodes; all
+    their robots run network ``net_of[b, 0]``, whose action cache is row
+    ``net_of[b, 0]`` of ``cache`` (kept valid by the caller for as long as that
+    network is unchanged). One thread plays all episodes of a genome, so no
+    cache row is shared between threads; distinct genomes must use distinct
+    networks. Results equal :func:`run_episodes` (the cache only saves passes).
+    """
+    for k in prange(net_of.shape[0] // n_ep):
+        _class_group(k, n_ep, net_of, world_rng, soff, dst, w, act, random_ties, geo, n_prey,
+                     max_cycles, random_order, w_adj, w_eat, end_on_capture, frozen, robot_reward,
+                     team_reward, captured_steps, capture_events, first_capture, prey_random,
+                     cache)
+
+
+@njit(cache=True)
+def run_class_episodes_serial(
+    n_ep, net_of, world_rng, soff, dst, w, act, random_ties, geo, n_prey, max_cycles,
+    random_order, w_adj, w_eat, end_on_capture, frozen, robot_reward, team_reward,
+    captured_steps, capture_events, first_capture, prey_random, cache,
+):
+    """:func:`run_class_episodes` on the calling thread."""
+    for k in range(net_of.shape[0] // n_ep):
+        _class_group(k, n_ep, net_of, world_rng, soff, dst, w, act, random_ties, geo, n_prey,
+                     max_cycles, random_order, w_adj, w_eat, end_on_capture, frozen, robot_reward,
+                     team_reward, captured_steps, capture_events, first_capture, prey_random,
+                     cache)
+
+
+@njit(cache=True)
+def _sync_slot(s, bits, stored, n_desc, mapping, use_bias, fold, weight_scale, src, dst, w,
+               soff, cache):
+    same = True
+    for j in range(bits.shape[1]):
+        if bits[s, j] != stored[s, j]:
+            same = False
+            break
+    if same:
+        return
+    stored[s, :] = bits[s, :]
+    _decode_sparse(bits, s, n_desc, mapping, use_bias, fold, weight_scale, True, src, dst, w,
+                   soff)
+    base = s * src.shape[1]  # row-relative edge offsets -> offsets into the flat rows
+    for f in range(soff.shape[1]):
+        soff[s, f] += base
+    cache[s, :] = -1
+
+
+@njit(cache=True, parallel=True)
+def sync_networks(slots, bits, stored, n_desc, mapping, use_bias, fold, weight_scale, src, dst,
+                  w, soff, cache):
+    """Re-decode the genomes ``bits[s]`` (s in ``slots``, distinct) that differ from ``stored[s]``.
+
+    A network store keeps one pruned network per population slot in fixed
+    rows of ``n_desc`` edges (``soff`` indexing the flattened rows) and its
+    action cache; only slots whose genome changed are decoded again and have
+    their cache emptied.
+    """
+    for k in prange(slots.shape[0]):
+        _sync_slot(slots[k], bits, stored, n_desc, mapping, use_bias, fold, weight_scale, src,
+                   dst, w, soff, cache)
+
+
+@njit(cache=True)
+def sync_networks_serial(slots, bits, stored, n_desc, mapping, use_bias, fold, weight_scale, src,
+                         dst, w, soff, cache):
+    """:func:`sync_networks` on the calling thread."""
+    for k in range(slots.shape[0]):
+        _sync_slot(slots[k], bits, stored, n_desc, mapping, use_bias, fold, weight_scale, src,
+                   dst, w, soff, cache)
 
 
 # -- genetic operators ----------------------------------------------------------

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from evolution import _kernels as K
-from evolution.network import Networks, NetworkSpec, decode
+from evolution.network import MAPPINGS, Networks, NetworkSpec, decode
 from pursuit_env import _kernels as PK
 from pursuit_env.config import PursuitConfig
 
@@ -58,25 +58,88 @@ def play(
         raise ValueError(f"net_of has {n} robots per world, the game has {env.n_predators}")
     if frozen is None:
         frozen = np.zeros((n_worlds, n), np.bool_)
-    out = EpisodeBatch(
+    out = _empty_batch(n_worlds, n)
+    kernel = K.run_episodes if n_worlds >= K.PARALLEL_MIN else K.run_episodes_serial
+    kernel(
+        np.ascontiguousarray(net_of, np.int64), np.ascontiguousarray(world_rng, np.uint64),
+        nets.soff, nets.dst, nets.w, *_game_args(env, spec, frozen, out),
+    )
+    return out
+
+
+def _game_args(env: PursuitConfig, spec: NetworkSpec, frozen: np.ndarray, out: EpisodeBatch
+               ) -> tuple:
+    """The episode kernels' arguments after the networks: rules, then outputs."""
+    return (
+        _act_code(spec), spec.ties == "random",
+        PK.geometry(env.shape, env.sensor_range, env.prey_sensor_range), env.n_prey,
+        env.max_cycles, env.move_order == "random", env.reward_adjacent, env.reward_eat,
+        env.end_on_capture, frozen, out.robot_reward, out.team_reward, out.captured_steps,
+        out.capture_events, out.first_capture, env.prey_ties == "random",
+    )
+
+
+def _empty_batch(n_worlds: int, n: int) -> EpisodeBatch:
+    return EpisodeBatch(
         robot_reward=np.zeros((n_worlds, n)),
         team_reward=np.zeros(n_worlds),
         captured_steps=np.zeros(n_worlds, np.int64),
         capture_events=np.zeros(n_worlds, np.int64),
         first_capture=np.zeros(n_worlds, np.int64),
     )
-    kernel = K.run_episodes if n_worlds >= K.PARALLEL_MIN else K.run_episodes_serial
-    kernel(
-        np.ascontiguousarray(net_of, np.int64), np.ascontiguousarray(world_rng, np.uint64),
-        nets.soff, nets.dst, nets.w,
-        _act_code(spec), spec.ties == "random",
-        PK.geometry(env.shape, env.sensor_range, env.prey_sensor_range), env.n_prey,
-        env.max_cycles, env.move_order == "random",
-        env.reward_adjacent, env.reward_eat, env.end_on_capture, frozen,
-        out.robot_reward, out.team_reward, out.captured_steps, out.capture_events,
-        out.first_capture, env.prey_ties == "random",
-    )
-    return out
+
+
+class NetworkStore:
+    """The decoded networks of a population, and their action caches, kept across generations.
+
+    Under class evaluation a genome survives many generations of a steady-state
+    GA unchanged. The store holds one pruned network per population slot (in
+    fixed rows of ``n_descriptors`` edges) and that network's cache from sensor
+    code to output tie mask; each evaluation re-decodes only the slots whose
+    genome changed and empties only their caches. Results are exactly those of
+    :func:`play` on freshly decoded networks: a cache entry is a pure function
+    of the network, and the random tie draw is still made at every decision.
+
+    Args:
+        spec: the genome-to-network rules.
+        fold: fold inputs 16..31 onto 0..15 (``observation="paper32"``).
+        n_slots: population slots (runs x population size).
+    """
+
+    def __init__(self, spec: NetworkSpec, fold: bool, n_slots: int) -> None:
+        cap = max(spec.n_descriptors, 1)
+        self.spec, self.fold, self.n_slots = spec, fold, n_slots
+        self.stored = np.full((n_slots, spec.genome_bits), 255, np.uint8)  # matches no genome
+        self.src = np.zeros((n_slots, cap), np.int64)
+        self.dst = np.zeros((n_slots, cap), np.int64)
+        self.w = np.zeros((n_slots, cap), np.float64)
+        self.soff = np.zeros((n_slots, K.N_NODES + 1), np.int64)
+        self.cache = np.full((n_slots, K.CACHE_SIZE), -1, np.int64)
+
+    def sync(self, bits: np.ndarray, slots: np.ndarray) -> None:
+        """Bring ``slots`` (distinct) up to date with genomes ``bits`` (n_slots, L)."""
+        kernel = K.sync_networks if len(slots) >= K.PARALLEL_MIN else K.sync_networks_serial
+        kernel(np.ascontiguousarray(slots, np.int64), bits, self.stored,
+               self.spec.n_descriptors, MAPPINGS[self.spec.mapping], self.spec.bias, self.fold,
+               float(self.spec.weight_scale), self.src, self.dst, self.w, self.soff, self.cache)
+
+    def play(self, slots: np.ndarray, episodes: int, world_rng: np.ndarray, env: PursuitConfig
+             ) -> EpisodeBatch:
+        """``episodes`` class-evaluation episodes of each slot in ``slots`` (distinct, synced).
+
+        World ``k * episodes + e`` is episode ``e`` of ``slots[k]``.
+        """
+        n = env.n_predators
+        net_of = np.repeat(np.asarray(slots, np.int64), episodes)[:, None].repeat(n, axis=1)
+        n_worlds = len(net_of)
+        out = _empty_batch(n_worlds, n)
+        frozen = np.zeros((n_worlds, n), np.bool_)
+        kernel = (K.run_class_episodes if n_worlds >= K.PARALLEL_MIN
+                  else K.run_class_episodes_serial)
+        kernel(episodes, net_of, np.ascontiguousarray(world_rng, np.uint64), self.soff,
+               self.dst.reshape(-1), self.w.reshape(-1),
+               *_game_args(env, self.spec, frozen, out), self.cache)
+        return out
 
 
 def _act_code(spec: NetworkSpec) -> int:
@@ -138,6 +201,12 @@ class Evaluator:
         self.episodes, self.same_episodes = episodes, same_episodes
         self.capture_bonus = float(capture_bonus)
         self.fold = env.observation == "paper32"
+        self._store: NetworkStore | None = None
+
+    def _store_for(self, n_slots: int) -> NetworkStore:
+        if self._store is None or self._store.n_slots != n_slots:
+            self._store = NetworkStore(self.spec, self.fold, n_slots)
+        return self._store
 
     def world_seeds(self, episode_seed: np.ndarray, n_genomes: int) -> np.ndarray:
         """Generator states (R, K, E) for every asked genome's episodes."""
@@ -164,11 +233,18 @@ class Evaluator:
         e = self.episodes
         if self.evaluation == "class":
             k = asked.shape[1]
-            genomes = population[np.arange(n_runs)[:, None], asked]
-            nets = decode(genomes, self.spec, self.fold, prune=True)
-            net_of = np.repeat(np.arange(n_runs * k), e)[:, None].repeat(n, axis=1)
             rng = self.world_seeds(episode_seed, k).reshape(-1)
-            res = play(nets, net_of, rng, self.env, self.spec)
+            slots = (np.arange(n_runs)[:, None] * p + asked).reshape(-1)
+            if len(np.unique(slots)) == len(slots):
+                store = self._store_for(n_runs * p)
+                bits = np.ascontiguousarray(population, np.uint8).reshape(n_runs * p, -1)
+                store.sync(bits, slots)
+                res = store.play(slots, e, rng, self.env)
+            else:  # a genome asked twice: two threads must not share its cache
+                genomes = population[np.arange(n_runs)[:, None], asked]
+                nets = decode(genomes, self.spec, self.fold, prune=True)
+                net_of = np.repeat(np.arange(n_runs * k), e)[:, None].repeat(n, axis=1)
+                res = play(nets, net_of, rng, self.env, self.spec)
             team = res.team_reward.reshape(n_runs, k, e)
             bonus = self.capture_bonus * res.captured_steps.reshape(n_runs, k, e)
             fitness = (team + bonus).mean(axis=2)
