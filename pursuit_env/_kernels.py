@@ -6,7 +6,13 @@ over worlds. The fused evolution kernel (``evolution.evaluate``) calls the same
 per-world functions, so the GA, the RL baselines and the PettingZoo env all play
 exactly one game.
 
-Grid codes: ``EMPTY = 0``, ``PREDATOR = 1``, ``PREY = 2``.
+The state keeps a (B, H, W) grid and (row, col) positions; the kernels index
+each world's grid as one flat row of ``H * W`` cells (:func:`flat_grid`, a
+view) and take every neighbour and sensor cell from a :class:`Geometry` of
+lookup tables, so the hot loops do no wrap-around arithmetic.
+
+Grid codes: ``EMPTY = 0``, ``PREDATOR = 1``, ``PREY = 2`` (bit 0 "predator",
+bit 1 "prey": sensing reads them without a branch).
 Directions, in the rules' order: left, right, up, down.
 """
 
