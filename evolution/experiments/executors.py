@@ -17,6 +17,7 @@ Progress comes back through a queue as run-generations done.
 from __future__ import annotations
 
 import queue as queue_mod
+import socket
 import time
 from collections.abc import Callable
 from typing import Any
@@ -75,6 +76,24 @@ def run_local(tasks: list[ChunkTask], on_done: Done, workers: int = 1,
         pool.shutdown(wait=True)
 
 
+def check_ray_address(address: str, timeout: float = 5.0) -> None:
+    """Fail fast, with a clear error, when nothing listens at a ``host:port`` address.
+
+    ``ray.init`` waits a long time on an address where no cluster runs; a
+    plain TCP connect answers in seconds. ``auto`` and addresses without a
+    port are left to Ray.
+    """
+    target = address.split("://", 1)[-1]
+    host, sep, port = target.rpartition(":")
+    if address == "auto" or not sep or not port.isdigit():
+        return
+    try:
+        socket.create_connection((host or "127.0.0.1", int(port)), timeout=timeout).close()
+    except OSError as exc:
+        raise ValueError(f"--ray-address {address}: no Ray cluster answers at "
+                         f"{host or '127.0.0.1'}:{port} ({exc.strerror or exc})") from None
+
+
 def run_ray(tasks: list[ChunkTask], on_done: Done, workers: int = 1,
             progress: Progress | None = None, address: str | None = None) -> None:
     """Run ``tasks`` as Ray tasks (``ray.init(address)`` or a local instance)."""
@@ -87,6 +106,7 @@ def run_ray(tasks: list[ChunkTask], on_done: Done, workers: int = 1,
     started = False
     if not ray.is_initialized():
         if address:
+            check_ray_address(address)
             ray.init(address=address, log_to_driver=False)
         else:
             ray.init(num_cpus=max(1, workers), include_dashboard=False, log_to_driver=False)
