@@ -21,6 +21,7 @@ evolved in lockstep or on which machine.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from llvmlite import ir
@@ -184,10 +185,40 @@ def _lowest_bit(x) -> int:
     return _cttz(np.int64(x))
 
 
+TANH_MEMO_BITS = 10
+
+
+@njit(cache=True)
+def new_tanh_memo() -> np.ndarray:
+    """An empty memo for :func:`forward`: (2, 2**TANH_MEMO_BITS) keys (NaN) and values."""
+    return np.full((2, 1 << TANH_MEMO_BITS), np.nan)
+
+
 @njit(cache=True, inline="always")
-def _activate(x, act):
-    if act == ACT_TANH:
+def _tanh(x, memo):
+    """``math.tanh(x)`` through a direct-mapped memo (keys ``memo[0]``, values ``memo[1]``).
+
+    Exact: a hit returns what ``math.tanh`` gave for the very same ``x``. It
+    pays because hidden pre-activations are sums of a few weights from a small
+    grid (integer magnitudes times the weight scale), so the same values recur
+    in every network, and libm's tanh costs more than a lookup.
+    """
+    if not (-1e12 < x < 1e12):  # also NaN: no memo
         return math.tanh(x)
+    k = np.uint64(np.int64(x * 65536.0)) * np.uint64(0x9E3779B97F4A7C15)
+    slot = np.int64(k >> np.uint64(64 - TANH_MEMO_BITS))
+    if memo[0, slot] == x:
+        return memo[1, slot]
+    y = math.tanh(x)
+    memo[0, slot] = x
+    memo[1, slot] = y
+    return y
+
+
+@njit(cache=True, inline="always")
+def _activate(x, act, memo):
+    if act == ACT_TANH:
+        return _tanh(x, memo)
     if act == ACT_RELU:
         return x if x > 0.0 else 0.0
     if act == ACT_STEP:
@@ -195,9 +226,11 @@ def _activate(x, act):
     return x
 
 
-@njit(cache=True)
-def forward(code, g, soff, dst, w, act, vals):
+@njit(cache=True, _nrt=False)
+def forward(code, g, soff, dst, w, act, vals, memo):
     """Evaluate network ``g`` on packed input bits ``code``; fill ``vals``.
+
+    ``memo`` is a tanh memo (:func:`new_tanh_memo`), one per thread.
 
     ``vals`` (N_NODES,) receives the hidden nodes' pre-activations and the raw
     output sums (outputs are linear: the action is their argmax). Inputs are
@@ -222,7 +255,7 @@ def forward(code, g, soff, dst, w, act, vals):
         lo, hi = soff[g, h], soff[g, h + 1]
         if lo == hi or vals[h] == 0.0:
             continue  # act(0) = 0 for every activation offered
-        x = _activate(vals[h], act)
+        x = _activate(vals[h], act, memo)
         if x != 0.0:
             for e in range(lo, hi):
                 vals[dst[e]] += w[e] * x
@@ -278,71 +311,122 @@ def cache_slot(code) -> int:
     return ((code * 0x9E3779B1) & 0xFFFFFFFF) >> (32 - CACHE_BITS)
 
 
+class Scratch(NamedTuple):
+    """Working arrays of one episode: a batch of one world, reused episode after episode.
+
+    One per thread (see :func:`new_scratch`); the episode code allocates nothing.
+    """
+
+    rng: np.ndarray
+    grid: np.ndarray
+    pred: np.ndarray
+    prey: np.ndarray
+    t: np.ndarray
+    enc: np.ndarray
+    tr: np.ndarray
+    cs: np.ndarray
+    ce: np.ndarray
+    fc: np.ndarray
+    rew: np.ndarray
+    adj: np.ndarray
+    order: np.ndarray
+    seen: np.ndarray
+    cells: np.ndarray
+    actions: np.ndarray
+    vals: np.ndarray
+    codes: np.ndarray
+    entries: np.ndarray
+    memo: np.ndarray
+
+
 @njit(cache=True)
+def new_scratch(n, n_prey, geo) -> Scratch:
+    """A :class:`Scratch` for ``n`` robots and ``n_prey`` prey on the game of ``geo``."""
+    hw = geo.rc.shape[0]
+    return Scratch(
+        np.zeros(1, np.uint64), np.zeros((1, hw), np.int8), np.zeros((1, n, 2), np.int64),
+        np.zeros((1, n_prey, 2), np.int64), np.zeros(1, np.int64), np.zeros((1, n_prey), np.bool_),
+        np.zeros(1, np.float64), np.zeros(1, np.int64), np.zeros(1, np.int64),
+        np.zeros(1, np.int64), np.zeros((1, n), np.float64), np.zeros((1, n), np.bool_),
+        np.zeros(n, np.int64), np.zeros(geo.prey_ray.shape[1], np.int64), np.zeros(hw, np.int64),
+        np.zeros(n, np.int64), np.zeros(N_NODES, np.float64), np.zeros(n, np.int64),
+        np.zeros(n, np.int64), new_tanh_memo(),
+    )
+
+
+# No NRT: the episode loop allocates nothing, and without the runtime numba
+# emits no atomic reference counting for the dozens of arrays the (inlined)
+# game step takes each step, which otherwise cost ~15% of an episode.
+@njit(cache=True, _nrt=False)
 def episode_world(
-    b, net_of, world_rng, soff, dst, w, act, random_ties, geo, n_prey, max_cycles,
+    b, net_of, world_rng, soff, dst, w, act, random_ties, geo, max_cycles,
     random_order, w_adj, w_eat, end_on_capture, frozen, robot_reward, team_reward,
-    captured_steps, capture_events, first_capture, prey_random, cache, crow,
+    captured_steps, capture_events, first_capture, prey_random, cache, crow, s,
 ):
-    """Play world ``b``'s whole episode (see :func:`run_episodes`).
+    """Play world ``b``'s whole episode (see :func:`run_episodes`) in scratch ``s``.
 
     When every robot runs one network, ``cache[crow]`` is its action cache
     (row of ``CACHE_SIZE`` packed entries, kept by the caller).
     """
     n = net_of.shape[1]
-    hw = geo.rc.shape[0]
-    rng = world_rng[b : b + 1].copy()
-    grid = np.zeros((1, hw), np.int8)
-    pred = np.zeros((1, n, 2), np.int64)
-    prey = np.zeros((1, n_prey, 2), np.int64)
-    t = np.zeros(1, np.int64)
-    enc = np.zeros((1, n_prey), np.bool_)
-    tr = np.zeros(1, np.float64)
-    cs = np.zeros(1, np.int64)
-    ce = np.zeros(1, np.int64)
-    fc = np.full(1, -1, np.int64)
-    rew = np.zeros((1, n), np.float64)
-    adj = np.zeros((1, n), np.bool_)
-    order = np.empty(n, np.int64)
-    seen = np.empty(geo.prey_ray.shape[1], np.int64)
-    cells = np.empty(hw, np.int64)
-    actions = np.zeros(n, np.int64)
-    vals = np.zeros(N_NODES, np.float64)
+    rng, grid, pred, prey, actions, vals = s.rng, s.grid, s.pred, s.prey, s.actions, s.vals
+    rng[0] = world_rng[b]
+    s.t[0] = 0
+    s.tr[0] = 0.0
+    s.cs[0] = 0
+    s.ce[0] = 0
+    s.fc[0] = -1
     shared = True
     for i in range(1, n):
         if net_of[b, i] != net_of[b, 0]:
             shared = False
-    G.place_world(0, grid, pred, prey, rng, cells, geo)
-    G.update_encircled(0, grid, prey, enc, geo)
+    G.place_world(0, grid, pred, prey, rng, s.cells, geo)
+    G.update_encircled(0, grid, prey, s.enc, geo)
+    codes, entries = s.codes, s.entries
     for _ in range(max_cycles):
+        # All robots decide on the same grid: sense all, then look all their
+        # codes up (independent loads that overlap), then decide in robot order
+        # (the order of the random tie draws).
+        for i in range(n):
+            codes[i] = G.sense_code(grid, 0, G.cell_of(pred, 0, i, geo.width), geo.ray)
+        if shared:
+            for i in range(n):
+                entries[i] = cache[crow, cache_slot(codes[i])]
         for i in range(n):
             if frozen[b, i]:
                 actions[i] = 0
                 continue
-            code = G.sense_code(grid, 0, G.cell_of(pred, 0, i, geo.width), geo.ray)
+            code = codes[i]
             if shared:
-                slot = cache_slot(code)
-                entry = cache[crow, slot]
+                entry = entries[i]
                 if (entry >> MASK_BITS) != code:
-                    forward(code, net_of[b, i], soff, dst, w, act, vals)
-                    entry = (code << MASK_BITS) | output_mask(vals)
-                    cache[crow, slot] = entry
+                    entry = cache[crow, cache_slot(code)]  # a robot before may have filled it
+                    if (entry >> MASK_BITS) != code:
+                        forward(code, net_of[b, i], soff, dst, w, act, vals, s.memo)
+                        entry = (code << MASK_BITS) | output_mask(vals)
+                        cache[crow, cache_slot(code)] = entry
                 actions[i] = pick(entry & ((1 << MASK_BITS) - 1), random_ties, rng, 0)
             else:
-                forward(code, net_of[b, i], soff, dst, w, act, vals)
+                forward(code, net_of[b, i], soff, dst, w, act, vals, s.memo)
                 actions[i] = choose_action(vals, random_ties, rng, 0)
         n_enc = G.step_world(
-            0, actions, grid, pred, prey, rng, t, enc, tr, cs, ce, fc, rew, adj,
-            random_order, geo, w_adj, w_eat, order, seen, prey_random,
+            0, actions, grid, pred, prey, rng, s.t, s.enc, s.tr, s.cs, s.ce, s.fc, s.rew, s.adj,
+            random_order, geo, w_adj, w_eat, s.order, s.seen, prey_random,
         )
         for i in range(n):
-            robot_reward[b, i] += rew[0, i]
+            robot_reward[b, i] += s.rew[0, i]
         if end_on_capture and n_enc > 0:
             break
-    team_reward[b] = tr[0]
-    captured_steps[b] = cs[0]
-    capture_events[b] = ce[0]
-    first_capture[b] = fc[0]
+    team_reward[b] = s.tr[0]
+    captured_steps[b] = s.cs[0]
+    capture_events[b] = s.ce[0]
+    first_capture[b] = s.fc[0]
+
+
+# Worlds are handed to threads in fixed blocks, each with its own scratch (and,
+# for run_episodes, its own action cache); worlds are independent (own
+# generator each), so any thread count and any schedule give the same result.
+BLOCK = 16
 
 
 @njit(cache=True, parallel=True)
@@ -351,7 +435,7 @@ def run_episodes(
     random_order, w_adj, w_eat, end_on_capture, frozen, robot_reward, team_reward,
     captured_steps, capture_events, first_capture, prey_random,
 ):
-    """Play one whole episode in each world ``b`` (prange over worlds).
+    """Play one whole episode in each world ``b`` (prange over blocks of worlds).
 
     ``net_of[b, i]`` is the network driving robot ``i`` in world ``b``;
     ``world_rng[b]`` the world's generator state (placement, move order, ties);
@@ -364,14 +448,17 @@ def run_episodes(
     direct-mapped cache from sensor code to the outputs' tie mask; the random
     tie draw still happens per decision, so the cache changes no result.
     """
-    # Worlds are independent (own generator each): any thread count, same result.
-    for b in prange(net_of.shape[0]):
-        cache = np.full((1, CACHE_SIZE), -1, np.int64)
-        episode_world(
-            b, net_of, world_rng, soff, dst, w, act, random_ties, geo, n_prey, max_cycles,
-            random_order, w_adj, w_eat, end_on_capture, frozen, robot_reward, team_reward,
-            captured_steps, capture_events, first_capture, prey_random, cache, 0,
-        )
+    n_worlds = net_of.shape[0]
+    for k in prange((n_worlds + BLOCK - 1) // BLOCK):
+        s = new_scratch(net_of.shape[1], n_prey, geo)
+        cache = np.empty((1, CACHE_SIZE), np.int64)
+        for b in range(k * BLOCK, min(n_worlds, (k + 1) * BLOCK)):
+            cache[:] = -1
+            episode_world(
+                b, net_of, world_rng, soff, dst, w, act, random_ties, geo, max_cycles,
+                random_order, w_adj, w_eat, end_on_capture, frozen, robot_reward, team_reward,
+                captured_steps, capture_events, first_capture, prey_random, cache, 0, s,
+            )
 
 
 @njit(cache=True)
@@ -381,26 +468,28 @@ def run_episodes_serial(
     captured_steps, capture_events, first_capture, prey_random,
 ):
     """:func:`run_episodes` on the calling thread (small batches: no thread team)."""
+    s = new_scratch(net_of.shape[1], n_prey, geo)
     cache = np.empty((1, CACHE_SIZE), np.int64)
     for b in range(net_of.shape[0]):
         cache[:] = -1
         episode_world(
-            b, net_of, world_rng, soff, dst, w, act, random_ties, geo, n_prey, max_cycles,
+            b, net_of, world_rng, soff, dst, w, act, random_ties, geo, max_cycles,
             random_order, w_adj, w_eat, end_on_capture, frozen, robot_reward, team_reward,
-            captured_steps, capture_events, first_capture, prey_random, cache, 0,
+            captured_steps, capture_events, first_capture, prey_random, cache, 0, s,
         )
 
 
 @njit(cache=True)
-def _class_group(k, n_ep, net_of, world_rng, soff, dst, w, act, random_ties, geo, n_prey,
+def _class_group(k, n_ep, net_of, world_rng, soff, dst, w, act, random_ties, geo,
                  max_cycles, random_order, w_adj, w_eat, end_on_capture, frozen, robot_reward,
-                 team_reward, captured_steps, capture_events, first_capture, prey_random, cache):
+                 team_reward, captured_steps, capture_events, first_capture, prey_random, cache,
+                 s):
     for e in range(n_ep):
         b = k * n_ep + e
         episode_world(
-            b, net_of, world_rng, soff, dst, w, act, random_ties, geo, n_prey, max_cycles,
+            b, net_of, world_rng, soff, dst, w, act, random_ties, geo, max_cycles,
             random_order, w_adj, w_eat, end_on_capture, frozen, robot_reward, team_reward,
-            captured_steps, capture_events, first_capture, prey_random, cache, net_of[b, 0],
+            captured_steps, capture_events, first_capture, prey_random, cache, net_of[b, 0], s,
         )
 
 
@@ -419,11 +508,14 @@ def run_class_episodes(
     cache row is shared between threads; distinct genomes must use distinct
     networks. Results equal :func:`run_episodes` (the cache only saves passes).
     """
-    for k in prange(net_of.shape[0] // n_ep):
-        _class_group(k, n_ep, net_of, world_rng, soff, dst, w, act, random_ties, geo, n_prey,
-                     max_cycles, random_order, w_adj, w_eat, end_on_capture, frozen, robot_reward,
-                     team_reward, captured_steps, capture_events, first_capture, prey_random,
-                     cache)
+    n_genomes = net_of.shape[0] // n_ep
+    for j in prange((n_genomes + BLOCK - 1) // BLOCK):
+        s = new_scratch(net_of.shape[1], n_prey, geo)
+        for k in range(j * BLOCK, min(n_genomes, (j + 1) * BLOCK)):
+            _class_group(k, n_ep, net_of, world_rng, soff, dst, w, act, random_ties, geo,
+                         max_cycles, random_order, w_adj, w_eat, end_on_capture, frozen,
+                         robot_reward, team_reward, captured_steps, capture_events,
+                         first_capture, prey_random, cache, s)
 
 
 @njit(cache=True)
@@ -433,11 +525,12 @@ def run_class_episodes_serial(
     captured_steps, capture_events, first_capture, prey_random, cache,
 ):
     """:func:`run_class_episodes` on the calling thread."""
+    s = new_scratch(net_of.shape[1], n_prey, geo)
     for k in range(net_of.shape[0] // n_ep):
-        _class_group(k, n_ep, net_of, world_rng, soff, dst, w, act, random_ties, geo, n_prey,
-                     max_cycles, random_order, w_adj, w_eat, end_on_capture, frozen, robot_reward,
-                     team_reward, captured_steps, capture_events, first_capture, prey_random,
-                     cache)
+        _class_group(k, n_ep, net_of, world_rng, soff, dst, w, act, random_ties, geo,
+                     max_cycles, random_order, w_adj, w_eat, end_on_capture, frozen,
+                     robot_reward, team_reward, captured_steps, capture_events, first_capture,
+                     prey_random, cache, s)
 
 
 @njit(cache=True)

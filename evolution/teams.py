@@ -30,12 +30,13 @@ TEAM_FILE = "team.npz"
 def _act(obs, robot_net, soff, dst, w, act, random_ties, rng, n_bits, out):
     for b in prange(obs.shape[0]):
         vals = np.zeros(K.N_NODES, np.float64)
+        memo = K.new_tanh_memo()
         for i in range(obs.shape[1]):
             code = 0
             for k in range(n_bits):
                 if obs[b, i, k] > 0.5:
                     code |= 1 << k
-            K.forward(code, robot_net[i], soff, dst, w, act, vals)
+            K.forward(code, robot_net[i], soff, dst, w, act, vals, memo)
             out[b, i] = K.choose_action(vals, random_ties, rng, b)
 
 

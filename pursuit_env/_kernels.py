@@ -270,7 +270,7 @@ def _torus_dist(r1, c1, r2, c2, h, w) -> int:
     return min(dr, h - dr) + min(dc, w - dc)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def move_prey(b, g, prey, geo, seen, rng, random_ties):
     """Each prey of world ``b`` flees, in index order (RULES.md, Prey policy).
 
@@ -321,7 +321,7 @@ def move_prey(b, g, prey, geo, seen, rng, random_ties):
             prey[b, m, 1] = rc[y, 1]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def move_predators(b, g, pred, actions, rng, random_order, order, geo):
     """Apply world ``b``'s predator moves one at a time; blocked moves stay.
 
@@ -341,16 +341,17 @@ def move_predators(b, g, pred, actions, rng, random_order, order, geo):
         i = order[s]
         x = cell_of(pred, b, i, geo.width)
         y = geo.target[x, actions[i]]
-        # Branch-free (moves are unpredictable): EAT aims at the robot's own,
-        # non-empty cell, so it stays like any blocked move.
-        z = y if g[b, y] == EMPTY else x
+        # Branch-free (moves are unpredictable; a select here compiles to a
+        # branch): EAT aims at the robot's own, non-empty cell, so it stays
+        # like any blocked move.
+        z = x + np.int64(g[b, y] == EMPTY) * (y - x)
         g[b, x] = EMPTY
         g[b, z] = PREDATOR
         pred[b, i, 0] = geo.rc[z, 0]
         pred[b, i, 1] = geo.rc[z, 1]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def score_world(b, g, pred, prey, actions, encircled, w_adj, w_eat, rewards, adjacent, geo):
     """Rewards of world ``b`` after the moves: ``f1 * w_adj + f2 * w_eat``.
 
@@ -375,7 +376,7 @@ def score_world(b, g, pred, prey, actions, encircled, w_adj, w_eat, rewards, adj
     return total
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def step_world(
     b, actions, g, pred, prey, rng, t, encircled, team_reward, captured_steps,
     capture_events, first_capture, rewards, adjacent, random_order, geo,
@@ -409,6 +410,26 @@ def step_world(
     return n_enc
 
 
+# No NRT: without the runtime numba emits no atomic reference counting for the
+# arrays the inlined step takes, which otherwise costs a large part of a step.
+@njit(cache=True, _nrt=False)
+def _step_worlds(
+    lo, hi, actions, g, pred, prey, rng, t, encircled, team_reward, captured_steps,
+    capture_events, first_capture, rewards, adjacent, random_order, geo, w_adj, w_eat,
+    prey_random, order, seen, n_enc,
+):
+    for b in range(lo, hi):
+        n_enc[b] = step_world(
+            b, actions[b], g, pred, prey, rng, t, encircled, team_reward,
+            captured_steps, capture_events, first_capture, rewards, adjacent,
+            random_order, geo, w_adj, w_eat, order, seen, prey_random,
+        )
+
+
+# Worlds per block of the parallel step (each block has its own scratch).
+STEP_BLOCK = 16
+
+
 @njit(cache=True, parallel=True)
 def step_batch(
     actions, g, pred, prey, rng, t, encircled, team_reward, captured_steps,
@@ -418,15 +439,15 @@ def step_batch(
     """Step every world of the batch; ``actions`` is (B, N). Returns n encircled (B,)."""
     n_worlds, n = pred.shape[0], pred.shape[1]
     n_enc = np.zeros(n_worlds, dtype=np.int64)
-    order = np.empty((n_worlds, n), dtype=np.int64)
-    seen = np.empty((n_worlds, geo.prey_ray.shape[1]), dtype=np.int64)
     # Worlds are independent (each has its own generator), so the parallel loop
     # gives the same result on any number of threads.
-    for b in prange(n_worlds):
-        n_enc[b] = step_world(
-            b, actions[b], g, pred, prey, rng, t, encircled, team_reward,
-            captured_steps, capture_events, first_capture, rewards, adjacent,
-            random_order, geo, w_adj, w_eat, order[b], seen[b], prey_random,
+    for k in prange((n_worlds + STEP_BLOCK - 1) // STEP_BLOCK):
+        order = np.empty(n, dtype=np.int64)
+        seen = np.empty(geo.prey_ray.shape[1], dtype=np.int64)
+        _step_worlds(
+            k * STEP_BLOCK, min(n_worlds, (k + 1) * STEP_BLOCK), actions, g, pred, prey, rng, t,
+            encircled, team_reward, captured_steps, capture_events, first_capture, rewards,
+            adjacent, random_order, geo, w_adj, w_eat, prey_random, order, seen, n_enc,
         )
     return n_enc
 
@@ -442,12 +463,11 @@ def step_batch_serial(
     n_enc = np.zeros(n_worlds, dtype=np.int64)
     order = np.empty(n, dtype=np.int64)
     seen = np.empty(geo.prey_ray.shape[1], dtype=np.int64)
-    for b in range(n_worlds):
-        n_enc[b] = step_world(
-            b, actions[b], g, pred, prey, rng, t, encircled, team_reward,
-            captured_steps, capture_events, first_capture, rewards, adjacent,
-            random_order, geo, w_adj, w_eat, order, seen, prey_random,
-        )
+    _step_worlds(
+        0, n_worlds, actions, g, pred, prey, rng, t, encircled, team_reward, captured_steps,
+        capture_events, first_capture, rewards, adjacent, random_order, geo, w_adj, w_eat,
+        prey_random, order, seen, n_enc,
+    )
     return n_enc
 
 

@@ -137,6 +137,7 @@ def forward_compiled(genome, spec, inputs16, prune=True):
         nets.w,
         {"identity": 0, "tanh": 1, "relu": 2, "step": 3}[spec.activation],
         vals,
+        K.new_tanh_memo(),
     )
     return vals[K.OUTPUT0 : K.BIAS]
 

@@ -224,3 +224,23 @@ def test_an_unreachable_ray_address_fails_fast_with_a_clear_error(tmp_path, caps
                     "--ray-address", f"127.0.0.1:{port}", "--runs", "1", "--generations", "1",
                     "--no-progress"]) == 2
     assert "no Ray cluster answers" in capsys.readouterr().err
+
+
+def test_slow_total_competition_chunks_are_started_first(tmp_path, monkeypatch):
+    # Longest first: a total-competition chunk left for last would run alone
+    # while the other workers idle. Within a cost class the grid order is kept.
+    settings = [s for s in EXPERIMENTS["all"]
+                if s.name in ("2d_cp0.6_mp0.03", "total_cp0.6_mp0.03", "random_cp0.6_mp0.03")]
+    order = []
+
+    def record(tasks, on_done, executor, workers, progress, address):
+        order.extend(t.key for t in tasks)
+
+    monkeypatch.setattr(sweep_mod.executors, "run", record)
+    sw = Sweep(tmp_path / "s", SweepSpec(**TINY), settings)
+    sw.run(progress=False)
+    grid = [t.key for t in sw.tasks()]
+    assert sorted(order) == sorted(grid)
+    assert [k.split("/")[0] for k in order] == (["total_cp0.6_mp0.03"] * 2
+                                                + ["2d_cp0.6_mp0.03"] * 2
+                                                + ["random_cp0.6_mp0.03"] * 2)

@@ -54,13 +54,14 @@ def _team_actions(grid, pred, net_of, soff, dst, w, act, random_ties, rng,  # no
                   geo, frozen, actions):  # noqa: ANN001, ANN202
     n_worlds, n = net_of.shape
     vals = np.zeros(K.N_NODES, np.float64)
+    memo = K.new_tanh_memo()
     for b in range(n_worlds):
         for i in range(n):
             if frozen[b, i]:
                 actions[b, i] = 0
                 continue
             code = PK.sense_code(grid, b, PK.cell_of(pred, b, i, geo.width), geo.ray)
-            K.forward(code, net_of[b, i], soff, dst, w, act, vals)
+            K.forward(code, net_of[b, i], soff, dst, w, act, vals, memo)
             actions[b, i] = K.choose_action(vals, random_ties, rng, b)
 
 

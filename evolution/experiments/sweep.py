@@ -174,7 +174,9 @@ class Sweep:
         tasks = self.tasks()
         if threads != 1:
             tasks = [_with_threads(t, threads) for t in tasks]
-        todo = [t for t in tasks if not self.is_done(t)]
+        # Longest first, so the slow chunks do not run alone at the end while
+        # the other workers idle (results do not depend on the order).
+        todo = sorted((t for t in tasks if not self.is_done(t)), key=_relative_cost, reverse=True)
         runs_of = {t.key: len(t.run_seeds) for t in tasks}
         total_runs = sum(runs_of.values())
         done_runs = total_runs - sum(runs_of[t.key] for t in todo)
@@ -220,6 +222,16 @@ class Sweep:
         cat["config"] = json.loads(str(parts[0]["config"]))
         cat["wall_s"] = float(sum(float(p["wall_s"]) for p in parts))
         return cat
+
+
+def _relative_cost(t: ChunkTask) -> float:
+    """Estimated time per run of chunk ``t``, relative to a tournament's.
+
+    Total competition replaces (and so re-decodes and replays with empty action
+    caches) every genome each generation: about twice a tournament's time per
+    run-generation here (``benchmarks/bench_evolution.py``).
+    """
+    return 2.0 if t.config.get("method") == "total" else 1.0
 
 
 def _with_threads(t: ChunkTask, threads: int) -> ChunkTask:
