@@ -576,6 +576,15 @@ def sync_networks_serial(slots, bits, stored, n_desc, mapping, use_bias, fold, w
                    dst, w, soff, cache)
 
 
+@njit(cache=True)
+def seed_runs(seeds, n_worlds, offset):
+    """``seed_worlds(seeds[r], n_worlds, offset)`` for every run ``r``: (R, n_worlds)."""
+    out = np.empty((seeds.shape[0], n_worlds), np.uint64)
+    for r in range(seeds.shape[0]):
+        out[r] = G.seed_worlds(seeds[r], n_worlds, offset)
+    return out
+
+
 # -- genetic operators ----------------------------------------------------------
 
 

@@ -12,6 +12,7 @@ Everything runs in one compiled call over all worlds of all runs.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -67,12 +68,18 @@ def play(
     return out
 
 
+@functools.lru_cache(maxsize=16)
+def _geometry(shape: tuple[int, int], sensor_range: int, prey_range: int) -> PK.Geometry:
+    # Built once per game shape (the tables are only read by the kernels).
+    return PK.geometry(shape, sensor_range, prey_range)
+
+
 def _game_args(env: PursuitConfig, spec: NetworkSpec, frozen: np.ndarray, out: EpisodeBatch
                ) -> tuple:
     """The episode kernels' arguments after the networks: rules, then outputs."""
     return (
         _act_code(spec), spec.ties == "random",
-        PK.geometry(env.shape, env.sensor_range, env.prey_sensor_range), env.n_prey,
+        _geometry(tuple(env.shape), env.sensor_range, env.prey_sensor_range), env.n_prey,
         env.max_cycles, env.move_order == "random", env.reward_adjacent, env.reward_eat,
         env.end_on_capture, frozen, out.robot_reward, out.team_reward, out.captured_steps,
         out.capture_events, out.first_capture, env.prey_ties == "random",
@@ -118,8 +125,18 @@ class NetworkStore:
 
     def sync(self, bits: np.ndarray, slots: np.ndarray) -> None:
         """Bring ``slots`` (distinct) up to date with genomes ``bits`` (n_slots, L)."""
+        slots = np.ascontiguousarray(slots, np.int64)
+        # Find the changed genomes with a vectorised compare (most asked slots
+        # are unchanged in a steady-state GA): 8 bytes at a time where possible.
+        if bits.shape[1] % 8 == 0 and bits.flags.c_contiguous:
+            a, b = bits.view(np.uint64), self.stored.view(np.uint64)
+        else:
+            a, b = bits, self.stored
+        slots = slots[(a[slots] != b[slots]).any(axis=1)]
+        if not len(slots):
+            return
         kernel = K.sync_networks if len(slots) >= K.PARALLEL_MIN else K.sync_networks_serial
-        kernel(np.ascontiguousarray(slots, np.int64), bits, self.stored,
+        kernel(slots, bits, self.stored,
                self.spec.n_descriptors, MAPPINGS[self.spec.mapping], self.spec.bias, self.fold,
                float(self.spec.weight_scale), self.src, self.dst, self.w, self.soff, self.cache)
 
@@ -210,14 +227,12 @@ class Evaluator:
 
     def world_seeds(self, episode_seed: np.ndarray, n_genomes: int) -> np.ndarray:
         """Generator states (R, K, E) for every asked genome's episodes."""
-        r, e = len(episode_seed), self.episodes
-        out = np.empty((r, n_genomes, e), np.uint64)
-        for i, s in enumerate(episode_seed):
-            if self.same_episodes:
-                out[i] = PK.seed_worlds(int(s), e, 0)[None, :]
-            else:
-                out[i] = PK.seed_worlds(int(s), n_genomes * e, 0).reshape(n_genomes, e)
-        return out
+        seeds = np.ascontiguousarray(episode_seed, np.int64)
+        if self.same_episodes:
+            per_run = K.seed_runs(seeds, self.episodes, 0)
+            return np.repeat(per_run[:, None, :], n_genomes, axis=1)
+        return K.seed_runs(seeds, n_genomes * self.episodes, 0).reshape(
+            len(seeds), n_genomes, self.episodes)
 
     def __call__(self, population: np.ndarray, asked: np.ndarray, episode_seed: np.ndarray
                  ) -> Evaluation:

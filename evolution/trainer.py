@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from evolution import _kernels as K
 from evolution import selection
 from evolution.evaluate import EVALUATIONS, Evaluator
 from evolution.network import NetworkSpec, random_genomes
@@ -117,6 +118,11 @@ def derived_seed(run_seed: int, stream: int) -> int:
     return int(PK.seed_worlds(int(run_seed), 1, int(stream))[0] >> np.uint64(1))
 
 
+def derived_seeds(run_seeds: np.ndarray, stream: int) -> np.ndarray:
+    """:func:`derived_seed` of every run at once, (R,) int64."""
+    return (K.seed_runs(run_seeds, 1, int(stream))[:, 0] >> np.uint64(1)).astype(np.int64)
+
+
 class Evolution:
     """R runs of one configuration, evolving in lockstep.
 
@@ -130,6 +136,7 @@ class Evolution:
         self.run_seeds = [int(s) for s in (run_seeds if run_seeds is not None else [config.seed])]
         if not self.run_seeds or any(s < 0 for s in self.run_seeds):
             raise ValueError("run seeds must be a non-empty list of non-negative integers")
+        self._seed_array = np.array(self.run_seeds, np.int64)
         self.env = config.env_config()
         self.selection = selection.make(config.method, config.population, config.operators)
         self.evaluator = Evaluator(self.env, config.network, config.evaluation,
@@ -152,7 +159,7 @@ class Evolution:
         """One generation for every run; returns its metrics row (R, 6)."""
         g = self.state.generation
         asked = self.selection.ask(self.state)
-        seeds = np.array([derived_seed(s, g) for s in self.run_seeds], np.int64)
+        seeds = derived_seeds(self._seed_array, g)
         ev = self.evaluator(self.state.population, asked, seeds)
         self.selection.tell(self.state, asked, ev.fitness)
         row = np.stack([ev.team_reward, ev.captured_steps, ev.capture_events,
