@@ -533,6 +533,28 @@ def run_class_episodes_serial(
                      prey_random, cache, s)
 
 
+@njit(cache=True, inline="always")
+def _row_differs(s, a, b) -> bool:
+    for j in range(a.shape[1]):
+        if a[s, j] != b[s, j]:
+            return True
+    return False
+
+
+@njit(cache=True, parallel=True)
+def rows_differ(slots, a, b, out):
+    """``out[k]``: row ``slots[k]`` of ``a`` differs from that of ``b`` (early exit per row)."""
+    for k in prange(slots.shape[0]):
+        out[k] = _row_differs(slots[k], a, b)
+
+
+@njit(cache=True)
+def rows_differ_serial(slots, a, b, out):
+    """:func:`rows_differ` on the calling thread."""
+    for k in range(slots.shape[0]):
+        out[k] = _row_differs(slots[k], a, b)
+
+
 @njit(cache=True)
 def _sync_slot(s, bits, stored, n_desc, mapping, use_bias, fold, weight_scale, src, dst, w,
                soff, cache):

@@ -126,13 +126,16 @@ class NetworkStore:
     def sync(self, bits: np.ndarray, slots: np.ndarray) -> None:
         """Bring ``slots`` (distinct) up to date with genomes ``bits`` (n_slots, L)."""
         slots = np.ascontiguousarray(slots, np.int64)
-        # Find the changed genomes with a vectorised compare (most asked slots
-        # are unchanged in a steady-state GA): 8 bytes at a time where possible.
+        # Find the changed genomes first (most asked slots are unchanged in a
+        # steady-state GA), 8 bytes at a time where the genome length allows.
         if bits.shape[1] % 8 == 0 and bits.flags.c_contiguous:
             a, b = bits.view(np.uint64), self.stored.view(np.uint64)
         else:
             a, b = bits, self.stored
-        slots = slots[(a[slots] != b[slots]).any(axis=1)]
+        differ = np.empty(len(slots), np.bool_)
+        find = K.rows_differ if len(slots) >= K.PARALLEL_MIN else K.rows_differ_serial
+        find(slots, a, b, differ)
+        slots = slots[differ]
         if not len(slots):
             return
         kernel = K.sync_networks if len(slots) >= K.PARALLEL_MIN else K.sync_networks_serial
