@@ -400,11 +400,12 @@ def episode_world(
             if shared:
                 entry = entries[i]
                 if (entry >> MASK_BITS) != code:
-                    entry = cache[crow, cache_slot(code)]  # a robot before may have filled it
+                    slot = cache_slot(code)
+                    entry = cache[crow, slot]  # a robot before may have filled it
                     if (entry >> MASK_BITS) != code:
                         forward(code, net_of[b, i], soff, dst, w, act, vals, s.memo)
                         entry = (code << MASK_BITS) | output_mask(vals)
-                        cache[crow, cache_slot(code)] = entry
+                        cache[crow, slot] = entry
                 actions[i] = pick(entry & ((1 << MASK_BITS) - 1), random_ties, rng, 0)
             else:
                 forward(code, net_of[b, i], soff, dst, w, act, vals, s.memo)

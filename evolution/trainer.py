@@ -113,14 +113,16 @@ class EvolveConfig:
         return cls(**d)
 
 
-def derived_seed(run_seed: int, stream: int) -> int:
-    """A 63-bit seed from ``(run_seed, stream)``; pure, used for every derived stream."""
-    return int(PK.seed_worlds(int(run_seed), 1, int(stream))[0] >> np.uint64(1))
-
-
 def derived_seeds(run_seeds: np.ndarray, stream: int) -> np.ndarray:
-    """:func:`derived_seed` of every run at once, (R,) int64."""
-    return (K.seed_runs(run_seeds, 1, int(stream))[:, 0] >> np.uint64(1)).astype(np.int64)
+    """A 63-bit seed from ``(run_seed, stream)`` for every run, (R,) int64; pure,
+    used for every derived stream."""
+    seeds = np.ascontiguousarray(run_seeds, np.int64)
+    return (K.seed_runs(seeds, 1, int(stream))[:, 0] >> np.uint64(1)).astype(np.int64)
+
+
+def derived_seed(run_seed: int, stream: int) -> int:
+    """:func:`derived_seeds` of one run."""
+    return int(derived_seeds(np.array([int(run_seed)]), stream)[0])
 
 
 class Evolution:
@@ -175,7 +177,7 @@ class Evolution:
                        self.config.capture_bonus)
         n_runs, p = self.state.fitness.shape
         asked = np.broadcast_to(np.arange(p), (n_runs, p)).copy()
-        seeds = np.array([derived_seed(s, _FINAL_STREAM) for s in self.run_seeds], np.int64)
+        seeds = derived_seeds(self._seed_array, _FINAL_STREAM)
         return ev(self.state.population, asked, seeds).fitness
 
     def best_team(self, r: int = 0, fitness: np.ndarray | None = None) -> np.ndarray:

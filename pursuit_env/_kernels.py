@@ -341,10 +341,10 @@ def move_predators(b, g, pred, actions, rng, random_order, order, geo):
         i = order[s]
         x = cell_of(pred, b, i, geo.width)
         y = geo.target[x, actions[i]]
-        # Branch-free (moves are unpredictable; a select here compiles to a
-        # branch): EAT aims at the robot's own, non-empty cell, so it stays
-        # like any blocked move.
-        z = x + np.int64(g[b, y] == EMPTY) * (y - x)
+        # EAT aims at the robot's own, non-empty cell, so it stays like any
+        # blocked move. (LLVM compiles this select to a branch; arithmetic
+        # forms of it compile to the same branch.)
+        z = y if g[b, y] == EMPTY else x
         g[b, x] = EMPTY
         g[b, z] = PREDATOR
         pred[b, i, 0] = geo.rc[z, 0]
