@@ -11,9 +11,11 @@ import numpy as np
 from numba import njit, prange
 
 # The core's direction tables and SplitMix64 mixer: one definition of each.
-from pursuit_env._kernels import _GOLDEN, _M2, _mix
-from pursuit_env._kernels import DC as _DC
-from pursuit_env._kernels import DR as _DR
+from pursuit_env.geometry import DC as _DC
+from pursuit_env.geometry import DR as _DR
+from pursuit_env.rng import GOLDEN as _GOLDEN
+from pursuit_env.rng import M2 as _M2
+from pursuit_env.rng import mix as _mix
 
 EAT, LEFT, RIGHT, UP, DOWN = 0, 1, 2, 3, 4
 
@@ -48,21 +50,24 @@ def _random_kernel(keys, t, out):
 
 
 @njit(cache=True, inline="always")
-def _greedy_one(obs, b, i, r, key, t):
-    """Greedy action of predator ``i`` of world ``b`` from its sensor bits."""
-    base = 4 * r
-    for k in range(1, r + 1):  # nearest sighting first, then direction order
+def _greedy_one(obs, b, i, prey_bit, key, t):
+    """Greedy action of predator ``i`` of world ``b`` from its sensor bits.
+
+    ``prey_bit[d, k - 1]`` is the observation index of "prey ``k`` away in
+    direction ``d``" (``pursuit_env.kernels.sensor_index``).
+    """
+    for k in range(prey_bit.shape[1]):  # nearest sighting first, then direction order
         for d in range(4):
-            if obs[b, i, base + d * r + k - 1] > 0.5:
-                return EAT if k == 1 else d + 1
+            if obs[b, i, prey_bit[d, k]] > 0.5:
+                return EAT if k == 0 else d + 1
     return _rand_move(key, t, i)
 
 
 @njit(cache=True, parallel=True)
-def _greedy_kernel(obs, r, keys, t, out):
+def _greedy_kernel(obs, prey_bit, keys, t, out):
     for b in prange(out.shape[0]):
         for i in range(out.shape[1]):
-            out[b, i] = _greedy_one(obs, b, i, r, keys[b], t[b])
+            out[b, i] = _greedy_one(obs, b, i, prey_bit, keys[b], t[b])
 
 
 @njit(cache=True, inline="always")

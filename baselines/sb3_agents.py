@@ -35,6 +35,7 @@ from pursuit_env.atomic import atomic_write_text
 from pursuit_env.config import PursuitConfig
 from pursuit_env.core import WorldState
 from pursuit_env.evaluate import TeamPolicy
+from pursuit_env.rng import GOLDEN, mix_array
 
 ALGOS = ("ppo", "dqn")
 _CLASSES = {"ppo": PPO, "dqn": DQN}
@@ -268,26 +269,14 @@ def load_model(path: str | os.PathLike) -> tuple[Any, dict[str, Any]]:
     raise ValueError(f"{p} is not a saved PPO or DQN model ({'; '.join(errors)})")
 
 
-_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
-_M1 = np.uint64(0xBF58476D1CE4E5B9)
-_M2 = np.uint64(0x94D049BB133111EB)
-
-
-def _mix64(z: np.ndarray) -> np.ndarray:
-    """SplitMix64's finaliser on a uint64 array (wrapping arithmetic)."""
-    z = (z ^ (z >> np.uint64(30))) * _M1
-    z = (z ^ (z >> np.uint64(27))) * _M2
-    return z ^ (z >> np.uint64(31))
-
-
 def _uniforms(state: WorldState | None, n_worlds: int, n: int, seed: int,
               fallback: np.random.Generator) -> np.ndarray:
     """(B, N) uniforms keyed on each world's generator state and clock (batch-size free)."""
     if state is None:
         return fallback.random((n_worlds, n))
     with np.errstate(over="ignore"):
-        key = _mix64(state.rng ^ _mix64(state.t.astype(np.uint64) * _GOLDEN + np.uint64(seed % 2**63)))
-        z = _mix64(key[:, None] + np.arange(1, n + 1, dtype=np.uint64)[None, :] * _GOLDEN)
+        key = mix_array(state.rng ^ mix_array(state.t.astype(np.uint64) * GOLDEN + np.uint64(seed % 2**63)))
+        z = mix_array(key[:, None] + np.arange(1, n + 1, dtype=np.uint64)[None, :] * GOLDEN)
     return (z >> np.uint64(11)).astype(np.float64) / float(2**53)
 
 

@@ -44,6 +44,7 @@ from baselines._kernels import (  # noqa: F401 - the action codes are re-exporte
 from pursuit_env.config import PursuitConfig
 from pursuit_env.core import WorldState
 from pursuit_env.evaluate import TeamPolicy
+from pursuit_env.kernels import sensor_index
 
 SCRIPTED_TEAMS = ("random", "greedy", "distributed")
 
@@ -107,18 +108,17 @@ def make_greedy(config: PursuitConfig, seed: int = 0) -> TeamPolicy:
 
     Reads the observation bits only. "Nearest" is the smallest distance k
     along a sensor line; ties go by direction order left, right, up, down.
-    Exploring is a uniform draw over the four moves (never EAT), the script of
-    RULES.md's calibration notes ("otherwise moves at random"); exploring with
-    all five actions scored lower (41.5 vs 43.8 team reward, 1000 episodes).
+    Exploring is a uniform draw over the four moves (never EAT); exploring
+    with all five actions scored lower (41.5 vs 43.8 team reward, 1000 episodes).
     """
     fallback = np.random.default_rng(seed)
-    r = config.sensor_range
+    prey_bit = np.ascontiguousarray(sensor_index(config)[1])
 
     def greedy_team(obs: np.ndarray, state: WorldState | None) -> np.ndarray:
         obs = _check_obs(obs, config)
         keys, t = _keys(seed, state, obs.shape[0], fallback)
         out = np.empty(obs.shape[:2], np.int64)
-        _greedy_kernel(obs, r, keys, t, out)
+        _greedy_kernel(obs, prey_bit, keys, t, out)
         return out
 
     return greedy_team

@@ -32,7 +32,7 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
-from pursuit_env import _kernels as K
+from pursuit_env import rng as K
 from pursuit_env.config import PursuitConfig
 from pursuit_env.core import BatchedPursuit, WorldState
 
@@ -121,7 +121,7 @@ class PursuitVecEnv(VecEnv):
             rng = self.world.rng.copy()
         else:  # seed(None) before the first reset: draw from the OS
             rng = self._rng_for(int(np.random.SeedSequence().generate_state(1, np.uint64)[0] >> 1))
-        self.world = self.core._fresh(rng, None, None)
+        self.world = self.core.start(rng)
         self._reset_seeds()
         self._reset_options()
         self.reset_infos = [{} for _ in range(self.num_envs)]

@@ -25,7 +25,7 @@ import numpy as np
 from evolution.evaluate import play
 from evolution.network import NetworkSpec, decode, random_genomes
 from evolution.trainer import Evolution, EvolveConfig
-from pursuit_env import _kernels as PK
+from pursuit_env import rng as PK
 from pursuit_env.config import PursuitConfig
 
 AGENT_STEPS_PER_EPISODE = 20 * 20

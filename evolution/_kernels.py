@@ -1,7 +1,7 @@
 """Compiled kernels of the GA: genome decoding, the sparse forward pass, fused
 episode evaluation on the game's own step function, and the genetic operators.
 
-Node numbering (RULES.md): inputs 0..31, hidden 32..52, outputs 53..57, and an
+Node numbering (``docs/rules.md``): inputs 0..31, hidden 32..52, outputs 53..57, and an
 optional bias node 58 that always outputs 1.
 
 A decoded network is a list of *edges* ``(from, to, weight)`` sorted by ``to``
@@ -28,7 +28,8 @@ from llvmlite import ir
 from numba import njit, prange
 from numba.extending import intrinsic
 
-from pursuit_env import _kernels as G
+from pursuit_env import kernels as G
+from pursuit_env.rng import randint, uniform01  # noqa: F401 - uniform01 re-exported
 
 N_INPUT = 32
 HIDDEN0 = 32
@@ -290,7 +291,7 @@ def pick(mask, random_ties, rng, b) -> int:
     A random draw is made only when there is a real tie and ``random_ties``.
     """
     n_tied = TIE_COUNT[mask]
-    j = G.randint(rng, b, n_tied) if (random_ties and n_tied > 1) else 0
+    j = randint(rng, b, n_tied) if (random_ties and n_tied > 1) else 0
     return TIE_OUTPUT[mask, j]
 
 
@@ -311,27 +312,75 @@ def cache_slot(code) -> int:
     return ((code * 0x9E3779B1) & 0xFFFFFFFF) >> (32 - CACHE_BITS)
 
 
+class Nets(NamedTuple):
+    """Decoded networks as the kernels read them (see ``evolution.network.Networks``).
+
+    Attributes:
+        soff: (G, N_NODES + 1) offsets of each source node's edges.
+        dst: (E,) edge destinations. w: (E,) edge weights.
+    """
+
+    soff: np.ndarray
+    dst: np.ndarray
+    w: np.ndarray
+
+
+class Brain(NamedTuple):
+    """How a network's outputs become an action.
+
+    Attributes:
+        act: hidden activation code (``ACT_*``).
+        random_ties: ties between the largest outputs go uniformly at random
+            (else to the lowest index).
+    """
+
+    act: int
+    random_ties: bool
+
+
+class Episodes(NamedTuple):
+    """Per-world results of a batch of episodes (written by the episode kernels).
+
+    Attributes:
+        robot_reward: (B, N) each robot's summed reward.
+        team_reward: (B,) float64; captured_steps, capture_events,
+        first_capture: (B,) int64.
+    """
+
+    robot_reward: np.ndarray
+    team_reward: np.ndarray
+    captured_steps: np.ndarray
+    capture_events: np.ndarray
+    first_capture: np.ndarray
+
+
+@njit(cache=True, inline="always")
+def decide_mask(code, g, nets, act, vals, memo) -> int:
+    """Tie mask of network ``g``'s largest outputs for sensor ``code`` (see :func:`output_mask`)."""
+    forward(code, g, nets.soff, nets.dst, nets.w, act, vals, memo)
+    return output_mask(vals)
+
+
+@njit(cache=True, inline="always")
+def decide(code, g, nets, brain, vals, memo, rng, b) -> int:
+    """The action network ``g`` takes on sensor ``code``: the one decision rule of every
+    network-driven robot (the GA's episodes, evolved teams, replays).
+
+    ``vals`` (N_NODES,) and ``memo`` are scratch; a tie draw comes from ``rng[b]``.
+    """
+    return pick(decide_mask(code, g, nets, brain.act, vals, memo), brain.random_ties, rng, b)
+
+
 class Scratch(NamedTuple):
     """Working arrays of one episode: a batch of one world, reused episode after episode.
 
     One per thread (see :func:`new_scratch`); the episode code allocates nothing.
     """
 
-    rng: np.ndarray
-    grid: np.ndarray
-    pred: np.ndarray
-    prey: np.ndarray
-    t: np.ndarray
-    enc: np.ndarray
-    tr: np.ndarray
-    cs: np.ndarray
-    ce: np.ndarray
-    fc: np.ndarray
+    world: G.World
+    game: G.Scratch
     rew: np.ndarray
     adj: np.ndarray
-    order: np.ndarray
-    seen: np.ndarray
-    cells: np.ndarray
     actions: np.ndarray
     vals: np.ndarray
     codes: np.ndarray
@@ -340,15 +389,18 @@ class Scratch(NamedTuple):
 
 
 @njit(cache=True)
-def new_scratch(n, n_prey, geo) -> Scratch:
-    """A :class:`Scratch` for ``n`` robots and ``n_prey`` prey on the game of ``geo``."""
-    hw = geo.rc.shape[0]
-    return Scratch(
-        np.zeros(1, np.uint64), np.zeros((1, hw), np.int8), np.zeros((1, n, 2), np.int64),
-        np.zeros((1, n_prey, 2), np.int64), np.zeros(1, np.int64), np.zeros((1, n_prey), np.bool_),
+def new_scratch(n, rules) -> Scratch:
+    """A :class:`Scratch` for ``n`` robots in the game of ``rules``."""
+    hw = rules.rc.shape[0]
+    m = rules.n_prey
+    world = G.World(
+        np.zeros((1, hw), np.int8), np.zeros((1, n, 2), np.int64), np.zeros((1, m, 2), np.int64),
+        np.zeros(1, np.uint64), np.zeros(1, np.int64), np.zeros((1, m), np.bool_),
         np.zeros(1, np.float64), np.zeros(1, np.int64), np.zeros(1, np.int64),
-        np.zeros(1, np.int64), np.zeros((1, n), np.float64), np.zeros((1, n), np.bool_),
-        np.zeros(n, np.int64), np.zeros(geo.prey_ray.shape[1], np.int64), np.zeros(hw, np.int64),
+        np.zeros(1, np.int64), np.zeros((1, m), np.int64),
+    )
+    return Scratch(
+        world, G.new_scratch(n, rules), np.zeros((1, n), np.float64), np.zeros((1, n), np.bool_),
         np.zeros(n, np.int64), np.zeros(N_NODES, np.float64), np.zeros(n, np.int64),
         np.zeros(n, np.int64), new_tanh_memo(),
     )
@@ -358,37 +410,28 @@ def new_scratch(n, n_prey, geo) -> Scratch:
 # emits no atomic reference counting for the dozens of arrays the (inlined)
 # game step takes each step, which otherwise cost ~15% of an episode.
 @njit(cache=True, _nrt=False)
-def episode_world(
-    b, net_of, world_rng, soff, dst, w, act, random_ties, geo, max_cycles,
-    random_order, w_adj, w_eat, end_on_capture, frozen, robot_reward, team_reward,
-    captured_steps, capture_events, first_capture, prey_random, cache, crow, s,
-):
+def episode_world(b, net_of, world_rng, frozen, nets, brain, rules, out, cache, crow, s):
     """Play world ``b``'s whole episode (see :func:`run_episodes`) in scratch ``s``.
 
     When every robot runs one network, ``cache[crow]`` is its action cache
     (row of ``CACHE_SIZE`` packed entries, kept by the caller).
     """
     n = net_of.shape[1]
-    rng, grid, pred, prey, actions, vals = s.rng, s.grid, s.pred, s.prey, s.actions, s.vals
+    w = s.world
+    rng, actions, vals = w.rng, s.actions, s.vals
     rng[0] = world_rng[b]
-    s.t[0] = 0
-    s.tr[0] = 0.0
-    s.cs[0] = 0
-    s.ce[0] = 0
-    s.fc[0] = -1
     shared = True
     for i in range(1, n):
         if net_of[b, i] != net_of[b, 0]:
             shared = False
-    G.place_world(0, grid, pred, prey, rng, s.cells, geo)
-    G.update_encircled(0, grid, prey, s.enc, geo)
+    G.start_world(0, w, rules, s.game.cells)
     codes, entries = s.codes, s.entries
-    for _ in range(max_cycles):
+    for _ in range(rules.max_cycles):
         # All robots decide on the same grid: sense all, then look all their
         # codes up (independent loads that overlap), then decide in robot order
         # (the order of the random tie draws).
         for i in range(n):
-            codes[i] = G.sense_code(grid, 0, G.cell_of(pred, 0, i, geo.width), geo.ray)
+            codes[i] = G.sense_code(w.grid, 0, G.cell_of(w.pred, 0, i, rules.width), rules.ray)
         if shared:
             for i in range(n):
                 entries[i] = cache[crow, cache_slot(codes[i])]
@@ -403,25 +446,21 @@ def episode_world(
                     slot = cache_slot(code)
                     entry = cache[crow, slot]  # a robot before may have filled it
                     if (entry >> MASK_BITS) != code:
-                        forward(code, net_of[b, i], soff, dst, w, act, vals, s.memo)
-                        entry = (code << MASK_BITS) | output_mask(vals)
+                        mask = decide_mask(code, net_of[b, i], nets, brain.act, vals, s.memo)
+                        entry = (code << MASK_BITS) | mask
                         cache[crow, slot] = entry
-                actions[i] = pick(entry & ((1 << MASK_BITS) - 1), random_ties, rng, 0)
+                actions[i] = pick(entry & ((1 << MASK_BITS) - 1), brain.random_ties, rng, 0)
             else:
-                forward(code, net_of[b, i], soff, dst, w, act, vals, s.memo)
-                actions[i] = choose_action(vals, random_ties, rng, 0)
-        n_enc = G.step_world(
-            0, actions, grid, pred, prey, rng, s.t, s.enc, s.tr, s.cs, s.ce, s.fc, s.rew, s.adj,
-            random_order, geo, w_adj, w_eat, s.order, s.seen, prey_random,
-        )
+                actions[i] = decide(code, net_of[b, i], nets, brain, vals, s.memo, rng, 0)
+        n_enc = G.step_world(0, actions, w, rules, s.game, s.rew, s.adj)
         for i in range(n):
-            robot_reward[b, i] += s.rew[0, i]
-        if end_on_capture and n_enc > 0:
+            out.robot_reward[b, i] += s.rew[0, i]
+        if rules.end_on_capture and n_enc > 0:
             break
-    team_reward[b] = s.tr[0]
-    captured_steps[b] = s.cs[0]
-    capture_events[b] = s.ce[0]
-    first_capture[b] = s.fc[0]
+    out.team_reward[b] = w.team_reward[0]
+    out.captured_steps[b] = w.captured_steps[0]
+    out.capture_events[b] = w.capture_events[0]
+    out.first_capture[b] = w.first_capture[0]
 
 
 # Worlds are handed to threads in fixed blocks, each with its own scratch (and,
@@ -430,19 +469,23 @@ def episode_world(
 BLOCK = 16
 
 
+@njit(cache=True)
+def _episode_block(lo, hi, net_of, world_rng, frozen, nets, brain, rules, out, s):
+    cache = np.empty((1, CACHE_SIZE), np.int64)
+    for b in range(lo, hi):
+        cache[:] = -1
+        episode_world(b, net_of, world_rng, frozen, nets, brain, rules, out, cache, 0, s)
+
+
 @njit(cache=True, parallel=True)
-def run_episodes(
-    net_of, world_rng, soff, dst, w, act, random_ties, geo, n_prey, max_cycles,
-    random_order, w_adj, w_eat, end_on_capture, frozen, robot_reward, team_reward,
-    captured_steps, capture_events, first_capture, prey_random,
-):
+def run_episodes(net_of, world_rng, frozen, nets, brain, rules, out):
     """Play one whole episode in each world ``b`` (prange over blocks of worlds).
 
-    ``net_of[b, i]`` is the network driving robot ``i`` in world ``b``;
-    ``world_rng[b]`` the world's generator state (placement, move order, ties);
-    ``geo`` the game's ``pursuit_env._kernels.Geometry``.
-    ``frozen[b, i]`` robots always EAT (for robustness studies). Outputs are
-    per world: summed robot rewards (B, N) and the episode metrics.
+    ``net_of[b, i]`` is the network of ``nets`` driving robot ``i`` in world
+    ``b``; ``world_rng[b]`` the world's generator state (placement, move order,
+    ties); ``rules`` the game's ``pursuit_env.kernels.Rules``. ``frozen[b, i]``
+    robots always EAT (for robustness studies). Results go to ``out``
+    (:class:`Episodes`; ``robot_reward`` is added to).
 
     When all robots of a world share one network (class evaluation) their
     action depends on the sensor bits alone, so each world keeps a small
@@ -451,55 +494,29 @@ def run_episodes(
     """
     n_worlds = net_of.shape[0]
     for k in prange((n_worlds + BLOCK - 1) // BLOCK):
-        s = new_scratch(net_of.shape[1], n_prey, geo)
-        cache = np.empty((1, CACHE_SIZE), np.int64)
-        for b in range(k * BLOCK, min(n_worlds, (k + 1) * BLOCK)):
-            cache[:] = -1
-            episode_world(
-                b, net_of, world_rng, soff, dst, w, act, random_ties, geo, max_cycles,
-                random_order, w_adj, w_eat, end_on_capture, frozen, robot_reward, team_reward,
-                captured_steps, capture_events, first_capture, prey_random, cache, 0, s,
-            )
+        s = new_scratch(net_of.shape[1], rules)
+        _episode_block(k * BLOCK, min(n_worlds, (k + 1) * BLOCK), net_of, world_rng, frozen, nets,
+                       brain, rules, out, s)
 
 
 @njit(cache=True)
-def run_episodes_serial(
-    net_of, world_rng, soff, dst, w, act, random_ties, geo, n_prey, max_cycles,
-    random_order, w_adj, w_eat, end_on_capture, frozen, robot_reward, team_reward,
-    captured_steps, capture_events, first_capture, prey_random,
-):
+def run_episodes_serial(net_of, world_rng, frozen, nets, brain, rules, out):
     """:func:`run_episodes` on the calling thread (small batches: no thread team)."""
-    s = new_scratch(net_of.shape[1], n_prey, geo)
-    cache = np.empty((1, CACHE_SIZE), np.int64)
-    for b in range(net_of.shape[0]):
-        cache[:] = -1
-        episode_world(
-            b, net_of, world_rng, soff, dst, w, act, random_ties, geo, max_cycles,
-            random_order, w_adj, w_eat, end_on_capture, frozen, robot_reward, team_reward,
-            captured_steps, capture_events, first_capture, prey_random, cache, 0, s,
-        )
+    _episode_block(0, net_of.shape[0], net_of, world_rng, frozen, nets, brain, rules, out,
+                   new_scratch(net_of.shape[1], rules))
 
 
 @njit(cache=True)
-def _class_group(k, n_ep, net_of, world_rng, soff, dst, w, act, random_ties, geo,
-                 max_cycles, random_order, w_adj, w_eat, end_on_capture, frozen, robot_reward,
-                 team_reward, captured_steps, capture_events, first_capture, prey_random, cache,
-                 s):
-    for e in range(n_ep):
-        b = k * n_ep + e
-        episode_world(
-            b, net_of, world_rng, soff, dst, w, act, random_ties, geo, max_cycles,
-            random_order, w_adj, w_eat, end_on_capture, frozen, robot_reward, team_reward,
-            captured_steps, capture_events, first_capture, prey_random, cache, net_of[b, 0], s,
-        )
+def _class_block(lo, hi, n_ep, net_of, world_rng, frozen, nets, brain, rules, out, cache, s):
+    for k in range(lo, hi):
+        for e in range(n_ep):
+            b = k * n_ep + e
+            episode_world(b, net_of, world_rng, frozen, nets, brain, rules, out, cache,
+                          net_of[b, 0], s)
 
 
 @njit(cache=True, parallel=True)
-def run_class_episodes(
-    n_ep, net_of, world_rng, soff, dst, w, act, random_ties, geo, n_prey, max_cycles,
-    random_order, w_adj, w_eat, end_on_capture, frozen, robot_reward, team_reward,
-    captured_steps, capture_events, first_capture, prey_random, cache,
-):
+def run_class_episodes(n_ep, net_of, world_rng, frozen, nets, brain, rules, out, cache):
     """Class evaluation with action caches that outlive the call.
 
     Worlds ``k * n_ep .. k * n_ep + n_ep - 1`` are genome ``k``'s episodes; all
@@ -511,27 +528,16 @@ def run_class_episodes(
     """
     n_genomes = net_of.shape[0] // n_ep
     for j in prange((n_genomes + BLOCK - 1) // BLOCK):
-        s = new_scratch(net_of.shape[1], n_prey, geo)
-        for k in range(j * BLOCK, min(n_genomes, (j + 1) * BLOCK)):
-            _class_group(k, n_ep, net_of, world_rng, soff, dst, w, act, random_ties, geo,
-                         max_cycles, random_order, w_adj, w_eat, end_on_capture, frozen,
-                         robot_reward, team_reward, captured_steps, capture_events,
-                         first_capture, prey_random, cache, s)
+        s = new_scratch(net_of.shape[1], rules)
+        _class_block(j * BLOCK, min(n_genomes, (j + 1) * BLOCK), n_ep, net_of, world_rng, frozen,
+                     nets, brain, rules, out, cache, s)
 
 
 @njit(cache=True)
-def run_class_episodes_serial(
-    n_ep, net_of, world_rng, soff, dst, w, act, random_ties, geo, n_prey, max_cycles,
-    random_order, w_adj, w_eat, end_on_capture, frozen, robot_reward, team_reward,
-    captured_steps, capture_events, first_capture, prey_random, cache,
-):
+def run_class_episodes_serial(n_ep, net_of, world_rng, frozen, nets, brain, rules, out, cache):
     """:func:`run_class_episodes` on the calling thread."""
-    s = new_scratch(net_of.shape[1], n_prey, geo)
-    for k in range(net_of.shape[0] // n_ep):
-        _class_group(k, n_ep, net_of, world_rng, soff, dst, w, act, random_ties, geo,
-                     max_cycles, random_order, w_adj, w_eat, end_on_capture, frozen,
-                     robot_reward, team_reward, captured_steps, capture_events, first_capture,
-                     prey_random, cache, s)
+    _class_block(0, net_of.shape[0] // n_ep, n_ep, net_of, world_rng, frozen, nets, brain, rules,
+                 out, cache, new_scratch(net_of.shape[1], rules))
 
 
 @njit(cache=True, inline="always")
@@ -599,22 +605,7 @@ def sync_networks_serial(slots, bits, stored, n_desc, mapping, use_bias, fold, w
                    dst, w, soff, cache)
 
 
-@njit(cache=True)
-def seed_runs(seeds, n_worlds, offset):
-    """``seed_worlds(seeds[r], n_worlds, offset)`` for every run ``r``: (R, n_worlds)."""
-    out = np.empty((seeds.shape[0], n_worlds), np.uint64)
-    for r in range(seeds.shape[0]):
-        out[r] = G.seed_worlds(seeds[r], n_worlds, offset)
-    return out
-
-
 # -- genetic operators ----------------------------------------------------------
-
-
-@njit(cache=True, inline="always")
-def uniform01(rng, r) -> float:
-    """Uniform float in [0, 1) from run ``r``'s generator."""
-    return (G.next_u64(rng, r) >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
 @njit(cache=True)
@@ -633,7 +624,7 @@ def mutate(child, rng, r, mp, unit_descriptor):
     if mp >= 1.0:
         for u in range(n_units):
             if unit_descriptor:
-                child[u * DESCRIPTOR_BITS + G.randint(rng, r, DESCRIPTOR_BITS)] ^= 1
+                child[u * DESCRIPTOR_BITS + randint(rng, r, DESCRIPTOR_BITS)] ^= 1
             else:
                 child[u] ^= 1
             flips += 1
@@ -646,7 +637,7 @@ def mutate(child, rng, r, mp, unit_descriptor):
         if u >= n_units:
             break
         if unit_descriptor:
-            child[u * DESCRIPTOR_BITS + G.randint(rng, r, DESCRIPTOR_BITS)] ^= 1
+            child[u * DESCRIPTOR_BITS + randint(rng, r, DESCRIPTOR_BITS)] ^= 1
         else:
             child[u] ^= 1
         flips += 1
@@ -665,9 +656,9 @@ def crossover(p1, p2, c1, c2, rng, r, cp, at_descriptor):
     x = 0
     if uniform01(rng, r) < cp:
         if at_descriptor:
-            x = DESCRIPTOR_BITS * (1 + G.randint(rng, r, n // DESCRIPTOR_BITS - 1))
+            x = DESCRIPTOR_BITS * (1 + randint(rng, r, n // DESCRIPTOR_BITS - 1))
         else:
-            x = 1 + G.randint(rng, r, n - 1)
+            x = 1 + randint(rng, r, n - 1)
     cut = x if x > 0 else n  # no crossover: each child copies its own parent
     for i in range(n):
         if i < cut:
@@ -698,7 +689,7 @@ def roulette(fitness, r, rng) -> int:
     for i in range(p):
         total += fitness[r, i] - lo
     if total <= 0.0:
-        return G.randint(rng, r, p)
+        return randint(rng, r, p)
     x = uniform01(rng, r) * total
     acc = 0.0
     for i in range(p):
@@ -806,7 +797,7 @@ def draw_distinct(rng, r, n, k, out):
     """``k`` distinct uniform integers from ``range(n)`` into ``out`` (partial shuffle)."""
     pool = np.arange(n)
     for i in range(k):
-        j = i + G.randint(rng, r, n - i)
+        j = i + randint(rng, r, n - i)
         tmp = pool[i]
         pool[i] = pool[j]
         pool[j] = tmp

@@ -1,6 +1,6 @@
 """The task: play genomes in the pursuit game and score them (EvoJAX's "task").
 
-Two evaluation modes (RULES.md, Evolution):
+Two evaluation modes (``docs/rules.md``, Evolution):
 
 - ``class``: each genome drives all N robots (identical copies) in its own
   episodes; its fitness is the team's summed reward, averaged over episodes.
@@ -12,14 +12,14 @@ Everything runs in one compiled call over all worlds of all runs.
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 
 import numpy as np
 
 from evolution import _kernels as K
-from evolution.network import MAPPINGS, Networks, NetworkSpec, decode
-from pursuit_env import _kernels as PK
+from evolution.network import MAPPINGS, Networks, NetworkSpec, brain, decode
+from pursuit_env import kernels as PK
+from pursuit_env import rng as R
 from pursuit_env.config import PursuitConfig
 
 EVALUATIONS = ("class", "team")
@@ -51,7 +51,7 @@ def play(
 ) -> EpisodeBatch:
     """Play one episode per world; ``net_of[b, i]`` drives robot ``i`` of world ``b``.
 
-    ``world_rng`` (W,) uint64 generator states (see ``pursuit_env._kernels.seed_worlds``).
+    ``world_rng`` (W,) uint64 generator states (see ``pursuit_env.rng.seed_worlds``).
     ``frozen`` (W, N) bool: robots that always EAT (defective robots).
     """
     n_worlds, n = net_of.shape
@@ -61,29 +61,15 @@ def play(
         frozen = np.zeros((n_worlds, n), np.bool_)
     out = _empty_batch(n_worlds, n)
     kernel = K.run_episodes if n_worlds >= K.PARALLEL_MIN else K.run_episodes_serial
-    kernel(
-        np.ascontiguousarray(net_of, np.int64), np.ascontiguousarray(world_rng, np.uint64),
-        nets.soff, nets.dst, nets.w, *_game_args(env, spec, frozen, out),
-    )
+    kernel(np.ascontiguousarray(net_of, np.int64), np.ascontiguousarray(world_rng, np.uint64),
+           np.ascontiguousarray(frozen, np.bool_), nets.kernel_view(), brain(spec),
+           PK.rules(env), _episodes_view(out))
     return out
 
 
-@functools.lru_cache(maxsize=16)
-def _geometry(shape: tuple[int, int], sensor_range: int, prey_range: int) -> PK.Geometry:
-    # Built once per game shape (the tables are only read by the kernels).
-    return PK.geometry(shape, sensor_range, prey_range)
-
-
-def _game_args(env: PursuitConfig, spec: NetworkSpec, frozen: np.ndarray, out: EpisodeBatch
-               ) -> tuple:
-    """The episode kernels' arguments after the networks: rules, then outputs."""
-    return (
-        _act_code(spec), spec.ties == "random",
-        _geometry(tuple(env.shape), env.sensor_range, env.prey_sensor_range), env.n_prey,
-        env.max_cycles, env.move_order == "random", env.reward_adjacent, env.reward_eat,
-        env.end_on_capture, frozen, out.robot_reward, out.team_reward, out.captured_steps,
-        out.capture_events, out.first_capture, env.prey_ties == "random",
-    )
+def _episodes_view(out: EpisodeBatch) -> K.Episodes:
+    return K.Episodes(out.robot_reward, out.team_reward, out.captured_steps, out.capture_events,
+                      out.first_capture)
 
 
 def _empty_batch(n_worlds: int, n: int) -> EpisodeBatch:
@@ -156,16 +142,10 @@ class NetworkStore:
         frozen = np.zeros((n_worlds, n), np.bool_)
         kernel = (K.run_class_episodes if n_worlds >= K.PARALLEL_MIN
                   else K.run_class_episodes_serial)
-        kernel(episodes, net_of, np.ascontiguousarray(world_rng, np.uint64), self.soff,
-               self.dst.reshape(-1), self.w.reshape(-1),
-               *_game_args(env, self.spec, frozen, out), self.cache)
+        kernel(episodes, net_of, np.ascontiguousarray(world_rng, np.uint64), frozen,
+               K.Nets(self.soff, self.dst.reshape(-1), self.w.reshape(-1)), brain(self.spec),
+               PK.rules(env), _episodes_view(out), self.cache)
         return out
-
-
-def _act_code(spec: NetworkSpec) -> int:
-    from evolution.network import ACTIVATIONS
-
-    return ACTIVATIONS[spec.activation]
 
 
 def check_compatible(env: PursuitConfig, spec: NetworkSpec) -> None:
@@ -232,9 +212,9 @@ class Evaluator:
         """Generator states (R, K, E) for every asked genome's episodes."""
         seeds = np.ascontiguousarray(episode_seed, np.int64)
         if self.same_episodes:
-            per_run = K.seed_runs(seeds, self.episodes, 0)
+            per_run = R.seed_runs(seeds, self.episodes, 0)
             return np.repeat(per_run[:, None, :], n_genomes, axis=1)
-        return K.seed_runs(seeds, n_genomes * self.episodes, 0).reshape(
+        return R.seed_runs(seeds, n_genomes * self.episodes, 0).reshape(
             len(seeds), n_genomes, self.episodes)
 
     def __call__(self, population: np.ndarray, asked: np.ndarray, episode_seed: np.ndarray

@@ -124,12 +124,21 @@ class Networks:
     def __len__(self) -> int:
         return len(self.ptr) - 1
 
+    def kernel_view(self) -> K.Nets:
+        """The arrays the compiled decision reads (``evolution._kernels.Nets``)."""
+        return K.Nets(self.soff, self.dst, self.w)
+
     def matrix(self, g: int, n_nodes: int = K.N_NODES) -> np.ndarray:
         """Dense (59, 59) weight matrix ``m[from, to]`` of network ``g``."""
         m = np.zeros((n_nodes, n_nodes))
         sl = slice(self.ptr[g], self.ptr[g + 1])
         np.add.at(m, (self.src[sl], self.dst[sl]), self.w[sl])
         return m
+
+
+def brain(spec: NetworkSpec) -> K.Brain:
+    """The compiled decision rule of ``spec``: activation code and tie rule."""
+    return K.Brain(ACTIVATIONS[spec.activation], spec.ties == "random")
 
 
 def decode(genomes: np.ndarray, spec: NetworkSpec, fold_copy: bool = False,

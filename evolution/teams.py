@@ -16,8 +16,9 @@ import numpy as np
 from numba import njit, prange
 
 from evolution import _kernels as K
-from evolution.network import NetworkSpec, decode
-from pursuit_env import _kernels as PK
+from evolution.network import NetworkSpec, brain, decode
+from pursuit_env import kernels as PK
+from pursuit_env import rng as R
 from pursuit_env.atomic import atomic_savez
 from pursuit_env.config import PursuitConfig
 from pursuit_env.core import WorldState
@@ -27,17 +28,13 @@ TEAM_FILE = "team.npz"
 
 
 @njit(cache=True, parallel=True)
-def _act(obs, robot_net, soff, dst, w, act, random_ties, rng, n_bits, out):
+def _act(obs, robot_net, nets, brain, rng, n_bits, out):
     for b in prange(obs.shape[0]):
         vals = np.zeros(K.N_NODES, np.float64)
         memo = K.new_tanh_memo()
         for i in range(obs.shape[1]):
-            code = 0
-            for k in range(n_bits):
-                if obs[b, i, k] > 0.5:
-                    code |= 1 << k
-            K.forward(code, robot_net[i], soff, dst, w, act, vals, memo)
-            out[b, i] = K.choose_action(vals, random_ties, rng, b)
+            code = PK.code_of_obs(obs, b, i, n_bits)
+            out[b, i] = K.decide(code, robot_net[i], nets, brain, vals, memo, rng, b)
 
 
 class EvolvedTeam:
@@ -66,15 +63,12 @@ class EvolvedTeam:
 
     def __call__(self, obs: np.ndarray, state: WorldState | None = None) -> np.ndarray:
         """Actions (B, N) for observations (B, N, D)."""
-        from evolution.network import ACTIVATIONS
-
         b = obs.shape[0]
         if self._rng is None or len(self._rng) != b:
-            self._rng = PK.seed_worlds(self.seed, b, 0)
+            self._rng = R.seed_worlds(self.seed, b, 0)
         out = np.empty(obs.shape[:2], np.int64)
-        _act(np.ascontiguousarray(obs, np.float32), self.robot_net, self.nets.soff,
-             self.nets.dst, self.nets.w, ACTIVATIONS[self.spec.activation],
-             self.spec.ties == "random", self._rng, self.env.n_sensor_bits, out)
+        _act(np.ascontiguousarray(obs, np.float32), self.robot_net, self.nets.kernel_view(),
+             brain(self.spec), self._rng, self.env.n_sensor_bits, out)
         return out
 
     def save(self, path: str | Path, **meta: Any) -> None:

@@ -17,12 +17,11 @@ from typing import Any
 
 import numpy as np
 
-from evolution import _kernels as K
 from evolution import selection
 from evolution.evaluate import EVALUATIONS, Evaluator
 from evolution.network import NetworkSpec, random_genomes
 from evolution.selection import GAState, Operators
-from pursuit_env import _kernels as PK
+from pursuit_env import rng as R
 from pursuit_env.atomic import atomic_savez
 from pursuit_env.config import PursuitConfig
 
@@ -117,7 +116,7 @@ def derived_seeds(run_seeds: np.ndarray, stream: int) -> np.ndarray:
     """A 63-bit seed from ``(run_seed, stream)`` for every run, (R,) int64; pure,
     used for every derived stream."""
     seeds = np.ascontiguousarray(run_seeds, np.int64)
-    return (K.seed_runs(seeds, 1, int(stream))[:, 0] >> np.uint64(1)).astype(np.int64)
+    return (R.seed_runs(seeds, 1, int(stream))[:, 0] >> np.uint64(1)).astype(np.int64)
 
 
 def derived_seed(run_seed: int, stream: int) -> int:
@@ -148,7 +147,7 @@ class Evolution:
         pop = np.empty((n_runs, p, config.network.genome_bits), np.uint8)
         for r, s in enumerate(self.run_seeds):
             pop[r] = random_genomes(config.network, (p,), np.random.default_rng(s))
-        rng = np.array([PK.seed_worlds(s, 1, _GA_STREAM)[0] for s in self.run_seeds], np.uint64)
+        rng = np.array([R.seed_worlds(s, 1, _GA_STREAM)[0] for s in self.run_seeds], np.uint64)
         self.state = GAState(pop, np.full((n_runs, p), np.nan), rng, 0)
         self.metrics = np.zeros((n_runs, config.generations, len(METRIC_COLUMNS)), np.float32)
 

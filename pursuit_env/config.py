@@ -7,12 +7,17 @@ Bad values raise :class:`ValueError` naming the field and what is allowed.
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
+from pursuit_env.prey import PREY_POLICIES as _PREY_CODES
+
 MOVE_ORDERS = ("random", "index")
 OBSERVATIONS = ("paper32", "sensors16")
-PREY_TIES = ("priority", "random")
+PREY_POLICIES = tuple(_PREY_CODES)
+# The deprecated option ``prey_ties`` and the prey policy each of its values means.
+PREY_TIES = {"priority": "paper", "random": "random_ties"}
 
 
 def _check_int(name: str, value: Any, low: int) -> int:
@@ -39,7 +44,7 @@ def _check_real(name: str, value: Any) -> float:
 
 @dataclass(frozen=True)
 class PursuitConfig:
-    """Rules of one pursuit game (see ``shared/RULES.md`` and the README).
+    """Rules of one pursuit game (``docs/rules.md`` states them in full).
 
     Attributes:
         grid_size: side of the square torus, or ``(H, W)``. Each side must be at
@@ -57,10 +62,12 @@ class PursuitConfig:
         reward_adjacent: weight of f1 (adjacent to a prey).
         reward_eat: weight of f2 (chose EAT beside an encircled prey).
         end_on_capture: end the episode (terminated) at the first capture.
-        prey_ties: ``"priority"`` (the paper: left > right > up > down > stay)
-            or ``"random"`` (uniform among equally good moves). A deviation
-            from the paper, for studying how the evolved teams exploit the
-            prey's fixed priority (docs/study.md).
+        prey_policy: how the prey moves, one of :data:`PREY_POLICIES`
+            (``pursuit_env.prey``): ``"paper"`` (flee; ties left > right > up >
+            down > stay), ``"random_ties"`` (flee; ties at random),
+            ``"random_walk"``, ``"linear"``, ``"stationary"``.
+        prey_ties: deprecated alias: ``"priority"`` means ``prey_policy="paper"``,
+            ``"random"`` means ``"random_ties"``. Stored as ``None``.
     """
 
     grid_size: int | tuple[int, int] = 10
@@ -74,7 +81,8 @@ class PursuitConfig:
     reward_adjacent: float = 1.0
     reward_eat: float = 1.0
     end_on_capture: bool = False
-    prey_ties: str = "priority"
+    prey_policy: str = "paper"
+    prey_ties: str | None = None
     _shape: tuple[int, int] = field(init=False, repr=False, compare=False, default=(0, 0))
 
     def __post_init__(self) -> None:
@@ -110,8 +118,19 @@ class PursuitConfig:
             )
         for name in ("reward_adjacent", "reward_eat"):
             object.__setattr__(self, name, _check_real(name, getattr(self, name)))
-        if self.prey_ties not in PREY_TIES:
-            raise ValueError(f"prey_ties must be one of {PREY_TIES}, got {self.prey_ties!r}")
+        if self.prey_ties is not None:
+            if self.prey_ties not in PREY_TIES:
+                raise ValueError(f"prey_ties must be one of {tuple(PREY_TIES)}, got {self.prey_ties!r}")
+            warnings.warn("prey_ties is deprecated: use prey_policy='paper' or 'random_ties'",
+                          DeprecationWarning, stacklevel=3)
+            policy = PREY_TIES[self.prey_ties]
+            if self.prey_policy not in ("paper", policy):
+                raise ValueError(f"prey_ties={self.prey_ties!r} contradicts "
+                                 f"prey_policy={self.prey_policy!r}; give prey_policy alone")
+            object.__setattr__(self, "prey_policy", policy)
+            object.__setattr__(self, "prey_ties", None)
+        if self.prey_policy not in PREY_POLICIES:
+            raise ValueError(f"prey_policy must be one of {PREY_POLICIES}, got {self.prey_policy!r}")
         if not isinstance(self.end_on_capture, bool):
             raise ValueError(f"end_on_capture must be True or False, got {self.end_on_capture!r}")
         object.__setattr__(self, "_shape", (h, w))
@@ -133,16 +152,27 @@ class PursuitConfig:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON form, accepted back by :meth:`from_dict`."""
-        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.init}
+        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
+             if f.init and f.name != "prey_ties"}
         if isinstance(d["grid_size"], tuple):
             d["grid_size"] = list(d["grid_size"])
         return d
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> PursuitConfig:
-        """Build a config from a dict, rejecting unknown keys by name."""
+        """Build a config from a dict, rejecting unknown keys by name.
+
+        A saved ``prey_ties`` (files written before ``prey_policy`` existed) is
+        read as the prey policy it means.
+        """
+        d = dict(d)
         known = {f.name for f in dataclasses.fields(cls) if f.init}
         unknown = sorted(set(d) - known)
         if unknown:
-            raise ValueError(f"unknown option(s) {unknown}; allowed: {sorted(known)}")
+            raise ValueError(f"unknown option(s) {unknown}; allowed: {sorted(known - {'prey_ties'})}")
+        ties = d.pop("prey_ties", None)
+        if ties is not None:
+            if ties not in PREY_TIES:
+                raise ValueError(f"prey_ties must be one of {tuple(PREY_TIES)}, got {ties!r}")
+            d.setdefault("prey_policy", PREY_TIES[ties])
         return cls(**d)

@@ -24,8 +24,9 @@ from typing import Any
 
 import numpy as np
 
-from pursuit_env import _kernels as K
+from pursuit_env import kernels as K
 from pursuit_env.config import PursuitConfig
+from pursuit_env.geometry import PREDATOR, PREY
 
 
 @dataclass
@@ -43,6 +44,8 @@ class WorldState:
         captured_steps: (B,) steps at which some prey was encircled.
         capture_events: (B,) times a prey went from free to encircled.
         first_capture: (B,) step of the first capture, -1 if none yet.
+        prey_memory: (B, M) int64, a register each prey's policy may keep
+            between steps (``prey_policy="linear"``: its heading; else -1).
     """
 
     predators: np.ndarray
@@ -55,6 +58,7 @@ class WorldState:
     captured_steps: np.ndarray
     capture_events: np.ndarray
     first_capture: np.ndarray
+    prey_memory: np.ndarray
 
     @property
     def n_worlds(self) -> int:
@@ -136,7 +140,8 @@ class BatchedPursuit:
         elif options:
             config = dataclasses.replace(config, **options)
         self.config = config
-        self.geometry = K.geometry(config.shape, config.sensor_range, config.prey_sensor_range)
+        self.rules = K.rules(config)
+        self.geometry = K.Geometry(*self.rules[:6])
 
     # -- reset -----------------------------------------------------------------
     def reset(
@@ -164,10 +169,20 @@ class BatchedPursuit:
         if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
             raise ValueError(f"seed must be a non-negative integer or None, got {seed!r}")
         rng = K.seed_worlds(int(seed) % 2**63, int(n_worlds), int(world_offset))
-        return self._fresh(rng, predators, prey)
+        return self.start(rng, predators, prey)
 
-    def _fresh(self, rng: np.ndarray, predators: Any, prey: Any) -> WorldState:
+    def start(self, rng: np.ndarray, predators: Any = None, prey: Any = None) -> WorldState:
+        """Start one episode per generator state in ``rng`` (B,) uint64 (not copied).
+
+        The worlds draw their placement from these generators and go on
+        drawing from them: this is how an env continues its random stream
+        from one episode to the next, and how the GA's replays meet exactly
+        the episodes it scored. ``predators``/``prey`` as in :meth:`reset`.
+        """
         cfg = self.config
+        rng = np.ascontiguousarray(rng)
+        if rng.dtype != np.uint64 or rng.ndim != 1 or len(rng) < 1:
+            raise ValueError(f"rng must be a non-empty 1-D uint64 array, got {rng.dtype} {rng.shape}")
         b, n, m = rng.shape[0], cfg.n_predators, cfg.n_prey
         h, w = cfg.shape
         state = WorldState(
@@ -181,10 +196,10 @@ class BatchedPursuit:
             captured_steps=np.zeros(b, np.int64),
             capture_events=np.zeros(b, np.int64),
             first_capture=np.full(b, -1, np.int64),
+            prey_memory=np.full((b, m), -1, np.int64),
         )
         if predators is None and prey is None:
-            K.place_batch(np.ones(b, np.bool_), K.flat_grid(state.grid), state.predators,
-                          state.prey, state.rng, state.t, state.encircled, self.geometry)
+            K.start_worlds(np.ones(b, np.bool_), K.world(state), self.rules)
             return state
         if predators is None or prey is None:
             raise ValueError("options 'predators' and 'prey' must be given together")
@@ -196,12 +211,10 @@ class BatchedPursuit:
             raise ValueError(f"predators and prey must be on distinct cells; {list(dup)} is used twice")
         state.predators[:] = p
         state.prey[:] = q
-        state.grid[:, p[:, 0], p[:, 1]] = K.PREDATOR
+        state.grid[:, p[:, 0], p[:, 1]] = PREDATOR
         if m:
-            state.grid[:, q[:, 0], q[:, 1]] = K.PREY
-        g = K.flat_grid(state.grid)
-        for i in range(b):
-            K.update_encircled(i, g, state.prey, state.encircled, self.geometry)
+            state.grid[:, q[:, 0], q[:, 1]] = PREY
+        K.begin_episodes(K.world(state), self.rules)
         return state
 
     def reset_done(self, state: WorldState, done: np.ndarray) -> None:
@@ -210,12 +223,7 @@ class BatchedPursuit:
         Each world continues its own generator, so this is deterministic.
         """
         done = np.asarray(done, dtype=np.bool_)
-        K.place_batch(done, K.flat_grid(state.grid), state.predators, state.prey, state.rng,
-                      state.t, state.encircled, self.geometry)
-        state.team_reward[done] = 0.0
-        state.captured_steps[done] = 0
-        state.capture_events[done] = 0
-        state.first_capture[done] = -1
+        K.start_worlds(done, K.world(state), self.rules)
 
     # -- observe ---------------------------------------------------------------
     def observe(self, state: WorldState, out: np.ndarray | None = None) -> np.ndarray:
@@ -225,8 +233,7 @@ class BatchedPursuit:
         if out is None:
             out = np.empty(shape, np.float32)
         kernel = K.observe_batch if state.n_worlds >= self.parallel_min_worlds else K.observe_batch_serial
-        kernel(K.flat_grid(state.grid), state.predators, self.geometry,
-               cfg.observation == "paper32", out)
+        kernel(K.world(state), self.rules, out)
         return out
 
     # -- step ------------------------------------------------------------------
@@ -263,12 +270,7 @@ class BatchedPursuit:
         rewards = np.empty((s.n_worlds, cfg.n_predators), np.float32)
         adjacent = np.empty((s.n_worlds, cfg.n_predators), np.bool_)
         kernel = K.step_batch if s.n_worlds >= self.parallel_min_worlds else K.step_batch_serial
-        n_enc = kernel(
-            a, K.flat_grid(s.grid), s.predators, s.prey, s.rng, s.t, s.encircled, s.team_reward,
-            s.captured_steps, s.capture_events, s.first_capture, rewards, adjacent,
-            cfg.move_order == "random", self.geometry, cfg.reward_adjacent,
-            cfg.reward_eat, cfg.prey_ties == "random",
-        )
+        n_enc = kernel(a, K.world(s), self.rules, rewards, adjacent)
         terminated = (n_enc > 0) if cfg.end_on_capture else np.zeros(s.n_worlds, np.bool_)
         truncated = (s.t >= cfg.max_cycles) & ~terminated
         return s, StepOutput(
@@ -280,7 +282,7 @@ class BatchedPursuit:
         )
 
     def metrics(self, state: WorldState) -> dict[str, np.ndarray]:
-        """Per-world episode metrics so far (RULES.md, Capture and rewards)."""
+        """Per-world episode metrics so far (``docs/rules.md``, Capture and rewards)."""
         return {
             "team_reward": state.team_reward.copy(),
             "captured_steps": state.captured_steps.copy(),

@@ -103,7 +103,7 @@ class PursuitParallelEnv(ParallelEnv):
                                   "known: ['predators', 'prey']")
         if seed is None and self.world is not None:
             rng = self.world.rng.copy()
-            self.world = self.core._fresh(rng, options.get("predators"), options.get("prey"))
+            self.world = self.core.start(rng, options.get("predators"), options.get("prey"))
         else:
             self.world = self.core.reset(seed=seed, n_worlds=1, predators=options.get("predators"),
                                          prey=options.get("prey"))

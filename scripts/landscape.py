@@ -14,7 +14,7 @@ import numpy as np
 
 from evolution.evaluate import play
 from evolution.network import NetworkSpec, decode, encode_genome
-from pursuit_env import _kernels as PK
+from pursuit_env import rng as PK
 from pursuit_env.config import PursuitConfig
 
 # Sensor bits: predator L1 L2 R1 R2 U1 U2 D1 D2 = 0..7, prey the same = 8..15.

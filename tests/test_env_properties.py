@@ -1,7 +1,7 @@
 """Property tests: the env against a pure-Python reference written from RULES.md.
 
 The reference below (``ref_*``) is written independently of
-``pursuit_env._kernels``: dicts and sets of cells, no shared code. Hypothesis
+``pursuit_env.kernels``: dicts and sets of cells, no shared code. Hypothesis
 draws small worlds (5..7 cells a side, H != W allowed, up to 14 predators, 0..3
 prey, ranges 1..2, both observation layouts and move orders) and action
 sequences; after every step the env must agree with the reference.

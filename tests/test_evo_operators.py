@@ -5,7 +5,7 @@ import pytest
 
 from evolution import _kernels as K
 from evolution.selection import Operators
-from pursuit_env import _kernels as PK
+from pursuit_env import rng as PK
 
 L = 2000
 

@@ -7,7 +7,7 @@ from evolution import _kernels as K
 from evolution import selection
 from evolution.selection import GAState, Operators
 from evolution.selection.tournament_2d import torus_shape
-from pursuit_env import _kernels as PK
+from pursuit_env import rng as PK
 
 P, L = 20, 40
 

@@ -20,11 +20,11 @@ import pytest
 from evolution.evaluate import play
 from evolution.network import NetworkSpec, decode, random_genomes
 from pursuit_env import BatchedPursuit, PursuitConfig
-from pursuit_env import _kernels as PK
+from pursuit_env import rng as PK
 
 CORE_CASES = {
     "paper": ({}, "f736a860736152b7"),
-    "prey_random": ({"prey_ties": "random"}, "fddad322179537cf"),
+    "prey_random": ({"prey_policy": "random_ties"}, "fddad322179537cf"),
     "index_order": ({"move_order": "index"}, "5df00d68113d8257"),
     "odd": ({"grid_size": (7, 9), "n_predators": 12, "n_prey": 2, "max_cycles": 7,
              "observation": "sensors16", "prey_sensor_range": 1, "sensor_range": 3},
@@ -37,7 +37,7 @@ EVO_CASES = {
     "defaults": (NetworkSpec(), {}, "62afd25959fc0663", "7dcee1f9df907b1e"),
     "literal": (NetworkSpec(mapping="ignore", ties="lowest"), {},
                 "e2079ffe4915ebdc", "e803e5c440977804"),
-    "prey_random": (NetworkSpec(), {"prey_ties": "random"},
+    "prey_random": (NetworkSpec(), {"prey_policy": "random_ties"},
                     "0c780877a4b7407e", "5d69c7630bfe8eb5"),
     "index_order_7x9": (NetworkSpec(), {"move_order": "index", "grid_size": (7, 9)},
                         "74bec4ad31805955", "c2570f1e95d95b44"),

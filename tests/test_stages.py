@@ -14,7 +14,7 @@ from evolution.experiments.stages import (
     stage_shares,
 )
 from evolution.network import NetworkSpec, decode, random_genomes
-from pursuit_env import _kernels as PK
+from pursuit_env import rng as PK
 from pursuit_env.config import PursuitConfig
 
 H = W = 10

@@ -3,10 +3,10 @@
 ``evolution.evaluate.play`` runs whole episodes in one fused kernel and returns
 only their metrics. The behaviour-stage analysis needs every position at every
 step, so this module drives :class:`pursuit_env.core.BatchedPursuit` itself,
-with the same compiled network pass (``evolution._kernels.forward`` and
-``choose_action``) and the same per-world random draws in the same order as
-``play``. A replay is therefore the very episode ``play`` scores for the same
-world generator: same placement, same ties, same move orders, same reward.
+with the same compiled decision (``evolution._kernels.decide``) and the
+same per-world random draws in the same order as ``play``. A replay is
+therefore the very episode ``play`` scores for the same world generator:
+same placement, same ties, same move orders, same reward.
 """
 
 from __future__ import annotations
@@ -17,8 +17,9 @@ import numpy as np
 from numba import njit
 
 from evolution import _kernels as K
-from evolution.network import ACTIVATIONS, NetworkSpec, decode
-from pursuit_env import _kernels as PK
+from evolution.network import NetworkSpec, brain, decode
+from pursuit_env import kernels as PK
+from pursuit_env import rng as R
 from pursuit_env.config import PursuitConfig
 from pursuit_env.core import BatchedPursuit
 
@@ -50,8 +51,7 @@ class Trajectories:
 
 
 @njit(cache=True)
-def _team_actions(grid, pred, net_of, soff, dst, w, act, random_ties, rng,  # noqa: ANN001
-                  geo, frozen, actions):  # noqa: ANN001, ANN202
+def _team_actions(world, rules, net_of, nets, brain, frozen, actions):  # noqa: ANN001, ANN202
     n_worlds, n = net_of.shape
     vals = np.zeros(K.N_NODES, np.float64)
     memo = K.new_tanh_memo()
@@ -60,9 +60,8 @@ def _team_actions(grid, pred, net_of, soff, dst, w, act, random_ties, rng,  # no
             if frozen[b, i]:
                 actions[b, i] = 0
                 continue
-            code = PK.sense_code(grid, b, PK.cell_of(pred, b, i, geo.width), geo.ray)
-            K.forward(code, net_of[b, i], soff, dst, w, act, vals, memo)
-            actions[b, i] = K.choose_action(vals, random_ties, rng, b)
+            code = PK.sense_code(world.grid, b, PK.cell_of(world.pred, b, i, rules.width), rules.ray)
+            actions[b, i] = K.decide(code, net_of[b, i], nets, brain, vals, memo, world.rng, b)
 
 
 def replay(teams: np.ndarray, net_of: np.ndarray, world_rng: np.ndarray, env: PursuitConfig,
@@ -72,7 +71,7 @@ def replay(teams: np.ndarray, net_of: np.ndarray, world_rng: np.ndarray, env: Pu
     Args:
         teams: (G, L) genomes.
         net_of: (B, N) which genome drives robot ``i`` of world ``b``.
-        world_rng: (B,) world generator states (``pursuit_env._kernels.seed_worlds``),
+        world_rng: (B,) world generator states (``pursuit_env.rng.seed_worlds``),
             exactly as for ``evolution.evaluate.play``.
         env, spec: the game and the network rules.
         frozen: (B, N) robots that always EAT.
@@ -85,7 +84,7 @@ def replay(teams: np.ndarray, net_of: np.ndarray, world_rng: np.ndarray, env: Pu
         frozen = np.zeros((b, n), np.bool_)
     nets = decode(np.asarray(teams, np.uint8), spec, env.observation == "paper32", prune=True)
     core = BatchedPursuit(env)
-    state = core._fresh(np.array(world_rng, np.uint64).copy(), None, None)
+    state = core.start(np.array(world_rng, np.uint64).copy())
     t_max, m = env.max_cycles, env.n_prey
     pred = np.empty((b, t_max + 1, n, 2), np.int64)
     prey = np.empty((b, t_max + 1, m, 2), np.int64)
@@ -94,9 +93,8 @@ def replay(teams: np.ndarray, net_of: np.ndarray, world_rng: np.ndarray, env: Pu
     pred[:, 0], prey[:, 0], enc[:, 0] = state.predators, state.prey, state.encircled
     a = np.zeros((b, n), np.int64)
     for t in range(t_max):
-        _team_actions(PK.flat_grid(state.grid), state.predators, net_of, nets.soff, nets.dst,
-                      nets.w, ACTIVATIONS[spec.activation], spec.ties == "random", state.rng,
-                      core.geometry, frozen, a)
+        _team_actions(PK.world(state), core.rules, net_of, nets.kernel_view(), brain(spec),
+                      frozen, a)
         acts[:, t] = a
         core.step(state, a, inplace=True, validate=False)
         pred[:, t + 1], prey[:, t + 1], enc[:, t + 1] = state.predators, state.prey, state.encircled
@@ -120,5 +118,5 @@ def replay_teams(teams: np.ndarray, episodes: int, seed: int, env: PursuitConfig
     base = np.arange(k)[:, None, None] * size
     per_robot = np.zeros((1, 1, n), np.int64) if size == 1 else np.arange(n)[None, None, :]
     net_of = np.broadcast_to(base + per_robot, (k, episodes, n)).reshape(-1, n)
-    rng = np.tile(PK.seed_worlds(int(seed), episodes, 0), k)
+    rng = np.tile(R.seed_worlds(int(seed), episodes, 0), k)
     return replay(flat, net_of, rng, env, spec)

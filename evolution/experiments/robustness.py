@@ -18,7 +18,7 @@ import numpy as np
 
 from evolution.evaluate import play
 from evolution.network import NetworkSpec, decode
-from pursuit_env import _kernels as PK
+from pursuit_env import rng as PK
 from pursuit_env.config import PursuitConfig
 
 

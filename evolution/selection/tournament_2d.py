@@ -20,7 +20,7 @@ from numba import njit
 
 from evolution.selection.base import GAState, register
 from evolution.selection.tournament import Tournament
-from pursuit_env import _kernels as PK
+from pursuit_env import rng as PK
 
 
 def torus_shape(p: int) -> tuple[int, int]:

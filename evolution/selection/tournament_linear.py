@@ -16,7 +16,7 @@ from numba import njit
 
 from evolution.selection.base import GAState, register
 from evolution.selection.tournament import Tournament
-from pursuit_env import _kernels as PK
+from pursuit_env import rng as PK
 
 ROLE_ORDER = (0, 2, 1, 3)  # runs A, C are parents; B, D losers
 

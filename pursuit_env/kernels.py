@@ -1,0 +1,465 @@
+"""The compiled game: the single source of truth for the rules.
+
+Everything here is a numba ``njit`` function over three small bundles of
+arrays, so that a kernel takes a handful of arguments, not two dozen:
+
+- :class:`World` -- the state of B worlds (a view of a
+  :class:`~pursuit_env.core.WorldState`, the grid as flat rows of cells);
+- :class:`Rules` -- everything fixed by a :class:`~pursuit_env.PursuitConfig`:
+  the :class:`~pursuit_env.geometry.Geometry` tables, the reward weights, the
+  move order, the prey policy, the observation layout, the episode length.
+  :func:`rules` is the one translator from a config;
+- :class:`Scratch` -- per-thread working arrays (:func:`new_scratch`).
+
+``step_world`` and ``observe_world`` act on world ``b`` of a batch; the batch
+functions loop over worlds. The GA's fused episode kernel (``evolution``)
+calls the same per-world functions, so the PettingZoo env, the GA, replays,
+the scripted teams and the RL baselines all play exactly one game.
+
+Sensor bits (:func:`sense_bits`, :func:`sense_code`): for a sensor range R,
+bit ``d * R + k - 1`` is "a predator ``k`` cells away in direction ``d``"
+(left, right, up, down), bit ``4R + d * R + k - 1`` the same for prey;
+:func:`sensor_bit` names a bit.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+from numba import njit, prange
+
+from pursuit_env._numba_cache import ensure_fresh
+from pursuit_env.geometry import (  # noqa: F401 - re-exported: the kernels' vocabulary
+    DC,
+    DR,
+    EMPTY,
+    PREDATOR,
+    PREY,
+    Geometry,
+    cell_of,
+    flat_grid,
+    geometry,
+    torus_dist,
+    wrap,
+)
+from pursuit_env.prey import PREY_POLICIES, move_prey, start_prey
+from pursuit_env.rng import randint, seed_worlds  # noqa: F401 - re-exported
+
+if TYPE_CHECKING:
+    from pursuit_env.config import PursuitConfig
+    from pursuit_env.core import WorldState
+
+ensure_fresh()
+
+OBS_PAPER32, OBS_SENSORS16 = 0, 1
+#: Observation layout name -> kernel code.
+OBSERVATIONS = {"paper32": OBS_PAPER32, "sensors16": OBS_SENSORS16}
+
+
+class World(NamedTuple):
+    """B worlds' state as the kernels see it (views, never copies).
+
+    Attributes:
+        grid: (B, H*W) int8 cell codes.
+        pred: (B, N, 2) int64 predator cells ``(row, col)``.
+        prey: (B, M, 2) int64 prey cells.
+        rng: (B,) uint64 each world's generator.
+        t: (B,) steps since placement.
+        encircled: (B, M) bool.
+        team_reward: (B,) float64; captured_steps, capture_events: (B,) int64;
+        first_capture: (B,) int64 (-1: none yet).
+        prey_memory: (B, M) int64, one register per prey kept by its policy.
+    """
+
+    grid: np.ndarray
+    pred: np.ndarray
+    prey: np.ndarray
+    rng: np.ndarray
+    t: np.ndarray
+    encircled: np.ndarray
+    team_reward: np.ndarray
+    captured_steps: np.ndarray
+    capture_events: np.ndarray
+    first_capture: np.ndarray
+    prey_memory: np.ndarray
+
+
+class Rules(NamedTuple):
+    """The rules of one game, as the kernels read them (built by :func:`rules`).
+
+    The first six fields are the torus' lookup tables, those of
+    :class:`~pursuit_env.geometry.Geometry` (flat, not nested: numba's parallel
+    loops take a tuple of arrays but not a tuple holding a tuple of arrays).
+
+    Attributes:
+        nbr, target, ray, prey_ray, rc, width: see :class:`~pursuit_env.geometry.Geometry`.
+        n_prey: prey per world.
+        random_order: predators move in a fresh random order each step.
+        prey_policy: a code of ``pursuit_env.prey.PREY_POLICIES``.
+        w_adj, w_eat: the weights of f1 and f2.
+        max_cycles: steps per episode.
+        end_on_capture: an episode ends at the first capture.
+        observation: a code of :data:`OBSERVATIONS`.
+    """
+
+    nbr: np.ndarray
+    target: np.ndarray
+    ray: np.ndarray
+    prey_ray: np.ndarray
+    rc: np.ndarray
+    width: int
+    n_prey: int
+    random_order: bool
+    prey_policy: int
+    w_adj: float
+    w_eat: float
+    max_cycles: int
+    end_on_capture: bool
+    observation: int
+
+
+class Scratch(NamedTuple):
+    """Working arrays of one thread's steps (:func:`new_scratch`).
+
+    Attributes:
+        order: (N,) the move order. seen: (4 Rp,) the cells a prey sees.
+        cells: (H*W,) placement shuffle.
+    """
+
+    order: np.ndarray
+    seen: np.ndarray
+    cells: np.ndarray
+
+
+@functools.lru_cache(maxsize=64)
+def rules(config: PursuitConfig) -> Rules:
+    """The :class:`Rules` of a game: the one translator from :class:`PursuitConfig`."""
+    return Rules(
+        *geometry(config.shape, config.sensor_range, config.prey_sensor_range),
+        n_prey=int(config.n_prey),
+        random_order=config.move_order == "random",
+        prey_policy=int(PREY_POLICIES[config.prey_policy]),
+        w_adj=float(config.reward_adjacent),
+        w_eat=float(config.reward_eat),
+        max_cycles=int(config.max_cycles),
+        end_on_capture=bool(config.end_on_capture),
+        observation=int(OBSERVATIONS[config.observation]),
+    )
+
+
+def world(state: WorldState) -> World:
+    """The :class:`World` view of a :class:`~pursuit_env.core.WorldState`."""
+    return World(flat_grid(state.grid), state.predators, state.prey, state.rng, state.t,
+                 state.encircled, state.team_reward, state.captured_steps,
+                 state.capture_events, state.first_capture, state.prey_memory)
+
+
+@njit(cache=True)
+def new_scratch(n, rules):  # noqa: ANN001, ANN201
+    """A :class:`Scratch` for ``n`` predators in the game of ``rules``."""
+    return Scratch(np.zeros(n, np.int64), np.zeros(rules.prey_ray.shape[1], np.int64),
+                   np.zeros(rules.rc.shape[0], np.int64))
+
+
+def sensor_bit(kind: str, direction: int, k: int, sensor_range: int) -> int:
+    """Index of one sensor bit: ``kind`` ``"predator"`` or ``"prey"``, ``direction``
+    0..3 (left, right, up, down), distance ``k`` in 1..R."""
+    if kind not in ("predator", "prey") or not 0 <= direction < 4 or not 1 <= k <= sensor_range:
+        raise ValueError(f"sensor_bit: kind predator/prey, direction 0..3, k 1..{sensor_range}")
+    return (4 * sensor_range if kind == "prey" else 0) + direction * sensor_range + k - 1
+
+
+def sensor_index(config: PursuitConfig) -> np.ndarray:
+    """Where each sensor bit sits in a predator's observation vector, (2, 4, R) int64:
+    ``[kind][direction][k - 1]``, kind 0 predator, 1 prey. Policies that read
+    observations (the scripted teams) look bits up here instead of assuming a layout."""
+    r = config.sensor_range
+    idx = np.empty((2, 4, r), np.int64)
+    for kind, name in enumerate(("predator", "prey")):
+        for d in range(4):
+            for k in range(1, r + 1):
+                # Both layouts put the 8R sensor bits first (paper32 appends a copy).
+                idx[kind, d, k - 1] = sensor_bit(name, d, k, r)
+    return idx
+
+
+# -- placement ---------------------------------------------------------------------
+
+
+@njit(cache=True, inline="always")
+def is_encircled(g, b, x, nbr):  # noqa: ANN001, ANN201
+    """All four neighbours of flat cell ``x`` hold predators."""
+    for d in range(4):
+        if g[b, nbr[x, d]] != PREDATOR:
+            return False
+    return True
+
+
+@njit(cache=True)
+def update_encircled(b, w, rules):  # noqa: ANN001, ANN201
+    """Recompute ``w.encircled[b, :]`` from the grid; return how many are encircled."""
+    k = 0
+    for m in range(w.prey.shape[1]):
+        e = is_encircled(w.grid, b, cell_of(w.prey, b, m, rules.width), rules.nbr)
+        w.encircled[b, m] = e
+        k += e
+    return k
+
+
+@njit(cache=True)
+def place_world(b, w, rules, cells):  # noqa: ANN001, ANN201
+    """Put world ``b``'s agents on distinct uniformly random cells.
+
+    ``cells`` is a scratch array of length ``H * W``. Predators take the first
+    draws of a partial Fisher-Yates shuffle, prey the next ones.
+    """
+    g = w.grid
+    hw = g.shape[1]
+    n, m = w.pred.shape[1], w.prey.shape[1]
+    for i in range(hw):
+        cells[i] = i
+    g[b, :] = EMPTY
+    for i in range(n + m):
+        j = i + randint(w.rng, b, hw - i)
+        tmp = cells[i]
+        cells[i] = cells[j]
+        cells[j] = tmp
+        x = cells[i]
+        if i < n:
+            w.pred[b, i, 0] = rules.rc[x, 0]
+            w.pred[b, i, 1] = rules.rc[x, 1]
+            g[b, x] = PREDATOR
+        else:
+            w.prey[b, i - n, 0] = rules.rc[x, 0]
+            w.prey[b, i - n, 1] = rules.rc[x, 1]
+            g[b, x] = PREY
+
+
+@njit(cache=True)
+def begin_episode(b, w, rules):  # noqa: ANN001, ANN201
+    """Start world ``b``'s episode on its current placement: clock, prey memory, metrics."""
+    w.t[b] = 0
+    start_prey(b, w, rules)
+    update_encircled(b, w, rules)
+    w.team_reward[b] = 0.0
+    w.captured_steps[b] = 0
+    w.capture_events[b] = 0
+    w.first_capture[b] = -1
+
+
+@njit(cache=True)
+def start_world(b, w, rules, cells):  # noqa: ANN001, ANN201
+    """Place world ``b`` at random and start its episode."""
+    place_world(b, w, rules, cells)
+    begin_episode(b, w, rules)
+
+
+@njit(cache=True)
+def start_worlds(mask, w, rules):  # noqa: ANN001, ANN201
+    """Place at random and restart every world ``b`` with ``mask[b]``."""
+    cells = np.empty(w.grid.shape[1], dtype=np.int64)
+    for b in range(w.pred.shape[0]):
+        if mask[b]:
+            start_world(b, w, rules, cells)
+
+
+@njit(cache=True)
+def begin_episodes(w, rules):  # noqa: ANN001, ANN201
+    """:func:`begin_episode` for every world (agents placed by the caller)."""
+    for b in range(w.pred.shape[0]):
+        begin_episode(b, w, rules)
+
+
+# -- sensing -----------------------------------------------------------------------
+
+
+@njit(cache=True, inline="always")
+def sense_bits(g, b, x, ray, out, i, dup):  # noqa: ANN001, ANN201
+    """Write the ``8 * R`` sensor bits of a robot on flat cell ``x`` into ``out[b, i]``.
+
+    ``out`` is the (B, N, D) observation array. With ``dup`` the block is
+    copied right after itself (the paper's 32 inputs). Indexes ``out``
+    directly: a per-robot array view costs a reference count update each.
+    """
+    nr = ray.shape[1]
+    for j in range(nr):
+        v = g[b, ray[x, j]]
+        # Cell codes 0 / 1 / 2: bit 0 is "predator", bit 1 is "prey".
+        out[b, i, j] = v & 1
+        out[b, i, j + nr] = v >> 1
+    if dup:
+        for j in range(2 * nr):
+            out[b, i, 2 * nr + j] = out[b, i, j]
+
+
+@njit(cache=True, inline="always")
+def sense_code(g, b, x, ray):  # noqa: ANN001, ANN201
+    """The ``8 * R`` sensor bits of a robot on flat cell ``x`` packed into an int.
+
+    Bit ``i`` of the result is sensor bit ``i`` of :func:`sense_bits`.
+    """
+    nr = ray.shape[1]
+    code = 0
+    for j in range(nr):
+        # Branch-free: the cells a robot sees are unpredictable.
+        v = np.int64(g[b, ray[x, j]])
+        code |= ((v & 1) << j) | ((v >> 1) << (nr + j))
+    return code
+
+
+@njit(cache=True, inline="always")
+def code_of_obs(obs, b, i, n_bits):  # noqa: ANN001, ANN201
+    """The packed sensor code of ``obs[b, i]`` (its first ``n_bits`` entries, > 0.5 set):
+    the inverse of :func:`sense_bits`, for policies that are handed observations."""
+    code = 0
+    for k in range(n_bits):
+        if obs[b, i, k] > 0.5:
+            code |= 1 << k
+    return code
+
+
+@njit(cache=True, inline="always")
+def observe_world(b, w, rules, out):  # noqa: ANN001, ANN201
+    """Observations of world ``b``'s predators into ``out[b]`` (N, D)."""
+    dup = rules.observation == OBS_PAPER32
+    for i in range(w.pred.shape[1]):
+        sense_bits(w.grid, b, cell_of(w.pred, b, i, rules.width), rules.ray, out, i, dup)
+
+
+@njit(cache=True, parallel=True)
+def observe_batch(w, rules, out):  # noqa: ANN001, ANN201
+    """Observations of every predator of every world into ``out`` (B, N, D)."""
+    for b in prange(w.pred.shape[0]):
+        observe_world(b, w, rules, out)
+
+
+@njit(cache=True)
+def observe_batch_serial(w, rules, out):  # noqa: ANN001, ANN201
+    """:func:`observe_batch` on one thread (small batches: no thread start-up)."""
+    for b in range(w.pred.shape[0]):
+        observe_world(b, w, rules, out)
+
+
+# -- one step ----------------------------------------------------------------------
+
+
+@njit(cache=True, inline="always")
+def move_predators(b, w, actions, rules, order):  # noqa: ANN001, ANN201
+    """Apply world ``b``'s predator moves one at a time; blocked moves stay.
+
+    ``order`` is a scratch int array of length N. With ``rules.random_order``
+    a fresh uniform permutation is drawn from the world's generator every step.
+    """
+    g, pred = w.grid, w.pred
+    n = pred.shape[1]
+    for i in range(n):
+        order[i] = i
+    if rules.random_order:
+        for i in range(n - 1, 0, -1):
+            j = randint(w.rng, b, i + 1)
+            tmp = order[i]
+            order[i] = order[j]
+            order[j] = tmp
+    for s in range(n):
+        i = order[s]
+        x = cell_of(pred, b, i, rules.width)
+        y = rules.target[x, actions[i]]
+        # EAT aims at the robot's own, non-empty cell, so it stays like any
+        # blocked move.
+        z = y if g[b, y] == EMPTY else x
+        g[b, x] = EMPTY
+        g[b, z] = PREDATOR
+        pred[b, i, 0] = rules.rc[z, 0]
+        pred[b, i, 1] = rules.rc[z, 1]
+
+
+@njit(cache=True, inline="always")
+def score_world(b, w, actions, rules, rewards, adjacent):  # noqa: ANN001, ANN201
+    """Rewards of world ``b`` after the moves: ``f1 * w_adj + f2 * w_eat``.
+
+    Fills ``rewards[b]`` and ``adjacent[b]``; returns the team's sum.
+    """
+    width = rules.width
+    h = w.grid.shape[1] // width
+    pred, prey = w.pred, w.prey
+    total = 0.0
+    for i in range(pred.shape[1]):
+        r, c = pred[b, i, 0], pred[b, i, 1]
+        adj = False
+        eat = False
+        for m in range(prey.shape[1]):
+            if torus_dist(r, c, prey[b, m, 0], prey[b, m, 1], h, width) == 1:
+                adj = True
+                if w.encircled[b, m] and actions[i] == 0:
+                    eat = True
+        rew = (rules.w_adj if adj else 0.0) + (rules.w_eat if eat else 0.0)
+        rewards[b, i] = rew
+        adjacent[b, i] = adj
+        total += rew
+    return total
+
+
+@njit(cache=True, inline="always")
+def step_world(b, actions, w, rules, s, rewards, adjacent):  # noqa: ANN001, ANN201
+    """One full step of world ``b``: predators move, then the prey, then rewards.
+
+    ``actions`` is world ``b``'s (N,) actions, ``s`` a :class:`Scratch`;
+    ``rewards`` and ``adjacent`` (B, N) receive row ``b``. Updates the
+    episode metrics; returns the number of prey encircled after the step.
+    """
+    move_predators(b, w, actions, rules, s.order)
+    move_prey(b, w, rules, s.seen)
+    w.t[b] += 1
+    n_enc = 0
+    new_events = 0
+    for m in range(w.prey.shape[1]):
+        was = w.encircled[b, m]
+        e = is_encircled(w.grid, b, cell_of(w.prey, b, m, rules.width), rules.nbr)
+        w.encircled[b, m] = e
+        n_enc += e
+        if e and not was:
+            new_events += 1
+    w.team_reward[b] += score_world(b, w, actions, rules, rewards, adjacent)
+    if n_enc > 0:
+        w.captured_steps[b] += 1
+        if w.first_capture[b] < 0:
+            w.first_capture[b] = w.t[b]
+    w.capture_events[b] += new_events
+    return n_enc
+
+
+# No NRT: without the runtime numba emits no atomic reference counting for the
+# arrays the inlined step takes, which otherwise costs a large part of a step.
+@njit(cache=True, _nrt=False)
+def _step_worlds(lo, hi, actions, w, rules, s, rewards, adjacent, n_enc):  # noqa: ANN001, ANN202
+    for b in range(lo, hi):
+        n_enc[b] = step_world(b, actions[b], w, rules, s, rewards, adjacent)
+
+
+# Worlds per block of the parallel step (each block has its own scratch).
+STEP_BLOCK = 16
+
+
+@njit(cache=True, parallel=True)
+def step_batch(actions, w, rules, rewards, adjacent):  # noqa: ANN001, ANN201
+    """Step every world of the batch; ``actions`` is (B, N). Returns n encircled (B,)."""
+    n_worlds, n = w.pred.shape[0], w.pred.shape[1]
+    n_enc = np.zeros(n_worlds, dtype=np.int64)
+    # Worlds are independent (each has its own generator), so the parallel loop
+    # gives the same result on any number of threads.
+    for k in prange((n_worlds + STEP_BLOCK - 1) // STEP_BLOCK):
+        s = new_scratch(n, rules)
+        _step_worlds(k * STEP_BLOCK, min(n_worlds, (k + 1) * STEP_BLOCK), actions, w, rules, s,
+                     rewards, adjacent, n_enc)
+    return n_enc
+
+
+@njit(cache=True)
+def step_batch_serial(actions, w, rules, rewards, adjacent):  # noqa: ANN001, ANN201
+    """:func:`step_batch` on one thread (small batches: no thread start-up)."""
+    n_worlds, n = w.pred.shape[0], w.pred.shape[1]
+    n_enc = np.zeros(n_worlds, dtype=np.int64)
+    _step_worlds(0, n_worlds, actions, w, rules, new_scratch(n, rules), rewards, adjacent, n_enc)
+    return n_enc
