@@ -1,4 +1,5 @@
-"""``pursuit baseline train`` and ``pursuit compare``.
+"""``pursuit baseline train``, and the ``--config`` game file every command that
+plays a team accepts.
 
 torch / Stable-Baselines3 are imported only when a command needs them, so the
 rest of the ``pursuit`` CLI works without the ``rl`` extra.
@@ -9,38 +10,29 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import sys
 from pathlib import Path
 from typing import Any
 
+from pursuit_env.cli_args import (
+    UsageError,
+    add_game_args,
+    game_options,
+    positive_int,
+    seed_int,
+)
 from pursuit_env.config import PursuitConfig
 
 
-def _usage_error(msg: str) -> Exception:
-    from evolution.cli import UsageError
-
-    return UsageError(msg)
-
-
-def _add_game_args(p: argparse.ArgumentParser) -> None:
-    """``--config JSON`` plus the game flags ``pursuit evolve``/``eval`` take (if available)."""
+def add_config_arg(p: argparse.ArgumentParser) -> None:
+    """``--config JSON``: a file of game options, under the individual game flags."""
     p.add_argument("--config", default=None,
                    help="JSON file of game options (PursuitConfig fields, or a model.json)")
-    try:
-        from evolution.commands import _add_env_args
-    except ImportError:  # pragma: no cover - the flags are a convenience
-        return
-    _add_env_args(p)
 
 
 def game_config(args: argparse.Namespace) -> PursuitConfig:
     """``--config`` (or the default game), then the individual game flags on top."""
     cfg = load_config(args.config)
-    try:
-        from evolution.commands import env_options
-    except ImportError:  # pragma: no cover
-        return cfg
-    opts = env_options(args)
+    opts = game_options(args)
     return dataclasses.replace(cfg, **opts) if opts else cfg
 
 
@@ -57,25 +49,6 @@ def load_config(path: str | None) -> PursuitConfig:
         raise ValueError(f"--config {path}: expected a JSON object of game options")
     d = d.get("config", d) if isinstance(d.get("config"), dict) else d
     return PursuitConfig.from_dict(d)
-
-
-def _int_at_least(low: int, what: str):  # noqa: ANN202 - an argparse type factory
-    """An argparse ``type`` accepting integers >= ``low``, with a one-line error."""
-
-    def parse(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            v = None
-        if v is None or v < low:
-            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
-        return v
-
-    return parse
-
-
-_positive_int = _int_at_least(1, "a positive integer")
-_seed = _int_at_least(0, "a non-negative integer")
 
 
 def _parse_sets(items: list[str] | None) -> dict[str, Any]:
@@ -96,14 +69,14 @@ def cmd_train(args: argparse.Namespace) -> int:
     cfg = game_config(args)
     out = Path(args.out)
     if (out / "model.zip").exists() and not args.force:
-        raise _usage_error(f"{out / 'model.zip'} exists; pass --force to overwrite it")
+        raise UsageError(f"{out / 'model.zip'} exists; pass --force to overwrite it")
     overrides = _parse_sets(args.set)
     if args.n_worlds is not None:
         overrides["n_worlds"] = args.n_worlds
     try:
         from baselines import sb3_agents
     except ImportError as exc:
-        raise _usage_error(f"training needs the rl extra (pip install -e '.[rl]'): {exc}") from None
+        raise UsageError(f"training needs the rl extra (pip install -e '.[rl]'): {exc}") from None
     meta = sb3_agents.train(args.algo, args.timesteps, seed=args.seed, out=out, vec=args.vec,
                             config=cfg, progress=not args.no_progress, reward=args.reward,
                             **overrides)
@@ -113,38 +86,8 @@ def cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_compare(args: argparse.Namespace) -> int:
-    """``pursuit compare``."""
-    from baselines import compare as cmp
-
-    cfg = game_config(args)
-    out = Path(args.out)
-    existing = [out / f for f in ("compare.md", "compare.csv", "compare.png") if (out / f).exists()]
-    if existing and not args.force:
-        raise _usage_error(f"{existing[0]} exists; pass --force to overwrite the comparison")
-    specs = [s for s in (t.strip() for t in args.teams.split(",")) if s]
-    if not specs:
-        raise _usage_error("--teams is empty")
-    teams, costs = cmp.resolve_teams(specs, cfg, seed=args.team_seed)
-    for label, team in teams.items():
-        meta = getattr(team, "meta", None)
-        if isinstance(meta, dict) and meta.get("seed") == args.seed:
-            print(f"pursuit compare: warning: {label} was trained with seed {args.seed}, the "
-                  "evaluation seed; its episodes are not held out", file=sys.stderr)
-        if isinstance(meta, dict) and "config" in meta and meta["config"] != cfg.to_dict():
-            print(f"pursuit compare: warning: {label} was trained on another game config "
-                  f"({meta['config']})", file=sys.stderr)
-    rows = cmp.compare(teams, cfg, args.episodes, args.seed, out, costs, batch=args.batch)
-    print((out / "compare.md").read_text(), end="")
-    print(f"wrote {out / 'compare.md'}, {out / 'compare.csv'}, {out / 'compare.png'} "
-          f"({len(rows)} teams)")
-    return 0
-
-
 def register(sub: argparse._SubParsersAction) -> None:
-    """Register ``baseline`` (with ``train``) and ``compare``."""
-    from baselines.compare import EVAL_SEED
-
+    """Register ``baseline`` (with ``train``)."""
     base = sub.add_parser("baseline", help="train RL baselines (PPO, DQN) with Stable-Baselines3",
                           description="RL baselines: one policy shared by all predators.")
     bsub = base.add_subparsers(dest="baseline_command", required=True)
@@ -153,13 +96,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Train an SB3 agent; writes OUT/model.zip, OUT/model.json (algorithm, "
                     "config, training cost) and TensorBoard logs in OUT/tb.")
     tr.add_argument("algo", choices=("ppo", "dqn"))
-    tr.add_argument("--timesteps", type=_positive_int, required=True,
+    tr.add_argument("--timesteps", type=positive_int, required=True,
                     help="agent-steps to train (one per predator per step)")
-    tr.add_argument("--seed", type=_seed, default=0)
+    tr.add_argument("--seed", type=seed_int, default=0)
     tr.add_argument("--out", required=True, help="output directory")
     tr.add_argument("--vec", choices=("native", "supersuit"), default="native",
                     help="vector env route (default: native, the batched core)")
-    tr.add_argument("--n-worlds", type=_positive_int, default=None,
+    tr.add_argument("--n-worlds", type=positive_int, default=None,
                     help="parallel worlds (default: 32 for PPO, 4 for DQN)")
     tr.add_argument("--reward", choices=("own", "team"), default="own",
                     help="own: each predator's reward (default); team: the world's mean reward")
@@ -167,24 +110,6 @@ def register(sub: argparse._SubParsersAction) -> None:
                     help="override a hyper-parameter, e.g. --set ent_coef=0.05 (repeatable)")
     tr.add_argument("--no-progress", action="store_true", help="no progress bar")
     tr.add_argument("--force", action="store_true", help="overwrite an existing model")
-    _add_game_args(tr)
+    add_config_arg(tr)
+    add_game_args(tr)
     tr.set_defaults(func=cmd_train)
-
-    cp = sub.add_parser(
-        "compare", help="compare teams on the same held-out seeds (table + plot)",
-        description="Evaluate teams on the same episodes; writes OUT/compare.md, compare.csv "
-                    "and compare.png. Team specs: a scripted name (random, greedy, distributed, "
-                    "distributed:nearest ...), a saved SB3 model (.zip or its directory), or an "
-                    "evolved team (via evolution.teams); prefix LABEL= to name a row.")
-    cp.add_argument("--teams", default="random,greedy,distributed",
-                    help="comma-separated team specs (default: random,greedy,distributed)")
-    cp.add_argument("--episodes", type=_positive_int, default=1000)
-    cp.add_argument("--seed", type=_seed, default=EVAL_SEED,
-                    help=f"evaluation seed (default {EVAL_SEED}, held out from training)")
-    cp.add_argument("--team-seed", type=_seed, default=0,
-                    help="seed of the scripted teams' own random choices")
-    cp.add_argument("--out", default="results/compare", help="output directory")
-    cp.add_argument("--batch", type=_positive_int, default=256, help="worlds per batch")
-    cp.add_argument("--force", action="store_true", help="overwrite an existing comparison")
-    _add_game_args(cp)
-    cp.set_defaults(func=cmd_compare)

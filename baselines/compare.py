@@ -2,15 +2,12 @@
 
 :func:`compare` plays every team for the same episodes (episode ``e`` is world
 ``e`` of ``seed``'s sequence, see :func:`~pursuit_env.evaluate.run_episodes`),
-so all teams meet identical initial placements. :func:`resolve_team` turns a
-command-line spec into a team: a scripted name, a saved SB3 model, or an
-evolved team (through ``evolution.teams.load_team``).
+so all teams meet identical initial placements. Team specs (scripted names,
+saved models, run folders) are resolved by ``pursuit.teams``.
 """
 
 from __future__ import annotations
 
-import csv
-import json
 import os
 import time
 from pathlib import Path
@@ -18,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from pursuit_env.atomic import atomic_savefig, atomic_write, atomic_write_text
+from pursuit_env.atomic import atomic_savefig, atomic_write_csv, atomic_write_text
 from pursuit_env.config import PursuitConfig
 from pursuit_env.evaluate import TeamPolicy, run_episodes, summarize
 
@@ -87,15 +84,7 @@ def compare(
 
 def write_csv(rows: list[dict[str, Any]], path: str | os.PathLike) -> None:
     """All row fields as CSV (empty cells for unknown costs)."""
-    fields = list(rows[0])
-
-    def write(f: Any) -> None:
-        w = csv.DictWriter(f, fieldnames=fields, lineterminator="\n")
-        w.writeheader()
-        for row in rows:
-            w.writerow({k: ("" if v is None else v) for k, v in row.items()})
-
-    atomic_write(path, "w", write)
+    atomic_write_csv(path, rows)
 
 
 def _fmt(x: float, digits: int) -> str:
@@ -161,125 +150,3 @@ def plot(rows: list[dict[str, Any]], path: str | os.PathLike, episodes: int, see
     fig.tight_layout()
     atomic_savefig(fig, path, dpi=120)
     plt.close(fig)
-
-
-# -- resolving command-line team specs -----------------------------------------------
-def _split_label(spec: str) -> tuple[str | None, str]:
-    """``"label=spec"`` -> (label, spec); a bare spec -> (None, spec)."""
-    if "=" in spec:
-        label, rest = spec.split("=", 1)
-        if label and "/" not in label and os.sep not in label:
-            return label, rest
-    return None, spec
-
-
-def _is_sb3_model(spec: str) -> bool:
-    p = Path(spec)
-    return (p.suffix == ".zip") or (p.is_dir() and (p / "model.zip").exists())
-
-
-def resolve_team(spec: str, config: PursuitConfig, seed: int = 0
-                 ) -> tuple[str, TeamPolicy, dict[str, Any] | None]:
-    """A team from a spec: ``(label, policy, training cost or None)``.
-
-    Specs, optionally prefixed ``label=``:
-
-    - a scripted team name (``random``, ``greedy``, ``distributed``, or a
-      ``distributed:`` variant, see :func:`baselines.scripted.make_team`);
-    - a saved SB3 model: a ``.zip`` or a training directory holding
-      ``model.zip`` (label: the algorithm, e.g. ``PPO``; cost from the sidecar);
-    - anything else is handed to ``evolution.teams.load_team(spec, config)``
-      (an evolved team), if that module is installed.
-    """
-    from baselines import scripted
-
-    label, body = _split_label(spec.strip())
-    if not body:
-        raise ValueError(f"empty team spec {spec!r}")
-    head = body.split(":", 1)[0]
-    if head in scripted.SCRIPTED_TEAMS:
-        return label or body, scripted.make_team(body, config, seed), None
-    if _is_sb3_model(body):
-        try:
-            from baselines import sb3_agents
-        except ImportError as exc:
-            raise ValueError(f"team {body!r} is a saved SB3 model, which needs the rl extra "
-                             f"(torch, stable-baselines3): {exc}") from None
-        policy = sb3_agents.load_policy(body, config)
-        meta = getattr(policy, "meta", {})
-        cost = sb3_agents.training_cost(body) or None
-        return label or str(meta.get("algo", "sb3")).upper(), policy, cost
-    try:
-        from evolution.teams import load_team
-    except ImportError:
-        raise ValueError(
-            f"team {body!r} is not a scripted team ({', '.join(scripted.SCRIPTED_TEAMS)}), "
-            "not a saved SB3 model (.zip, or a directory with model.zip), and evolved teams "
-            "need evolution.teams.load_team, which is not available in this install"
-        ) from None
-    team = load_team(body, config)
-    if isinstance(team, tuple):  # load_team returns (policy, game)
-        team = team[0]
-    return label or f"evolved:{_evolved_name(body)}", team, _evolved_cost(body, team)
-
-
-def _evolved_name(spec: str) -> str:
-    p = Path(spec)
-    return p.parent.name if p.name == "team.npz" else (p.stem if p.suffix else p.name)
-
-
-def _evolved_cost(spec: str, team: Any) -> dict[str, Any] | None:
-    """Training cost of an evolved team: an attribute, else its run folder's files.
-
-    From ``summary.json``: ``env_steps``/``agent_steps`` if recorded, and the
-    wall seconds. Without recorded env steps they are derived from
-    ``config.json`` for class evaluation (RULES.md): each generation plays
-    ``episodes_per_generation`` episodes for each class it evaluates (all of
-    the population under total competition, the 16 of a tournament), plus the
-    final pick of the best team (``population x final_episodes``), 20 steps
-    (``max_cycles``) each.
-    """
-    for attr in ("training_cost", "cost"):
-        c = getattr(team, attr, None)
-        if isinstance(c, dict):
-            return c
-    p = Path(spec)
-    folder = p if p.is_dir() else p.parent
-    try:
-        summary = json.loads((folder / "summary.json").read_text())
-    except (OSError, ValueError):
-        return None
-    cost = {"env_steps": summary.get("env_steps"), "agent_steps": summary.get("agent_steps"),
-            "wall_seconds": summary.get("wall_seconds", summary.get("wall_seconds_this_session"))}
-    if cost["env_steps"] is None:
-        try:
-            cfg = json.loads((folder / "config.json").read_text())
-            if cfg.get("evaluation") == "class":
-                per_gen = cfg["population"] if cfg["method"] == "total" else 16
-                episodes = (int(summary.get("generations", cfg["generations"])) * per_gen
-                            * int(cfg["episodes_per_generation"])
-                            + int(cfg["population"]) * int(cfg.get("final_episodes", 0)))
-                steps = int(cfg["env"]["max_cycles"])
-                cost["env_steps"] = episodes * steps
-                cost["agent_steps"] = episodes * steps * int(cfg["env"]["n_predators"])
-        except (OSError, ValueError, KeyError, TypeError):
-            pass
-    return {k: v for k, v in cost.items() if v is not None} or None
-
-
-def resolve_teams(specs: list[str], config: PursuitConfig, seed: int = 0
-                  ) -> tuple[dict[str, TeamPolicy], dict[str, dict]]:
-    """Resolve every spec; repeated labels get ``#2``, ``#3`` suffixes."""
-    teams: dict[str, TeamPolicy] = {}
-    costs: dict[str, dict] = {}
-    for spec in specs:
-        label, policy, cost = resolve_team(spec, config, seed)
-        base, k = label, 2
-        while label in teams:
-            label = f"{base} #{k}"
-            k += 1
-        teams[label] = policy
-        if cost:
-            costs[label] = cost
-    return teams, costs
-

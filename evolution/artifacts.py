@@ -11,7 +11,7 @@ import numpy as np
 from evolution import _kernels as K
 from evolution.network import NetworkSpec, decode
 from pursuit_env import render
-from pursuit_env.atomic import atomic_savefig
+from pursuit_env.atomic import atomic_savefig, atomic_write
 from pursuit_env.config import PursuitConfig
 from pursuit_env.core import BatchedPursuit
 from pursuit_env.evaluate import TeamPolicy
@@ -96,9 +96,9 @@ def animate_episode(policy: TeamPolicy, env: PursuitConfig, path: str | Path, se
             label += "  ENCIRCLED"
         ImageDraw.Draw(canvas).text((4, 3), label, fill=(0, 0, 0))
         images.append(canvas)
-    tmp = Path(path).with_suffix(".tmp.gif")
-    images[0].save(tmp, save_all=True, append_images=images[1:], duration=400, loop=0)
-    tmp.replace(path)
+    atomic_write(path, "wb", lambda f: images[0].save(f, format="GIF", save_all=True,
+                                                     append_images=images[1:], duration=400,
+                                                     loop=0))
     last = frames[-1]
     return {"team_reward": float(last.team_reward[0]),
             "captured_steps": int(last.captured_steps[0]),

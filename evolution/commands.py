@@ -1,9 +1,8 @@
-"""``pursuit evolve``, ``pursuit eval`` and ``pursuit show-network``."""
+"""``pursuit evolve`` and ``pursuit show-network``."""
 
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
@@ -13,38 +12,12 @@ from evolution.network import ACTIVATIONS, MAPPINGS, TIES, NetworkSpec
 from evolution.selection import Operators
 from evolution.selection.base import CROSSOVER_POINTS, MUTATION_UNITS
 from evolution.trainer import EvolveConfig
-from pursuit_env.config import MOVE_ORDERS, OBSERVATIONS, PREY_TIES, PursuitConfig
+from pursuit_env.cli_args import add_game_args, game_options
 
-# The paper's literal reading (RULES.md): cp 0.6, mp 0.03 per bit, lowest-index
+# The paper's literal reading (docs/rules.md): cp 0.6, mp 0.03 per bit, lowest-index
 # ties, descriptors that name no node ignored, no bias input.
 PAPER_PRESET = {"mutation_rate": 0.03, "mutation_unit": "bit", "ties": "lowest",
                 "crossover_rate": 0.6, "mapping": "ignore", "bias": False}
-
-
-def _add_env_args(p: argparse.ArgumentParser) -> None:
-    g = p.add_argument_group("game (pursuit_env options)")
-    g.add_argument("--grid-size", type=int, help="side of the torus (default 10)")
-    g.add_argument("--n-predators", type=int, help="robots (default 20)")
-    g.add_argument("--n-prey", type=int, help="prey (default 1)")
-    g.add_argument("--sensor-range", type=int, help="predator sensor range (default 2)")
-    g.add_argument("--prey-sensor-range", type=int, help="prey sensor range (default 2)")
-    g.add_argument("--max-cycles", type=int, help="steps per episode, the life time (default 20)")
-    g.add_argument("--move-order", choices=MOVE_ORDERS, help="predator move order (default random)")
-    g.add_argument("--observation", choices=OBSERVATIONS, help="input layout (default paper32)")
-    g.add_argument("--reward-adjacent", type=float, help="weight of f1 (default 1)")
-    g.add_argument("--reward-eat", type=float, help="weight of f2 (default 1)")
-    g.add_argument("--end-on-capture", action="store_true", default=None,
-                   help="end the episode at the first capture")
-    g.add_argument("--prey-ties", choices=PREY_TIES,
-                   help="prey's tie-break: the paper's priority (default) or random")
-
-
-def env_options(args: argparse.Namespace) -> dict:
-    """The game options given on the command line (unset ones left to defaults)."""
-    names = ("grid_size", "n_predators", "n_prey", "sensor_range", "prey_sensor_range",
-             "max_cycles", "move_order", "observation", "reward_adjacent", "reward_eat",
-             "end_on_capture", "prey_ties")
-    return {n: getattr(args, n) for n in names if getattr(args, n, None) is not None}
 
 
 def _rate(text: str) -> float:
@@ -58,7 +31,7 @@ def _rate(text: str) -> float:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Register ``evolve``, ``eval`` and ``show-network``."""
+    """Register ``evolve`` and ``show-network``."""
     net, ops = NetworkSpec(), Operators()
     p = sub.add_parser("evolve", help="evolve descriptor networks with the paper's GA",
                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
@@ -98,16 +71,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="continue the run in DIR (its config.json; --generations may extend it)")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--no-gif", action="store_true")
-    _add_env_args(p)
+    add_game_args(p)
     p.set_defaults(func=cmd_evolve)
-
-    p = sub.add_parser("eval", help="evaluate a team on fresh seeds (mean and 95%% CI)")
-    p.add_argument("team", help="run folder / team.npz, SB3 .zip, or random / greedy / distributed")
-    p.add_argument("--episodes", type=int, default=1000)
-    p.add_argument("--seed", type=int, default=12345)
-    p.add_argument("--json", action="store_true", help="print JSON")
-    _add_env_args(p)
-    p.set_defaults(func=cmd_eval)
 
     p = sub.add_parser("show-network", help="draw a decoded network to PNG")
     p.add_argument("team", help="run folder or team.npz")
@@ -130,7 +95,7 @@ def config_from_args(a: argparse.Namespace) -> EvolveConfig:
         same_episodes=not a.different_episodes, seed=a.seed,
         operators=Operators(cp, mp, unit, a.crossover_points),
         network=NetworkSpec(a.descriptors, mapping, a.activation, a.weight_scale, ties, bias),
-        env=env_options(a), capture_bonus=a.capture_bonus, checkpoint_every=a.checkpoint_every,
+        env=game_options(a), capture_bonus=a.capture_bonus, checkpoint_every=a.checkpoint_every,
         final_episodes=a.final_episodes,
     )
 
@@ -148,27 +113,6 @@ def cmd_evolve(a: argparse.Namespace) -> int:
           f"{h['team_reward']['mean']:.1f}, capture rate {h['captured']['mean']:.0%}")
     print(f"wrote {out}/ (config.json, metrics.csv, team.npz, reward.png"
           f"{'' if a.no_gif else ', best_episode.gif'})")
-    return 0
-
-
-def cmd_eval(a: argparse.Namespace) -> int:
-    """``pursuit eval``."""
-    from evolution.teams import load_team
-    from pursuit_env.evaluate import run_episodes, summarize
-
-    opts = env_options(a)
-    policy, env = load_team(a.team, PursuitConfig(**opts) if opts else None, seed=a.seed)
-    s = summarize(run_episodes(policy, env, a.episodes, seed=a.seed))
-    s["team"] = a.team
-    s["seed"] = a.seed
-    if a.json:
-        print(json.dumps(s, indent=2))
-        return 0
-    print(f"{a.team}: {s['episodes']} episodes, seed {a.seed}")
-    for k, label in (("team_reward", "team reward"), ("captured_steps", "captured steps"),
-                     ("capture_events", "capture events"), ("captured", "capture rate")):
-        m = s[k]
-        print(f"  {label:15s} {m['mean']:8.3f}  95% CI [{m['ci_low']:.3f}, {m['ci_high']:.3f}]")
     return 0
 
 

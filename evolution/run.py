@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from evolution import artifacts
+from evolution.loop import ProgressBar, Reporter, run_generations
 from evolution.teams import TEAM_FILE, EvolvedTeam
 from evolution.trainer import METRIC_COLUMNS, Evolution, EvolveConfig
 from pursuit_env.atomic import atomic_savez, atomic_write_text
@@ -41,6 +42,17 @@ class EvolveResult:
     team: EvolvedTeam
     summary: dict
     out: Path | None
+
+
+class RunFolder(Reporter):
+    """Checkpoints of a run folder: ``checkpoint.npz`` and ``metrics.csv``, atomically."""
+
+    def __init__(self, out: Path) -> None:
+        self.out = out
+
+    def checkpoint(self, evo: Evolution) -> None:  # noqa: D102
+        evo.save_checkpoint(self.out / CHECKPOINT_FILE)
+        atomic_write_text(self.out / METRICS_FILE, metrics_csv(evo.metrics[0, : evo.generation]))
 
 
 def metrics_csv(metrics: np.ndarray) -> str:
@@ -112,49 +124,22 @@ def evolve(
         # Written only once the run is known to be valid: a refused resume changes nothing.
         atomic_write_text(out / CONFIG_FILE, json.dumps(config.to_dict(), indent=2) + "\n")
 
-    def checkpoint() -> None:
-        if out is not None:
-            evo.save_checkpoint(out / CHECKPOINT_FILE)
-            atomic_write_text(out / METRICS_FILE, metrics_csv(evo.metrics[0, : evo.generation]))
-
-    bar = None
+    reporters: list[Reporter] = []
     if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=config.generations, initial=evo.generation, unit="gen",
-                   desc=f"evolve {config.method}", dynamic_ncols=True)
+        reporters.append(ProgressBar(config.generations, f"evolve {config.method}"))
+    if out is not None:
+        reporters.append(RunFolder(out))
     t0 = time.time()
-    recent: list[float] = []
-    while evo.generation < config.generations:
-        row = evo.step()
-        recent = (recent + [float(row[0, 0])])[-200:]
-        if bar is not None:
-            bar.update(1)
-            if evo.generation % 20 == 0:
-                window = evo.metrics[0, max(0, evo.generation - 200) : evo.generation, 5]
-                bar.set_postfix(team_reward=f"{np.mean(recent):.1f}", capture=f"{window.mean():.0%}")
-        every = config.checkpoint_every
-        if every and evo.generation % every == 0:
-            checkpoint()
-        if stop_after is not None and evo.generation >= stop_after:
-            checkpoint()
-            if bar is not None:
-                bar.close()
-            return EvolveResult(evo.metrics[0, : evo.generation], None, {}, out)
-    if bar is not None:
-        bar.close()
-    checkpoint()
+    run_generations(evo, config.generations, reporters, config.checkpoint_every, stop_after)
+    if evo.generation < config.generations:  # stopped early by stop_after
+        return EvolveResult(evo.metrics[0, : evo.generation], None, {}, out)
     fitness = evo.final_fitness()
     team = EvolvedTeam(evo.best_team(0, fitness), config.network, evo.env, seed=config.seed)
     held_out = run_episodes(team, evo.env, eval_episodes, seed=config.seed + 1_000_003)
-    # Episodes per generation: class evaluation plays every asked genome (all P
-    # under total competition, the 16 of a tournament); team plays one shared one.
-    per_gen = (config.population if config.method == "total" else 16) \
-        if config.evaluation == "class" else 1
-    env_steps = evo.generation * per_gen * config.episodes_per_generation * evo.env.max_cycles
+    env_steps = evo.generation * config.episodes_per_generation_played() * evo.env.max_cycles
     summary = {"held_out": summarize(held_out), "generations": evo.generation,
                "env_steps": env_steps, "agent_steps": env_steps * evo.env.n_predators,
-               "wall_seconds_this_session": time.time() - t0}
+               "wall_seconds": time.time() - t0}
     if out is not None:
         atomic_savez(out / "population.npz", population=evo.state.population[0],
                      fitness=fitness[0])

@@ -1,4 +1,4 @@
-"""Evolved teams as policies, saved and loaded, plus ``load_team`` for any team spec.
+"""Evolved teams as policies, saved and loaded.
 
 An evolved team is one genome per robot slot: one genome (class evaluation:
 every robot runs it) or N genomes (team evaluation: robot ``i`` runs genome
@@ -22,7 +22,6 @@ from pursuit_env import rng as R
 from pursuit_env.atomic import atomic_savez
 from pursuit_env.config import PursuitConfig
 from pursuit_env.core import WorldState
-from pursuit_env.evaluate import TeamPolicy, random_policy
 
 TEAM_FILE = "team.npz"
 
@@ -92,32 +91,3 @@ class EvolvedTeam:
         except (OSError, KeyError, ValueError) as exc:
             raise ValueError(f"{path} is not a valid team file: {exc}") from None
         return cls(genomes, spec, env, seed)
-
-
-def load_team(spec: str, config: PursuitConfig | None = None, seed: int = 0
-              ) -> tuple[TeamPolicy, PursuitConfig]:
-    """Resolve a team spec to ``(policy, game)``.
-
-    ``spec`` is ``random``, a scripted team name (``baselines.scripted``), a
-    Stable-Baselines3 model (``.zip``), or an evolved team (a run folder or a
-    ``team.npz``). ``config`` defaults to the evolved team's own game, else the
-    default game.
-    """
-    from baselines import scripted
-
-    cfg = config or PursuitConfig()
-    if spec == "random":
-        return random_policy(seed), cfg
-    if spec in scripted.SCRIPTED_TEAMS:
-        return scripted.make_team(spec, cfg, seed), cfg
-    path = Path(spec)
-    if path.suffix == ".zip" or (path.is_dir() and (path / "model.json").exists()):
-        from baselines import sb3_agents  # an SB3 model, or its training folder
-
-        return sb3_agents.load_policy(str(path), cfg), cfg
-    if path.is_dir() or path.suffix == ".npz":
-        team = EvolvedTeam.load(path, seed)
-        return team, (config or team.env)
-    names = ", ".join(dict.fromkeys(("random", *scripted.SCRIPTED_TEAMS)))
-    raise ValueError(f"unknown team {spec!r}: give one of {names}, an SB3 .zip model, "
-                     f"or an evolved run folder / team.npz")

@@ -87,6 +87,16 @@ class EvolveConfig:
                              f"({env.n_predators}), got population {self.population}")
         selection.make(self.method, self.population, self.operators)
 
+    def episodes_per_generation_played(self) -> int:
+        """Episodes one generation of one run plays: every genome the method asks
+        for (all P under total competition, the 16 of a tournament) times
+        ``episodes_per_generation`` under class evaluation; the shared episodes
+        under team evaluation."""
+        if self.evaluation == "team":
+            return self.episodes_per_generation
+        return selection.registry[self.method].evaluated_per_generation(self.population) \
+            * self.episodes_per_generation
+
     def env_config(self) -> PursuitConfig:
         """The game as a validated :class:`PursuitConfig`."""
         return PursuitConfig.from_dict(dict(self.env))
@@ -179,12 +189,26 @@ class Evolution:
         seeds = derived_seeds(self._seed_array, _FINAL_STREAM)
         return ev(self.state.population, asked, seeds).fitness
 
+    def best_teams(self, fitness: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Every run's best team and its score: (R, T, L) genomes, (R,).
+
+        Under class evaluation the team is the genome of highest ``fitness``
+        (default: :meth:`final_fitness`; ties to the lowest slot), T = 1; under
+        team evaluation it is the whole population, scored by its summed fitness.
+        """
+        fitness = self.final_fitness() if fitness is None else fitness
+        pop = self.state.population
+        if self.config.evaluation == "team":
+            return pop.copy(), fitness.sum(axis=1)
+        best = np.argmax(fitness, axis=1)
+        rows = np.arange(pop.shape[0])
+        return pop[rows, best][:, None].copy(), fitness[rows, best]
+
     def best_team(self, r: int = 0, fitness: np.ndarray | None = None) -> np.ndarray:
         """Genomes of run ``r``'s best team: (1, L) under class, (P, L) under team."""
         if self.config.evaluation == "team":
             return self.state.population[r].copy()
-        fitness = self.final_fitness() if fitness is None else fitness
-        return self.state.population[r, int(np.argmax(fitness[r]))][None].copy()
+        return self.best_teams(fitness)[0][r]
 
     # -- checkpoints -----------------------------------------------------------
     def save_checkpoint(self, path: str | Path) -> None:

@@ -1,7 +1,7 @@
 """A random team in the PettingZoo ParallelEnv, drawn as text.
 
 Every predator picks a random action each step; the ansi frames are printed as
-the episode goes, then the episode's metrics (RULES.md, Capture and rewards).
+the episode goes, then the episode's metrics (docs/rules.md, Capture and rewards).
 
     python examples/random_policy.py [--seed 0] [--steps 20] [--no-frames]
 """

@@ -45,3 +45,21 @@ def atomic_savefig(fig: Any, path: str | os.PathLike, **kwargs: Any) -> None:
     """``fig.savefig`` to ``path`` atomically (the format from the path's suffix)."""
     fmt = Path(path).suffix.lstrip(".") or "png"
     atomic_write(path, "wb", lambda f: fig.savefig(f, format=fmt, **kwargs))
+
+
+def atomic_write_csv(path: str | os.PathLike, rows: list[dict[str, Any]]) -> None:
+    """Rows of dicts as CSV, atomically: the union of their keys as columns (first
+    seen first), ``None`` as an empty cell."""
+    import csv
+
+    fields: list[str] = []
+    for r in rows:
+        fields += [k for k in r if k not in fields]
+
+    def write(f: IO) -> None:
+        w = csv.DictWriter(f, fieldnames=fields, lineterminator="\n")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: ("" if v is None else v) for k, v in r.items()})
+
+    atomic_write(path, "w", write)

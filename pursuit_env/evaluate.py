@@ -10,7 +10,6 @@ same seeds and metric.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from typing import Any
 
@@ -18,6 +17,7 @@ import numpy as np
 
 from pursuit_env.config import PursuitConfig
 from pursuit_env.core import BatchedPursuit, WorldState
+from pursuit_env.stats import mean_ci
 
 TeamPolicy = Callable[[np.ndarray, WorldState], np.ndarray]
 
@@ -74,25 +74,15 @@ def run_episodes(
     return res
 
 
-def mean_ci(x: np.ndarray) -> tuple[float, float, float]:
-    """Mean and normal-approximation 95% CI ``(mean, low, high)`` of a sample."""
-    x = np.asarray(x, dtype=np.float64)
-    m = float(x.mean())
-    if x.size < 2:
-        return m, m, m
-    half = 1.96 * float(x.std(ddof=1)) / math.sqrt(x.size)
-    return m, m - half, m + half
-
-
 def summarize(metrics: dict[str, np.ndarray]) -> dict[str, Any]:
     """Mean and 95% CI of each metric in :data:`METRICS`, plus the episode count.
 
-    ``captured`` is the fraction of episodes with a capture (its CI is the
-    normal approximation to the binomial).
+    CIs are Student-t intervals (``pursuit_env.stats.mean_ci``); ``captured``
+    is the fraction of episodes with a capture.
     """
     out: dict[str, Any] = {"episodes": int(len(metrics["team_reward"]))}
     for k in METRICS:
-        m, lo, hi = mean_ci(metrics[k])
+        m, lo, hi = (float(v) for v in mean_ci(metrics[k]))
         out[k] = {"mean": m, "ci_low": lo, "ci_high": hi}
     return out
 

@@ -26,7 +26,7 @@ from evolution.teams import EvolvedTeam
 from evolution.trainer import Evolution, EvolveConfig
 from pursuit_env.evaluate import run_episodes
 
-# The paper's literal reading (RULES.md defaults) as the starting point.
+# The paper's literal reading (docs/rules.md defaults) as the starting point.
 LITERAL = dict(
     network=dict(n_descriptors=100, mapping="ignore", activation="tanh", weight_scale=0.125,
                  ties="lowest", bias=False),

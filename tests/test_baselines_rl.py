@@ -16,7 +16,7 @@ from stable_baselines3.common.vec_env import VecCheckNan, VecEnv, VecMonitor  # 
 
 from baselines import sb3_agents  # noqa: E402
 from baselines.vec_env import PursuitVecEnv, make_supersuit_vec_env, make_vec_env  # noqa: E402
-from evolution.cli import main as pursuit  # noqa: E402
+from pursuit.cli import main as pursuit  # noqa: E402
 from pursuit_env.config import PursuitConfig  # noqa: E402
 from pursuit_env.core import BatchedPursuit  # noqa: E402
 from pursuit_env.evaluate import run_episodes  # noqa: E402

@@ -9,7 +9,7 @@ import pytest
 
 from baselines import compare as cmp
 from baselines import scripted
-from evolution.cli import main as pursuit
+from pursuit.cli import main as pursuit
 from pursuit_env.config import PursuitConfig
 from pursuit_env.evaluate import run_episodes, summarize
 

@@ -1,4 +1,4 @@
-"""Property tests: the env against a pure-Python reference written from RULES.md.
+"""Property tests: the env against a pure-Python reference written from docs/rules.md.
 
 The reference below (``ref_*``) is written independently of
 ``pursuit_env.kernels``: dicts and sets of cells, no shared code. Hypothesis

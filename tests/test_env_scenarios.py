@@ -1,4 +1,4 @@
-"""Hand-worked scenarios of the rules (shared/RULES.md), one small world each.
+"""Hand-worked scenarios of the rules (docs/rules.md), one small world each.
 
 Every test places the agents exactly through ``reset(options=...)`` and checks
 the outcome worked out by hand in its comments. Grids are drawn with rows going

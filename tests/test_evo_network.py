@@ -1,4 +1,4 @@
-"""Decoding descriptor genomes and the forward pass (paper Tables 1-2, RULES.md).
+"""Decoding descriptor genomes and the forward pass (paper Tables 1-2, docs/rules.md).
 
 Every spec here names its mapping and bias: the expected matrices are worked
 out by hand for those, whatever the project's defaults become.

@@ -6,11 +6,11 @@ import os
 import numpy as np
 import pytest
 
-from evolution.cli import main
 from evolution.network import NetworkSpec
 from evolution.run import evolve
 from evolution.selection import Operators
 from evolution.trainer import Evolution, EvolveConfig
+from pursuit.cli import main
 
 SMALL = dict(generations=40, checkpoint_every=10, final_episodes=2,
              network=NetworkSpec(n_descriptors=30))

@@ -6,13 +6,14 @@ import json
 import numpy as np
 import pytest
 
-from evolution.cli import main as pursuit
 from evolution.experiments import chunk as chunk_mod
-from evolution.experiments import configs, stats
+from evolution.experiments import configs
 from evolution.experiments import sweep as sweep_mod
 from evolution.experiments.configs import EXPERIMENTS, Setting, run_seed, settings_for
 from evolution.experiments.sweep import Sweep, SweepSpec
 from evolution.trainer import EvolveConfig
+from pursuit.cli import main as pursuit
+from pursuit_env import stats
 
 TINY = dict(runs=3, generations=12, chunk_runs=2, snapshots=3, checkpoint_every=4)
 PICK = ["2d_cp0.6_mp0.03", "random_cp0.6_mp0.03"]

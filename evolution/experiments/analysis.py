@@ -26,7 +26,6 @@ the other methods: the twelve configurations do not include them); column
 
 from __future__ import annotations
 
-import csv
 import io
 import json
 import math
@@ -35,7 +34,6 @@ from typing import Any
 
 import numpy as np
 
-from evolution.experiments import stats
 from evolution.experiments.chunk import unpack
 from evolution.experiments.configs import (
     BASE_CP,
@@ -48,7 +46,8 @@ from evolution.experiments.configs import (
     Setting,
 )
 from evolution.trainer import METRIC_COLUMNS, EvolveConfig
-from pursuit_env.atomic import atomic_savez, atomic_write_text
+from pursuit_env import stats
+from pursuit_env.atomic import atomic_savefig, atomic_savez, atomic_write_csv, atomic_write_text
 
 FINAL_SHARE = 0.05
 N_BLOCKS = 200
@@ -82,10 +81,7 @@ def block_means(metrics: np.ndarray, n_blocks: int = N_BLOCKS) -> tuple[np.ndarr
 def agent_steps_per_generation(cfg: EvolveConfig) -> int:
     """Robot-steps simulated by one generation of one run (for throughput figures)."""
     env = cfg.env_config()
-    evaluated = cfg.population if cfg.method == "total" else 16
-    if cfg.evaluation == "team":
-        return cfg.episodes_per_generation * env.n_predators * env.max_cycles
-    return evaluated * cfg.episodes_per_generation * env.n_predators * env.max_cycles
+    return cfg.episodes_per_generation_played() * env.max_cycles * env.n_predators
 
 
 # -- the analysis ---------------------------------------------------------------------
@@ -531,24 +527,13 @@ def _save(fig: Any, path: Path) -> str:
     import matplotlib.pyplot as plt
 
     fig.tight_layout()
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=110)
+    atomic_savefig(fig, path, dpi=110)
     plt.close(fig)
-    tmp.replace(path)
     return path.name
 
 
 def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
-    buf = io.StringIO()
-    if rows:
-        fields = list(rows[0])
-        for r in rows[1:]:
-            fields += [k for k in r if k not in fields]
-        w = csv.DictWriter(buf, fieldnames=fields, lineterminator="\n")
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: ("" if v is None else v) for k, v in r.items()})
-    atomic_write_text(path, buf.getvalue())
+    atomic_write_csv(path, rows)
 
 
 def _jsonable(o: Any) -> Any:

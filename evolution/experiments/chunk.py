@@ -26,6 +26,8 @@ from typing import Any
 
 import numpy as np
 
+from evolution.loop import Reporter, run_generations
+
 CHUNK_VERSION = 1
 REPORT_EVERY_S = 0.5  # seconds between progress reports
 
@@ -69,14 +71,69 @@ class ChunkTask:
         return d / f"{self.stem}.ckpt.npz", d / f"{self.stem}.snap.npz"
 
 
-def _team(ev: Any, fitness: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Best team of every run and its held-out score: (R, T, L) genomes, (R,)."""
-    pop = ev.state.population
-    if ev.config.evaluation == "team":
-        return pop.copy(), fitness.sum(axis=1)
-    best = np.argmax(fitness, axis=1)
-    rows = np.arange(pop.shape[0])
-    return pop[rows, best][:, None].copy(), fitness[rows, best]
+class _Snapshots(Reporter):
+    """The best team every ``snapshot_every`` generations and at the end (stage analysis)."""
+
+    def __init__(self, task: ChunkTask, snaps: dict) -> None:
+        self.every, self.episodes, self.snaps = max(1, int(task.snapshot_every)), \
+            task.snapshot_episodes, snaps
+
+    def _take(self, ev: Any) -> None:
+        if ev.generation not in self.snaps:
+            self.snaps[ev.generation] = ev.best_teams(ev.final_fitness(self.episodes))
+
+    def start(self, ev: Any) -> None:  # noqa: D102
+        if ev.generation % self.every == 0:
+            self._take(ev)
+
+    def generation(self, ev: Any, row: np.ndarray) -> None:  # noqa: D102
+        if ev.generation % self.every == 0 and ev.generation < ev.config.generations:
+            self._take(ev)
+
+    def end(self, ev: Any) -> None:  # noqa: D102
+        self._take(ev)
+
+
+class _ChunkCheckpoint(Reporter):
+    """Snapshots, then the trainer's checkpoint, atomically (not after the last generation:
+    the driver writes the chunk file)."""
+
+    def __init__(self, paths: tuple[Path, Path], stacked: Callable, wall: Callable, big_g: int
+                 ) -> None:
+        self.paths, self.stacked, self.wall, self.big_g = paths, stacked, wall, big_g
+
+    def checkpoint(self, ev: Any) -> None:  # noqa: D102
+        from pursuit_env.atomic import atomic_savez
+
+        if ev.generation >= self.big_g:
+            return
+        gens, genomes, fit = self.stacked()
+        atomic_savez(self.paths[1], generations=gens, genomes=genomes, fitness=fit,
+                     wall_s=np.float64(self.wall()))
+        ev.save_checkpoint(self.paths[0])
+
+
+class _Progress(Reporter):
+    """Run-generations done, reported at most every ``REPORT_EVERY_S`` seconds."""
+
+    def __init__(self, progress: Callable[[int], None], n_runs: int, big_g: int) -> None:
+        self.progress, self.n_runs, self.big_g = progress, n_runs, big_g
+        self.pending, self.last = 0, time.perf_counter()
+
+    def start(self, ev: Any) -> None:  # noqa: D102
+        if ev.generation:
+            self.progress(ev.generation * self.n_runs)
+
+    def generation(self, ev: Any, row: np.ndarray) -> None:  # noqa: D102
+        self.pending += self.n_runs
+        if time.perf_counter() - self.last >= REPORT_EVERY_S or ev.generation == self.big_g:
+            self.progress(self.pending)
+            self.pending, self.last = 0, time.perf_counter()
+
+    def end(self, ev: Any) -> None:  # noqa: D102
+        if self.pending:
+            self.progress(self.pending)
+            self.pending = 0
 
 
 def run_chunk(task: ChunkTask, progress: Callable[[int], None] | None = None) -> dict[str, Any]:
@@ -90,7 +147,6 @@ def run_chunk(task: ChunkTask, progress: Callable[[int], None] | None = None) ->
 
         numba.set_num_threads(max(1, min(int(task.threads), numba.config.NUMBA_NUM_THREADS)))
     from evolution.trainer import Evolution, EvolveConfig
-    from pursuit_env.atomic import atomic_savez
 
     cfg = EvolveConfig.from_dict(task.config)
     ev = Evolution(cfg, list(task.run_seeds))
@@ -109,40 +165,21 @@ def run_chunk(task: ChunkTask, progress: Callable[[int], None] | None = None) ->
     elif paths:
         paths[0].parent.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    if progress and ev.generation:
-        progress(ev.generation * n_runs)
-
-    def snapshot() -> None:
-        fit = ev.final_fitness(task.snapshot_episodes)
-        snaps[ev.generation] = _team(ev, fit)
 
     def stacked() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         gens = sorted(snaps)
         return (np.array(gens, np.int64), np.stack([snaps[g][0] for g in gens], axis=1),
                 np.stack([snaps[g][1] for g in gens], axis=1))
 
-    every = max(1, int(task.snapshot_every))
-    last_report, pending = time.perf_counter(), 0
-    while ev.generation < big_g:
-        if ev.generation % every == 0 and ev.generation not in snaps:
-            snapshot()
-        ev.step()
-        pending += n_runs
-        g = ev.generation
-        if paths and task.checkpoint_every and g % task.checkpoint_every == 0 and g < big_g:
-            gens, genomes, fit = stacked()
-            atomic_savez(paths[1], generations=gens, genomes=genomes, fitness=fit,
-                         wall_s=np.float64(spent + time.perf_counter() - t0))
-            ev.save_checkpoint(paths[0])
-        if progress and (time.perf_counter() - last_report >= REPORT_EVERY_S or g == big_g):
-            progress(pending)
-            pending, last_report = 0, time.perf_counter()
-    if progress and pending:
-        progress(pending)
-    if big_g not in snaps:
-        snapshot()
+    reporters: list[Reporter] = [_Snapshots(task, snaps)]
+    if paths and task.checkpoint_every:
+        reporters.append(_ChunkCheckpoint(paths, stacked, lambda: spent + time.perf_counter() - t0,
+                                          big_g))
+    if progress:
+        reporters.append(_Progress(progress, n_runs, big_g))
+    run_generations(ev, big_g, reporters, task.checkpoint_every if paths else 0)
     final = ev.final_fitness()
-    best, best_fit = _team(ev, final)
+    best, best_fit = ev.best_teams(final)
     gens, genomes, fit = stacked()
     bits = genomes.shape[-1]
     return {

@@ -86,6 +86,11 @@ class Selection:
         self.population = population
         self.operators = operators
 
+    @classmethod
+    def evaluated_per_generation(cls, population: int) -> int:
+        """Genomes evaluated per generation (a steady-state tournament: its 16)."""
+        return population
+
     def ask(self, state: GAState) -> np.ndarray:
         """(R, K) population slots to evaluate this generation."""
         raise NotImplementedError

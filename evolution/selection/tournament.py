@@ -22,6 +22,11 @@ class Tournament(Selection):
                              f"got {population}")
         super().__init__(population, operators)
 
+    @classmethod
+    def evaluated_per_generation(cls, population: int) -> int:
+        """A tournament evaluates its four groups of four."""
+        return 16
+
     def groups(self, state: GAState) -> np.ndarray:
         """(R, 4, 4) slots: groups 0, 1 give the parents, 2, 3 the losers."""
         raise NotImplementedError

@@ -1,0 +1,149 @@
+"""The ``pursuit`` command line: one entry point, one subcommand per job.
+
+Each package registers its own subcommands through a ``register(subparsers)``
+function (``evolution.commands``: ``evolve``, ``show-network``;
+``evolution.experiments.cli``: ``experiment``; ``baselines.cli``: ``baseline
+train``); this module adds the two that take any kind of team (``eval``,
+``compare``, through :mod:`pursuit.teams`) and turns user errors into one line
+on stderr with exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from pursuit_env.cli_args import (
+    OneLineParser,
+    UsageError,
+    add_game_args,
+    game_options,
+    positive_int,
+    seed_int,
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``pursuit`` parser with every subcommand registered."""
+    from baselines import cli as baselines_cli
+    from evolution import commands
+    from evolution.experiments import cli as experiments_cli
+
+    parser = OneLineParser(
+        prog="pursuit", description="Multi-robot pursuit: evolve, evaluate, compare."
+    )
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
+    commands.register(sub)
+    _register_eval(sub)
+    experiments_cli.register(sub)
+    baselines_cli.register(sub)
+    _register_compare(sub)
+    return parser
+
+
+def _register_eval(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("eval", help="evaluate a team on fresh seeds (mean and 95%% CI)")
+    p.add_argument("team", help="run folder / team.npz, SB3 .zip, or random / greedy / distributed")
+    p.add_argument("--episodes", type=positive_int, default=1000)
+    p.add_argument("--seed", type=seed_int, default=12345)
+    p.add_argument("--json", action="store_true", help="print JSON")
+    add_game_args(p)
+    p.set_defaults(func=cmd_eval)
+
+
+def cmd_eval(a: argparse.Namespace) -> int:
+    """``pursuit eval``."""
+    from pursuit.teams import load_team
+    from pursuit_env.config import PursuitConfig
+    from pursuit_env.evaluate import run_episodes, summarize
+
+    opts = game_options(a)
+    policy, env = load_team(a.team, PursuitConfig(**opts) if opts else None, seed=a.seed)
+    s = summarize(run_episodes(policy, env, a.episodes, seed=a.seed))
+    s["team"] = a.team
+    s["seed"] = a.seed
+    if a.json:
+        print(json.dumps(s, indent=2))
+        return 0
+    print(f"{a.team}: {s['episodes']} episodes, seed {a.seed}")
+    for k, label in (("team_reward", "team reward"), ("captured_steps", "captured steps"),
+                     ("capture_events", "capture events"), ("captured", "capture rate")):
+        m = s[k]
+        print(f"  {label:15s} {m['mean']:8.3f}  95% CI [{m['ci_low']:.3f}, {m['ci_high']:.3f}]")
+    return 0
+
+
+def _register_compare(sub: argparse._SubParsersAction) -> None:
+    from baselines.cli import add_config_arg
+    from baselines.compare import EVAL_SEED
+
+    cp = sub.add_parser(
+        "compare", help="compare teams on the same held-out seeds (table + plot)",
+        description="Evaluate teams on the same episodes; writes OUT/compare.md, compare.csv "
+                    "and compare.png. Team specs: a scripted name (random, greedy, distributed, "
+                    "distributed:nearest ...), a saved SB3 model (.zip or its directory), or an "
+                    "evolved run folder / team.npz; prefix LABEL= to name a row.")
+    cp.add_argument("--teams", default="random,greedy,distributed",
+                    help="comma-separated team specs (default: random,greedy,distributed)")
+    cp.add_argument("--episodes", type=positive_int, default=1000)
+    cp.add_argument("--seed", type=seed_int, default=EVAL_SEED,
+                    help=f"evaluation seed (default {EVAL_SEED}, held out from training)")
+    cp.add_argument("--team-seed", type=seed_int, default=0,
+                    help="seed of the scripted teams' own random choices")
+    cp.add_argument("--out", default="results/compare", help="output directory")
+    cp.add_argument("--batch", type=positive_int, default=256, help="worlds per batch")
+    cp.add_argument("--force", action="store_true", help="overwrite an existing comparison")
+    add_config_arg(cp)
+    add_game_args(cp)
+    cp.set_defaults(func=cmd_compare)
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    """``pursuit compare``."""
+    from baselines import compare as cmp
+    from baselines.cli import game_config
+    from pursuit.teams import resolve_teams
+
+    cfg = game_config(args)
+    out = Path(args.out)
+    existing = [out / f for f in ("compare.md", "compare.csv", "compare.png") if (out / f).exists()]
+    if existing and not args.force:
+        raise UsageError(f"{existing[0]} exists; pass --force to overwrite the comparison")
+    specs = [s for s in (t.strip() for t in args.teams.split(",")) if s]
+    if not specs:
+        raise UsageError("--teams is empty")
+    teams, costs = resolve_teams(specs, cfg, seed=args.team_seed)
+    for label, team in teams.items():
+        meta = getattr(team, "meta", None)
+        if isinstance(meta, dict) and meta.get("seed") == args.seed:
+            print(f"pursuit compare: warning: {label} was trained with seed {args.seed}, the "
+                  "evaluation seed; its episodes are not held out", file=sys.stderr)
+        if isinstance(meta, dict) and "config" in meta and meta["config"] != cfg.to_dict():
+            print(f"pursuit compare: warning: {label} was trained on another game config "
+                  f"({meta['config']})", file=sys.stderr)
+    rows = cmp.compare(teams, cfg, args.episodes, args.seed, out, costs, batch=args.batch)
+    print((out / "compare.md").read_text(), end="")
+    print(f"wrote {out / 'compare.md'}, {out / 'compare.csv'}, {out / 'compare.png'} "
+          f"({len(rows)} teams)")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the CLI; returns the exit code (0 ok, 2 user error)."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (UsageError, ValueError, FileNotFoundError, PermissionError, NotADirectoryError,
+            IsADirectoryError) as exc:
+        print(f"pursuit {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"pursuit {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

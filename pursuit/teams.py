@@ -1,0 +1,166 @@
+"""The team registry: every team spec the ``pursuit`` command accepts, resolved in one place.
+
+A *team spec* is a string, optionally prefixed ``LABEL=``:
+
+=========================  ====================================================
+spec                       team
+=========================  ====================================================
+``random``                 uniformly random actions
+``greedy``, ``distributed``  scripted teams (``baselines.scripted``), with
+``distributed:...``        variants (see :func:`baselines.scripted.make_team`)
+``PATH.zip`` or a folder   a saved Stable-Baselines3 model (needs the ``rl``
+with ``model.zip``         extra); label: its algorithm; cost from its sidecar
+a run folder or            an evolved team (``evolution.teams.EvolvedTeam``);
+``team.npz``               cost from the run's ``summary.json``
+=========================  ====================================================
+
+:func:`resolve` returns a :class:`Team`; :func:`load_team` is the short form
+that ``pursuit eval`` uses, :func:`resolve_teams` the list form of
+``pursuit compare``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from baselines import scripted
+from evolution.teams import EvolvedTeam
+from evolution.trainer import EvolveConfig
+from pursuit_env.config import PursuitConfig
+from pursuit_env.evaluate import TeamPolicy, random_policy
+
+
+@dataclass
+class Team:
+    """A resolved team spec.
+
+    Attributes:
+        label: row name (``LABEL=`` prefix, else derived from the spec).
+        policy: the team policy ``policy(obs, state) -> actions``.
+        config: the game to play it on: the one asked for, else an evolved
+            team's own game, else the default game.
+        cost: training cost (``env_steps``, ``agent_steps``, ``wall_seconds``)
+            for learned teams, when known.
+    """
+
+    label: str
+    policy: TeamPolicy
+    config: PursuitConfig
+    cost: dict[str, Any] | None = None
+
+
+def split_label(spec: str) -> tuple[str | None, str]:
+    """``"label=spec"`` -> (label, spec); a bare spec -> (None, spec)."""
+    if "=" in spec:
+        label, rest = spec.split("=", 1)
+        if label and "/" not in label and os.sep not in label:
+            return label, rest
+    return None, spec
+
+
+def _is_sb3_model(spec: str) -> bool:
+    p = Path(spec)
+    return p.suffix == ".zip" or (p.is_dir() and ((p / "model.zip").exists()
+                                                  or (p / "model.json").exists()))
+
+
+def resolve(spec: str, config: PursuitConfig | None = None, seed: int = 0) -> Team:
+    """Resolve one team spec (see the module docstring).
+
+    ``seed`` seeds the team's own random choices (scripted teams, tie draws).
+    """
+    label, body = split_label(spec.strip())
+    if not body:
+        raise ValueError(f"empty team spec {spec!r}")
+    cfg = config or PursuitConfig()
+    head = body.split(":", 1)[0]
+    if body == "random":
+        return Team(label or "random", random_policy(seed), cfg)
+    if head in scripted.SCRIPTED_TEAMS:
+        return Team(label or body, scripted.make_team(body, cfg, seed), cfg)
+    path = Path(body)
+    if _is_sb3_model(body):
+        try:
+            from baselines import sb3_agents
+        except ImportError as exc:
+            raise ValueError(f"team {body!r} is a saved SB3 model, which needs the rl extra "
+                             f"(torch, stable-baselines3): {exc}") from None
+        policy = sb3_agents.load_policy(body, cfg)
+        meta = getattr(policy, "meta", {})
+        return Team(label or str(meta.get("algo", "sb3")).upper(), policy, cfg,
+                    sb3_agents.training_cost(body) or None)
+    if path.is_dir() or path.suffix == ".npz":
+        team = EvolvedTeam.load(path, seed)
+        return Team(label or f"evolved:{_evolved_name(body)}", team, config or team.env,
+                    evolved_cost(path))
+    names = ", ".join(dict.fromkeys(("random", *scripted.SCRIPTED_TEAMS)))
+    raise ValueError(f"unknown team {body!r}: give one of {names}, an SB3 .zip model, "
+                     f"or an evolved run folder / team.npz")
+
+
+def load_team(spec: str, config: PursuitConfig | None = None, seed: int = 0
+              ) -> tuple[TeamPolicy, PursuitConfig]:
+    """``(policy, game)`` of a team spec (:func:`resolve` without label and cost)."""
+    team = resolve(spec, config, seed)
+    return team.policy, team.config
+
+
+def resolve_teams(specs: list[str], config: PursuitConfig, seed: int = 0
+                  ) -> tuple[dict[str, TeamPolicy], dict[str, dict]]:
+    """Resolve every spec on one game; repeated labels get ``#2``, ``#3`` suffixes.
+
+    Returns ``(teams, costs)``: label -> policy, label -> training cost.
+    """
+    teams: dict[str, TeamPolicy] = {}
+    costs: dict[str, dict] = {}
+    for spec in specs:
+        team = resolve(spec, config, seed)
+        label, base, k = team.label, team.label, 2
+        while label in teams:
+            label = f"{base} #{k}"
+            k += 1
+        teams[label] = team.policy
+        if team.cost:
+            costs[label] = team.cost
+    return teams, costs
+
+
+def _evolved_name(spec: str) -> str:
+    p = Path(spec)
+    return p.parent.name if p.name == "team.npz" else (p.stem if p.suffix else p.name)
+
+
+def evolved_cost(path: Path) -> dict[str, Any] | None:
+    """Training cost of an evolved team from its run folder.
+
+    ``summary.json`` records ``env_steps``, ``agent_steps`` and
+    ``wall_seconds`` (older folders: ``wall_seconds_this_session``). Without
+    recorded steps they are derived from ``config.json``: the episodes the
+    generations played (:meth:`EvolveConfig.episodes_per_generation_played`)
+    plus the final pick of the best team (``population x final_episodes``),
+    ``max_cycles`` steps each.
+    """
+    folder = path if path.is_dir() else path.parent
+    try:
+        summary = json.loads((folder / "summary.json").read_text())
+    except (OSError, ValueError):
+        return None
+    cost = {"env_steps": summary.get("env_steps"), "agent_steps": summary.get("agent_steps"),
+            "wall_seconds": summary.get("wall_seconds", summary.get("wall_seconds_this_session"))}
+    if cost["env_steps"] is None:
+        try:
+            cfg = EvolveConfig.from_dict(json.loads((folder / "config.json").read_text()))
+            env = cfg.env_config()
+            if cfg.evaluation == "class":
+                episodes = (int(summary.get("generations", cfg.generations))
+                            * cfg.episodes_per_generation_played()
+                            + cfg.population * cfg.final_episodes)
+                cost["env_steps"] = episodes * env.max_cycles
+                cost["agent_steps"] = episodes * env.max_cycles * env.n_predators
+        except (OSError, ValueError, KeyError, TypeError):
+            pass
+    return {k: v for k, v in cost.items() if v is not None} or None
