@@ -3,7 +3,7 @@
 - Dependencies go one way: ``pursuit_env`` <- ``evolution`` <- ``baselines`` <-
   ``pursuit`` (the command and the team registry).
 - Outside ``pursuit_env`` nothing imports a private ``pursuit_env._*`` module.
-- The repository stands alone: no file refers to a ``shared/`` folder, and the
+- The repository stands alone: no file refers to the steering folder "shared", and the
   user-facing text (README, docs) does not narrate development history.
 """
 
