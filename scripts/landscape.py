@@ -39,19 +39,19 @@ def main() -> None:
     spec = NetworkSpec(n_descriptors=20, ties="random", activation="identity", mapping="ignore",
                        bias=False)
     episodes = 4000
-    print("| prey ties | policy | f1 | f2 | team reward | capture rate | captured steps |")
+    print("| prey policy | policy | f1 | f2 | team reward | capture rate | captured steps |")
     print("|---|---|---:|---:|---:|---:|---:|")
-    for prey_ties in ("priority", "random"):
+    for prey in ("paper", "random_ties"):
         for name, descriptors in POLICIES.items():
             nets = decode(encode_genome(descriptors, 20)[None], spec, fold_copy=True)
             parts = []
             for w_adj, w_eat in ((1.0, 0.0), (0.0, 1.0)):
-                env = PursuitConfig(reward_adjacent=w_adj, reward_eat=w_eat, prey_ties=prey_ties)
+                env = PursuitConfig(reward_adjacent=w_adj, reward_eat=w_eat, prey_policy=prey)
                 parts.append(play(nets, np.zeros((episodes, 20), np.int64),
                                   PK.seed_worlds(7, episodes, 0), env, spec))
             f1, f2 = parts[0].team_reward.mean(), parts[1].team_reward.mean()
             cs = parts[0].captured_steps
-            print(f"| {prey_ties} | {name} | {f1:.2f} | {f2:.2f} | {f1 + f2:.2f} | "
+            print(f"| {prey} | {name} | {f1:.2f} | {f2:.2f} | {f1 + f2:.2f} | "
                   f"{(cs > 0).mean():.0%} | {cs.mean():.2f} |")
 
 

@@ -131,33 +131,33 @@ ROUND4: dict[str, dict] = {
 
 
 ROUND5: dict[str, dict] = {
-    "rtm prey-ties random": {"network": _RT, "operators": _DM, "env": {"prey_ties": "random"}},
+    "rtm prey-ties random": {"network": _RT, "operators": _DM, "env": {"prey_policy": "random_ties"}},
     "rtm prey-ties random bonus 20": {"network": _RT, "operators": _DM, "capture_bonus": 20.0,
-                                      "env": {"prey_ties": "random"}},
+                                      "env": {"prey_policy": "random_ties"}},
     "rtm bias prey-ties random": {"network": {**_RT, "bias": True}, "operators": _DM,
-                                  "env": {"prey_ties": "random"}},
+                                  "env": {"prey_policy": "random_ties"}},
 }
 
 
 ROUND6: dict[str, dict] = {
     "curriculum: random-tie prey + bonus 20, then paper prey + bonus 20": {
         "stages": [{"network": _RT, "operators": _DM, "capture_bonus": 20.0,
-                    "env": {"prey_ties": "random"}}],
+                    "env": {"prey_policy": "random_ties"}}],
         "network": _RT, "operators": _DM, "capture_bonus": 20.0},
     "curriculum: random-tie prey + bonus 20, then paper prey, paper fitness": {
         "stages": [{"network": _RT, "operators": _DM, "capture_bonus": 20.0,
-                    "env": {"prey_ties": "random"}}],
+                    "env": {"prey_policy": "random_ties"}}],
         "network": _RT, "operators": _DM},
     "curriculum (bias): random-tie prey + bonus 20, then paper prey + bonus 20": {
         "stages": [{"network": {**_RT, "bias": True}, "operators": _DM, "capture_bonus": 20.0,
-                    "env": {"prey_ties": "random"}}],
+                    "env": {"prey_policy": "random_ties"}}],
         "network": {**_RT, "bias": True}, "operators": _DM, "capture_bonus": 20.0},
 }
 
 
 ROUND7: dict[str, dict] = {  # full length (run with --generations 20000)
     "20k: rtm prey-ties random bonus 20": {"network": _RT, "operators": _DM,
-                                          "capture_bonus": 20.0, "env": {"prey_ties": "random"}},
+                                          "capture_bonus": 20.0, "env": {"prey_policy": "random_ties"}},
     "20k: defaults (rtm bias), paper prey, bonus 20": {"network": {**_RT, "bias": True},
                                                        "operators": _DM, "capture_bonus": 20.0},
 }
