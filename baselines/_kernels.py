@@ -186,7 +186,7 @@ def _step_toward(grid, b, r, c, tr, tc, h, w):
 
 
 @njit(cache=True, parallel=True)
-def _distributed_kernel(obs, r_sense, grid, pred, prey, keys, t, unassigned, nearest_first, out):
+def _distributed_kernel(obs, prey_bit, grid, pred, prey, keys, t, unassigned, nearest_first, out):
     n_worlds, n = pred.shape[0], pred.shape[1]
     h, w = grid.shape[1], grid.shape[2]
     target = np.empty((n_worlds, n), np.int64)
@@ -204,7 +204,7 @@ def _distributed_kernel(obs, r_sense, grid, pred, prey, keys, t, unassigned, nea
                 tc = (prey[b, j, 1] + _DC[d]) % w
                 out[b, i] = _step_toward(grid, b, pred[b, i, 0], pred[b, i, 1], tr, tc, h, w)
             elif unassigned == 0:
-                out[b, i] = _greedy_one(obs, b, i, r_sense, keys[b], t[b])
+                out[b, i] = _greedy_one(obs, b, i, prey_bit, keys[b], t[b])
             elif unassigned == 1:
                 out[b, i] = EAT
             else:

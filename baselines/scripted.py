@@ -157,7 +157,7 @@ def make_distributed(config: PursuitConfig, seed: int = 0, unassigned: str = "gr
         raise ValueError(f"unassigned must be one of {UNASSIGNED_RULES}, got {unassigned!r}")
     code = UNASSIGNED_RULES.index(unassigned)
     fallback = np.random.default_rng(seed)
-    r = config.sensor_range
+    prey_bit = np.ascontiguousarray(sensor_index(config)[1])
 
     def distributed_team(obs: np.ndarray, state: WorldState | None) -> np.ndarray:
         if state is None:
@@ -165,7 +165,7 @@ def make_distributed(config: PursuitConfig, seed: int = 0, unassigned: str = "gr
         obs = _check_obs(obs, config)
         keys, t = _keys(seed, state, obs.shape[0], fallback)
         out = np.empty(obs.shape[:2], np.int64)
-        _distributed_kernel(obs, r, state.grid, state.predators, state.prey, keys, t, code,
+        _distributed_kernel(obs, prey_bit, state.grid, state.predators, state.prey, keys, t, code,
                             nearest_first, out)
         return out
 

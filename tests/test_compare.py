@@ -9,6 +9,7 @@ import pytest
 
 from baselines import compare as cmp
 from baselines import scripted
+from pursuit import teams as registry
 from pursuit.cli import main as pursuit
 from pursuit_env.config import PursuitConfig
 from pursuit_env.evaluate import run_episodes, summarize
@@ -46,10 +47,10 @@ def test_compare_writes_table_csv_and_plot(tmp_path):
 
 def test_resolve_teams_labels_and_errors():
     cfg = PursuitConfig()
-    teams, costs = cmp.resolve_teams(["random", "best=distributed:nearest", "random"], cfg)
+    teams, costs = registry.resolve_teams(["random", "best=distributed:nearest", "random"], cfg)
     assert list(teams) == ["random", "best", "random #2"] and costs == {}
     with pytest.raises(ValueError, match="nope"):
-        cmp.resolve_team("nope", cfg)
+        registry.resolve("nope", cfg)
 
 
 def test_cli_compare_scripted(tmp_path, capsys):
@@ -102,14 +103,15 @@ def test_compare_resolves_an_evolved_run_folder(tmp_path):
         '{"method": "total", "generations": 10, "population": 20, "evaluation": "class", '
         '"episodes_per_generation": 1, "final_episodes": 50, '
         '"env": {"max_cycles": 20, "n_predators": 20}}')
-    label, policy, cost = cmp.resolve_team(str(run), cfg)
+    team = registry.resolve(str(run), cfg)
+    label, policy, cost = team.label, team.policy, team.cost
     assert label == "evolved:evo_total"
     # 10 generations x 20 classes x 1 episode + 20 x 50 final episodes, 20 steps each
     assert cost == {"env_steps": (10 * 20 + 20 * 50) * 20, "agent_steps": (10 * 20 + 20 * 50) * 400,
                     "wall_seconds": 2.5}
     rows = cmp.compare({label: policy}, cfg, 8, 0, tmp_path / "c", {label: cost})
     assert rows[0]["env_steps"] == 24_000
-    label2, _, _ = cmp.resolve_team(f"GA={run / 'team.npz'}", cfg)
+    label2 = registry.resolve(f"GA={run / 'team.npz'}", cfg).label
     assert label2 == "GA"
 
 
