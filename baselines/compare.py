@@ -178,7 +178,7 @@ def _is_sb3_model(spec: str) -> bool:
     return (p.suffix == ".zip") or (p.is_dir() and (p / "model.zip").exists())
 
 
-def resolve_team(spec: str, config: PursuitConfig, seed: int = 0
+def resolve_team(spec: str, config: PursuitConfig, seed: int = 0, trust_model: bool = False
                  ) -> tuple[str, TeamPolicy, dict[str, Any] | None]:
     """A team from a spec: ``(label, policy, training cost or None)``.
 
@@ -205,7 +205,7 @@ def resolve_team(spec: str, config: PursuitConfig, seed: int = 0
         except ImportError as exc:
             raise ValueError(f"team {body!r} is a saved SB3 model, which needs the rl extra "
                              f"(torch, stable-baselines3): {exc}") from None
-        policy = sb3_agents.load_policy(body, config)
+        policy = sb3_agents.load_policy(body, config, trust=trust_model)
         meta = getattr(policy, "meta", {})
         cost = sb3_agents.training_cost(body) or None
         return label or str(meta.get("algo", "sb3")).upper(), policy, cost
@@ -217,7 +217,7 @@ def resolve_team(spec: str, config: PursuitConfig, seed: int = 0
             "not a saved SB3 model (.zip, or a directory with model.zip), and evolved teams "
             "need evolution.teams.load_team, which is not available in this install"
         ) from None
-    team = load_team(body, config)
+    team = load_team(body, config, trust_model=trust_model)
     if isinstance(team, tuple):  # load_team returns (policy, game)
         team = team[0]
     return label or f"evolved:{_evolved_name(body)}", team, _evolved_cost(body, team)
@@ -267,13 +267,13 @@ def _evolved_cost(spec: str, team: Any) -> dict[str, Any] | None:
     return {k: v for k, v in cost.items() if v is not None} or None
 
 
-def resolve_teams(specs: list[str], config: PursuitConfig, seed: int = 0
-                  ) -> tuple[dict[str, TeamPolicy], dict[str, dict]]:
+def resolve_teams(specs: list[str], config: PursuitConfig, seed: int = 0,
+                  trust_model: bool = False) -> tuple[dict[str, TeamPolicy], dict[str, dict]]:
     """Resolve every spec; repeated labels get ``#2``, ``#3`` suffixes."""
     teams: dict[str, TeamPolicy] = {}
     costs: dict[str, dict] = {}
     for spec in specs:
-        label, policy, cost = resolve_team(spec, config, seed)
+        label, policy, cost = resolve_team(spec, config, seed, trust_model)
         base, k = label, 2
         while label in teams:
             label = f"{base} #{k}"

@@ -252,20 +252,21 @@ def read_sidecar(path: str | os.PathLike) -> dict[str, Any]:
         raise ValueError(f"{sc} is not valid JSON: {exc}") from None
 
 
-def load_model(path: str | os.PathLike) -> tuple[Any, dict[str, Any]]:
-    """Load a saved SB3 model; PPO vs DQN comes from the sidecar (else tried in turn)."""
+def load_model(path: str | os.PathLike, trust: bool = False) -> tuple[Any, dict[str, Any]]:
+    """Load a saved SB3 model and its sidecar, never unpickling the zip's entries.
+
+    The algorithm, spaces and policy come from the sidecar ``model.json``
+    (see :mod:`baselines.model_files`); a zip without one is refused unless
+    ``trust`` (then SB3's own loader runs, PPO and DQN tried in turn).
+    """
+    from baselines.model_files import safe_load
+
     p = resolve_model_path(path)
     meta = read_sidecar(p)
+    if not isinstance(meta, dict):
+        raise ValueError(f"{sidecar_path(p)} must hold a JSON object")
     limit_threads()
-    if "algo" in meta:
-        return _CLASSES[_check_algo(meta["algo"])].load(p, device="cpu"), meta
-    errors = []
-    for algo, cls in _CLASSES.items():
-        try:
-            return cls.load(p, device="cpu"), {"algo": algo}
-        except Exception as exc:  # noqa: BLE001 - try the next algorithm
-            errors.append(f"{algo}: {exc}")
-    raise ValueError(f"{p} is not a saved PPO or DQN model ({'; '.join(errors)})")
+    return safe_load(p, meta, trust=trust)
 
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
@@ -292,7 +293,7 @@ def _uniforms(state: WorldState | None, n_worlds: int, n: int, seed: int,
 
 
 def load_policy(path: str, config: PursuitConfig, deterministic: bool = False,
-                seed: int = 0) -> TeamPolicy:
+                seed: int = 0, trust: bool = False) -> TeamPolicy:
     """A saved SB3 model as a team policy: the shared network drives every predator.
 
     PPO, by default, samples its action distribution -- the stochastic policy
@@ -302,11 +303,11 @@ def load_policy(path: str, config: PursuitConfig, deterministic: bool = False,
     keyed on each world's generator state, so results do not depend on the
     batch size. ``deterministic=True`` takes PPO's most likely action. DQN
     always takes the largest Q-value. Raises ValueError if the model's
-    observation size does not match ``config``.
+    observation size does not match ``config``. ``trust``: see :func:`load_model`.
     """
     import torch
 
-    model, meta = load_model(path)
+    model, meta = load_model(path, trust=trust)
     dim = int(np.prod(model.observation_space.shape))
     if dim != config.obs_dim:
         raise ValueError(f"model {path} takes {dim} inputs but the game gives {config.obs_dim} "

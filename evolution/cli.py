@@ -40,14 +40,24 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI; returns the exit code (0 ok, 2 user error)."""
+    from evolution.runfolder import RunInterrupted
+
     parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
+    args._argv = argv  # which flags were typed (``evolution.cli_checks``)
     try:
         return int(args.func(args) or 0)
-    except (UsageError, ValueError, FileNotFoundError, PermissionError, NotADirectoryError,
-            IsADirectoryError) as exc:
-        print(f"pursuit {args.command}: error: {exc}", file=sys.stderr)
+    except (UsageError, ValueError, OSError, OverflowError) as exc:
+        msg = " ".join(str(exc).split()) or type(exc).__name__  # always one line
+        print(f"pursuit {args.command}: error: {msg}", file=sys.stderr)
         return 2
+    except MemoryError:
+        print(f"pursuit {args.command}: error: out of memory; use smaller sizes", file=sys.stderr)
+        return 2
+    except RunInterrupted as exc:
+        print(f"pursuit {args.command}: {exc.message}", file=sys.stderr)
+        return exc.exit_code
     except KeyboardInterrupt:
         print(f"pursuit {args.command}: interrupted", file=sys.stderr)
         return 130

@@ -8,12 +8,22 @@ from pathlib import Path
 
 import numpy as np
 
-from evolution import selection
+from evolution import bounds, selection
 from evolution.network import ACTIVATIONS, MAPPINGS, TIES, NetworkSpec
 from evolution.selection import Operators
 from evolution.selection.base import CROSSOVER_POINTS, MUTATION_UNITS
 from evolution.trainer import EvolveConfig
-from pursuit_env.config import MOVE_ORDERS, OBSERVATIONS, PREY_TIES, PursuitConfig
+from pursuit_env.config import (
+    MAX_CYCLES,
+    MAX_GRID_SIDE,
+    MAX_ROBOTS,
+    MOVE_ORDERS,
+    OBSERVATIONS,
+    PREY_TIES,
+    PursuitConfig,
+)
+
+_I = bounds.int_in
 
 # The paper's literal reading (RULES.md): cp 0.6, mp 0.03 per bit, lowest-index
 # ties, descriptors that name no node ignored, no bias input.
@@ -23,12 +33,13 @@ PAPER_PRESET = {"mutation_rate": 0.03, "mutation_unit": "bit", "ties": "lowest",
 
 def _add_env_args(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("game (pursuit_env options)")
-    g.add_argument("--grid-size", type=int, help="side of the torus (default 10)")
-    g.add_argument("--n-predators", type=int, help="robots (default 20)")
-    g.add_argument("--n-prey", type=int, help="prey (default 1)")
-    g.add_argument("--sensor-range", type=int, help="predator sensor range (default 2)")
-    g.add_argument("--prey-sensor-range", type=int, help="prey sensor range (default 2)")
-    g.add_argument("--max-cycles", type=int, help="steps per episode, the life time (default 20)")
+    g.add_argument("--grid-size", type=_I(1, MAX_GRID_SIDE), help="side of the torus (default 10)")
+    g.add_argument("--n-predators", type=_I(1, MAX_ROBOTS), help="robots (default 20)")
+    g.add_argument("--n-prey", type=_I(0, MAX_ROBOTS), help="prey (default 1)")
+    g.add_argument("--sensor-range", type=_I(1, MAX_GRID_SIDE), help="predator sensor range (default 2)")
+    g.add_argument("--prey-sensor-range", type=_I(1, MAX_GRID_SIDE), help="prey sensor range (default 2)")
+    g.add_argument("--max-cycles", type=_I(1, MAX_CYCLES),
+                   help="steps per episode, the life time (default 20)")
     g.add_argument("--move-order", choices=MOVE_ORDERS, help="predator move order (default random)")
     g.add_argument("--observation", choices=OBSERVATIONS, help="input layout (default paper32)")
     g.add_argument("--reward-adjacent", type=float, help="weight of f1 (default 1)")
@@ -63,22 +74,22 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("evolve", help="evolve descriptor networks with the paper's GA",
                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--method", choices=selection.methods(), default=EvolveConfig.method)
-    p.add_argument("--generations", type=int, default=EvolveConfig.generations,
+    p.add_argument("--generations", type=_I(0, bounds.MAX_GENERATIONS), default=EvolveConfig.generations,
                    help="generations (one tournament = one generation)")
     p.add_argument("--crossover-rate", type=_rate, default=ops.crossover_rate, help="cp")
     p.add_argument("--mutation-rate", type=_rate, default=ops.mutation_rate, help="mp per unit")
     p.add_argument("--mutation-unit", choices=MUTATION_UNITS, default=ops.mutation_unit)
     p.add_argument("--crossover-points", choices=CROSSOVER_POINTS, default=ops.crossover_points)
     p.add_argument("--evaluation", choices=("class", "team"), default=EvolveConfig.evaluation)
-    p.add_argument("--episodes-per-generation", type=int,
+    p.add_argument("--episodes-per-generation", type=_I(1, bounds.MAX_EPISODES),
                    default=EvolveConfig.episodes_per_generation)
     p.add_argument("--different-episodes", action="store_true",
                    help="each genome meets its own episodes (default: a generation shares them)")
-    p.add_argument("--population", type=int, default=EvolveConfig.population)
+    p.add_argument("--population", type=_I(2, bounds.MAX_POPULATION), default=EvolveConfig.population)
     p.add_argument("--capture-bonus", type=float, default=EvolveConfig.capture_bonus,
                    help="fitness bonus per step with the prey encircled (0: the paper's f1 + f2)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--descriptors", type=int, default=net.n_descriptors, help="n_descriptors")
+    p.add_argument("--seed", type=_I(0, bounds.MAX_EVOLVE_SEED), default=0)
+    p.add_argument("--descriptors", type=_I(1, 100_000), default=net.n_descriptors, help="n_descriptors")
     p.add_argument("--mapping", choices=tuple(MAPPINGS), default=net.mapping)
     p.add_argument("--activation", choices=tuple(ACTIVATIONS), default=net.activation)
     p.add_argument("--weight-scale", type=float, default=net.weight_scale)
@@ -88,10 +99,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--paper", action="store_true",
                    help="the paper's literal settings: cp 0.6, mp 0.03 per bit, lowest-index "
                         "ties, ignore mapping, no bias")
-    p.add_argument("--checkpoint-every", type=int, default=EvolveConfig.checkpoint_every)
-    p.add_argument("--final-episodes", type=int, default=EvolveConfig.final_episodes,
+    p.add_argument("--checkpoint-every", type=_I(0, bounds.MAX_GENERATIONS),
+                   default=EvolveConfig.checkpoint_every)
+    p.add_argument("--final-episodes", type=_I(1, bounds.MAX_EPISODES), default=EvolveConfig.final_episodes,
                    help="held-out episodes per genome to pick the best team")
-    p.add_argument("--eval-episodes", type=int, default=200,
+    p.add_argument("--eval-episodes", type=_I(1, bounds.MAX_EPISODES), default=200,
                    help="held-out episodes for the best team's summary")
     p.add_argument("--out", type=Path, default=Path("runs/evolve"), help="output folder")
     p.add_argument("--resume", type=Path, metavar="DIR",
@@ -99,19 +111,23 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--no-gif", action="store_true")
     _add_env_args(p)
-    p.set_defaults(func=cmd_evolve)
+    p.set_defaults(func=cmd_evolve, _parser=p)
 
     p = sub.add_parser("eval", help="evaluate a team on fresh seeds (mean and 95%% CI)")
     p.add_argument("team", help="run folder / team.npz, SB3 .zip, or random / greedy / distributed")
-    p.add_argument("--episodes", type=int, default=1000)
-    p.add_argument("--seed", type=int, default=12345)
+    p.add_argument("--episodes", type=_I(1, bounds.MAX_EPISODES), default=1000)
+    p.add_argument("--seed", type=_I(0, bounds.MAX_EVAL_SEED), default=12345)
     p.add_argument("--json", action="store_true", help="print JSON")
+    p.add_argument("--trust-model", action="store_true",
+                   help="load an SB3 .zip that has no model.json sidecar with Stable-Baselines3's "
+                        "own loader, which runs code pickled in the file: only for files you "
+                        "made yourself (docs/baselines.md)")
     _add_env_args(p)
     p.set_defaults(func=cmd_eval)
 
     p = sub.add_parser("show-network", help="draw a decoded network to PNG")
     p.add_argument("team", help="run folder or team.npz")
-    p.add_argument("--robot", type=int, default=0, help="robot whose genome to draw")
+    p.add_argument("--robot", type=_I(0, MAX_ROBOTS - 1), default=0, help="robot whose genome to draw")
     p.add_argument("--out", type=Path, help="PNG path (default: network_<robot>.png beside the team)")
     p.set_defaults(func=cmd_show_network)
 
@@ -137,9 +153,20 @@ def config_from_args(a: argparse.Namespace) -> EvolveConfig:
 
 def cmd_evolve(a: argparse.Namespace) -> int:
     """``pursuit evolve``."""
-    from evolution.run import evolve
+    from evolution import cli_checks
+    from evolution.run import evolve, load_config
 
-    config = config_from_args(a)
+    given = cli_checks.given_dests(a._parser, getattr(a, "_argv", []))
+    cli_checks.check_paper(a, given, PAPER_PRESET)
+    if a.resume is not None:
+        if not (a.resume / "config.json").is_file():
+            raise ValueError(f"--resume {a.resume}: no config.json there, nothing to resume")
+        saved = load_config(a.resume).to_dict()
+        cli_checks.check_resume_flags(a, given, saved, PAPER_PRESET)
+        config = EvolveConfig.from_dict(cli_checks.resumed_config(a, given, saved))
+    else:
+        config = config_from_args(a)
+    bounds.check_evolve(config, a.eval_episodes)
     out = a.resume or a.out
     res = evolve(config, out, resume=a.resume is not None, progress=not a.no_progress,
                  eval_episodes=a.eval_episodes, gif=not a.no_gif)
@@ -157,7 +184,8 @@ def cmd_eval(a: argparse.Namespace) -> int:
     from pursuit_env.evaluate import run_episodes, summarize
 
     opts = env_options(a)
-    policy, env = load_team(a.team, PursuitConfig(**opts) if opts else None, seed=a.seed)
+    policy, env = load_team(a.team, PursuitConfig(**opts) if opts else None, seed=a.seed,
+                            trust_model=a.trust_model)
     s = summarize(run_episodes(policy, env, a.episodes, seed=a.seed))
     s["team"] = a.team
     s["seed"] = a.seed

@@ -5,19 +5,20 @@ generation), ``checkpoint.npz`` (written atomically every ``checkpoint_every``
 generations), and at the end ``population.npz``, ``team.npz`` (the best team),
 ``summary.json``, ``reward.png`` and ``best_episode.gif``. ``resume=True``
 continues from the checkpoint; the result is identical to an uninterrupted run.
+The folder's safety rules (one writer, results never overwritten, checkpoint
+on SIGINT / SIGTERM) are in :mod:`evolution.runfolder`.
 """
 
 from __future__ import annotations
 
 import json
-import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from evolution import artifacts
+from evolution import artifacts, bounds, runfolder
 from evolution.teams import TEAM_FILE, EvolvedTeam
 from evolution.trainer import METRIC_COLUMNS, Evolution, EvolveConfig
 from pursuit_env.atomic import atomic_savez, atomic_write_text
@@ -52,29 +53,20 @@ def metrics_csv(metrics: np.ndarray) -> str:
 
 
 def prepare_output(out: Path, resume: bool) -> None:
-    """Check that ``out`` may be used; never overwrite an earlier run unasked."""
+    """Check that ``out`` may be used (the caller holds its lock); never overwrite a run unasked."""
     if resume:
-        if not (out / CONFIG_FILE).exists():
-            raise ValueError(f"--resume {out}: no {CONFIG_FILE} there, nothing to resume")
-        return
-    if out.exists() and not out.is_dir():
-        raise NotADirectoryError(f"--out {out} exists and is not a folder")
-    if out.exists() and any(out.iterdir()):
-        raise ValueError(f"--out {out} already holds files; choose another folder or --resume it")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise PermissionError(f"--out {out} cannot be created: {exc.strerror}") from None
-    if not os.access(out, os.W_OK):
-        raise PermissionError(f"--out {out} is not writable")
+        runfolder.check_resume(out)
+    else:
+        runfolder.check_fresh(out)
 
 
 def load_config(out: Path) -> EvolveConfig:
     """The configuration saved in a run folder."""
     try:
         return EvolveConfig.from_dict(json.loads((out / CONFIG_FILE).read_text()))
-    except (OSError, json.JSONDecodeError, TypeError) as exc:
-        raise ValueError(f"{out / CONFIG_FILE} is unreadable: {exc}") from None
+    except (OSError, ValueError, TypeError, AttributeError) as exc:
+        raise ValueError(f"{out / CONFIG_FILE} is unreadable: {exc}; start a new --out (the "
+                         f"folder's other files are left as they are)") from None
 
 
 def evolve(
@@ -98,8 +90,31 @@ def evolve(
         gif: write ``best_episode.gif``.
         stop_after: stop (after a checkpoint) once this generation is reached;
             for tests of interruption.
+
+    SIGINT and SIGTERM stop the run after the current generation with a
+    checkpoint and raise :class:`~evolution.runfolder.RunInterrupted`.
     """
+    bounds.check_evolve(config, eval_episodes)
     out = Path(out) if out is not None else None
+    if out is not None and resume and not out.is_dir():
+        raise ValueError(f"--resume {out}: no such folder")
+    created = out is not None and not out.exists()
+    with runfolder.StopSignals() as stop:
+        if out is None:
+            return _evolve(config, None, False, progress, eval_episodes, gif, stop_after, stop)
+        try:
+            with runfolder.locked(out):
+                return _evolve(config, out, resume, progress, eval_episodes, gif, stop_after, stop)
+        except Exception:
+            if created and out.is_dir() and [p.name for p in out.iterdir()] == [runfolder.LOCK_FILE]:
+                (out / runfolder.LOCK_FILE).unlink()  # a refused run leaves nothing behind
+                out.rmdir()
+            raise
+
+
+def _evolve(config: EvolveConfig, out: Path | None, resume: bool, progress: bool,
+            eval_episodes: int, gif: bool, stop_after: int | None,
+            stop: runfolder.StopSignals) -> EvolveResult:
     if out is not None:
         prepare_output(out, resume)
         if resume:
@@ -108,6 +123,9 @@ def evolve(
     evo = Evolution(config)
     if resume and out is not None and (out / CHECKPOINT_FILE).exists():
         evo.load_checkpoint(out / CHECKPOINT_FILE)  # rejects a corrupt or foreign checkpoint
+        if evo.generation >= config.generations and (out / "summary.json").exists():
+            raise ValueError(f"--resume {out}: the run is finished at generation "
+                             f"{evo.generation}; give --generations above it to extend the run")
     if out is not None:
         # Written only once the run is known to be valid: a refused resume changes nothing.
         atomic_write_text(out / CONFIG_FILE, json.dumps(config.to_dict(), indent=2) + "\n")
@@ -136,6 +154,11 @@ def evolve(
         every = config.checkpoint_every
         if every and evo.generation % every == 0:
             checkpoint()
+        if stop.requested:
+            checkpoint()
+            if bar is not None:
+                bar.close()
+            raise stop.interrupted(out, evo.generation)
         if stop_after is not None and evo.generation >= stop_after:
             checkpoint()
             if bar is not None:
@@ -144,6 +167,8 @@ def evolve(
     if bar is not None:
         bar.close()
     checkpoint()
+    if stop.requested:
+        raise stop.interrupted(out, evo.generation)
     fitness = evo.final_fitness()
     team = EvolvedTeam(evo.best_team(0, fitness), config.network, evo.env, seed=config.seed)
     held_out = run_episodes(team, evo.env, eval_episodes, seed=config.seed + 1_000_003)
@@ -156,11 +181,11 @@ def evolve(
                "env_steps": env_steps, "agent_steps": env_steps * evo.env.n_predators,
                "wall_seconds_this_session": time.time() - t0}
     if out is not None:
+        # summary.json is written last: its presence marks a finished run.
         atomic_savez(out / "population.npz", population=evo.state.population[0],
                      fitness=fitness[0])
         team.save(out / TEAM_FILE, method=config.method, evaluation=config.evaluation,
                   generations=evo.generation)
-        atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
         artifacts.plot_reward(evo.metrics[0], out / "reward.png",
                               title=f"{config.method}, cp={config.operators.crossover_rate}, "
                                     f"mp={config.operators.mutation_rate}/"
@@ -168,4 +193,7 @@ def evolve(
         if gif:
             artifacts.animate_episode(team, evo.env, out / "best_episode.gif",
                                       seed=config.seed + 1_000_003)
+        if stop.requested:
+            raise stop.interrupted(out, evo.generation)
+        atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
     return EvolveResult(evo.metrics[0].copy(), team, summary, out)

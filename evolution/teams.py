@@ -26,6 +26,24 @@ from pursuit_env.evaluate import TeamPolicy, random_policy
 TEAM_FILE = "team.npz"
 
 
+def check_team_fits(genomes: np.ndarray, trained_on: PursuitConfig, game: PursuitConfig) -> None:
+    """Raise ValueError unless a team evolved on ``trained_on`` can play ``game``.
+
+    The network's inputs are the sensor bits, so the game must keep the team's
+    ``sensor_range`` and ``observation``; a team of one genome per robot needs
+    exactly that many robots (a one-genome team drives any number).
+    """
+    for name in ("sensor_range", "observation"):
+        mine, theirs = getattr(trained_on, name), getattr(game, name)
+        if mine != theirs:
+            raise ValueError(f"{name} {theirs!r} does not fit this team: its networks read the "
+                             f"inputs of {name} {mine!r}")
+    n = genomes.shape[0]
+    if n != 1 and n != game.n_predators:
+        raise ValueError(f"n_predators {game.n_predators} does not fit this team: it holds one "
+                         f"genome for each of {n} robots")
+
+
 @njit(cache=True, parallel=True)
 def _act(obs, robot_net, soff, dst, w, act, random_ties, rng, n_bits, out):
     for b in prange(obs.shape[0]):
@@ -52,9 +70,19 @@ class EvolvedTeam:
 
     def __init__(self, genomes: np.ndarray, spec: NetworkSpec, env: PursuitConfig,
                  seed: int = 0) -> None:
-        genomes = np.atleast_2d(np.asarray(genomes, np.uint8))
+        raw = np.asarray(genomes)
+        if raw.dtype.kind not in "biu" or raw.ndim not in (1, 2) or raw.size == 0 \
+                or not np.all((raw == 0) | (raw == 1)):
+            raise ValueError("genomes must be a non-empty (n, L) array of bits 0/1")
+        if raw.shape[-1] != spec.genome_bits:
+            raise ValueError(f"genomes must be {spec.genome_bits} bits long for "
+                             f"{spec.n_descriptors} descriptors, got {raw.shape[-1]}")
+        genomes = np.atleast_2d(raw.astype(np.uint8))
         if genomes.shape[0] not in (1, env.n_predators):
             raise ValueError(f"a team has 1 or {env.n_predators} genomes, got {genomes.shape[0]}")
+        if env.obs_dim > K.N_INPUT:
+            raise ValueError(f"the game gives {env.obs_dim} inputs, the networks take at most "
+                             f"{K.N_INPUT} (sensor_range / observation)")
         self.genomes, self.spec, self.env = genomes, spec, env
         # Decode without folding: the policy reads the first 16 bits only and the
         # copy's edges are folded onto them below, exact for paper32.
@@ -68,6 +96,11 @@ class EvolvedTeam:
         """Actions (B, N) for observations (B, N, D)."""
         from evolution.network import ACTIVATIONS
 
+        obs = np.asarray(obs)
+        want = (self.env.n_predators, self.env.obs_dim)
+        if obs.ndim != 3 or obs.shape[1:] != want:
+            raise ValueError(f"obs must have shape (B, {want[0]}, {want[1]}) for this team, "
+                             f"got {obs.shape}")
         b = obs.shape[0]
         if self._rng is None or len(self._rng) != b:
             self._rng = PK.seed_worlds(self.seed, b, 0)
@@ -95,19 +128,22 @@ class EvolvedTeam:
                 genomes, meta = z["genomes"], json.loads(str(z["meta"]))
             spec = NetworkSpec(**meta["network"])
             env = PursuitConfig.from_dict(meta["env"])
-        except (OSError, KeyError, ValueError) as exc:
-            raise ValueError(f"{path} is not a valid team file: {exc}") from None
-        return cls(genomes, spec, env, seed)
+            team = cls(genomes, spec, env, seed)
+        except Exception as exc:  # noqa: BLE001 - truncated, empty, foreign: all one error
+            raise ValueError(f"{path} is not a valid team file: {exc or type(exc).__name__}"
+                             ) from None
+        return team
 
 
-def load_team(spec: str, config: PursuitConfig | None = None, seed: int = 0
-              ) -> tuple[TeamPolicy, PursuitConfig]:
+def load_team(spec: str, config: PursuitConfig | None = None, seed: int = 0,
+              trust_model: bool = False) -> tuple[TeamPolicy, PursuitConfig]:
     """Resolve a team spec to ``(policy, game)``.
 
     ``spec`` is ``random``, a scripted team name (``baselines.scripted``), a
     Stable-Baselines3 model (``.zip``), or an evolved team (a run folder or a
     ``team.npz``). ``config`` defaults to the evolved team's own game, else the
-    default game.
+    default game. ``trust_model`` lets an SB3 zip without its sidecar load
+    through SB3's own unpickling loader (``baselines.model_files``).
     """
     from baselines import scripted
 
@@ -120,10 +156,13 @@ def load_team(spec: str, config: PursuitConfig | None = None, seed: int = 0
     if path.suffix == ".zip" or (path.is_dir() and (path / "model.json").exists()):
         from baselines import sb3_agents  # an SB3 model, or its training folder
 
-        return sb3_agents.load_policy(str(path), cfg), cfg
+        return sb3_agents.load_policy(str(path), cfg, trust=trust_model), cfg
     if path.is_dir() or path.suffix == ".npz":
         team = EvolvedTeam.load(path, seed)
-        return team, (config or team.env)
+        if config is None or config == team.env:
+            return team, team.env
+        check_team_fits(team.genomes, team.env, config)
+        return EvolvedTeam(team.genomes, team.spec, config, seed), config
     names = ", ".join(dict.fromkeys(("random", *scripted.SCRIPTED_TEAMS)))
     raise ValueError(f"unknown team {spec!r}: give one of {names}, an SB3 .zip model, "
                      f"or an evolved run folder / team.npz")

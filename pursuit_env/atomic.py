@@ -2,6 +2,9 @@
 
 A reader, or a run killed at any moment, sees the old file or the new one,
 never a half-written one. Every artifact of the toolkit goes through here.
+The new file gets the mode an ordinary ``open`` would give it (``0o666`` less the
+umask), and the folder is fsynced after the rename so the new name survives a
+power loss.
 """
 
 from __future__ import annotations
@@ -13,11 +16,33 @@ from pathlib import Path
 from typing import IO, Any
 
 
+def _umask() -> int:
+    """The process umask (read by setting it and putting it back)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def fsync_dir(path: str | os.PathLike) -> None:
+    """fsync a folder, so that a rename inside it is durable (a no-op where unsupported)."""
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
 def atomic_write(path: str | os.PathLike, mode: str, write: Callable[[IO], Any]) -> None:
     """Call ``write(file)`` on a temporary file opened with ``mode``, then rename it to ``path``."""
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        os.fchmod(fd, 0o666 & ~_umask())  # mkstemp's 0600 -> what open() would give
         with os.fdopen(fd, mode) as f:
             write(f)
             f.flush()
@@ -27,6 +52,7 @@ def atomic_write(path: str | os.PathLike, mode: str, write: Callable[[IO], Any])
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+    fsync_dir(path.parent)
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> None:

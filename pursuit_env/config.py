@@ -13,13 +13,18 @@ from typing import Any
 MOVE_ORDERS = ("random", "index")
 OBSERVATIONS = ("paper32", "sensors16")
 PREY_TIES = ("priority", "random")
+#: Upper bounds checked before any memory is allocated: a side of the grid, an
+#: episode's length, the number of robots, and the size of a reward weight (the
+#: rewards are float32 and summed over robots and steps).
+MAX_GRID_SIDE, MAX_CYCLES, MAX_ROBOTS, MAX_REWARD = 1000, 1_000_000, 10_000, 1e6
 
 
-def _check_int(name: str, value: Any, low: int) -> int:
+def _check_int(name: str, value: Any, low: int, high: int | None = None) -> int:
+    want = f"an integer >= {low}" if high is None else f"an integer in {low}..{high}"
     if isinstance(value, bool) or not isinstance(value, int | _np_integer()):
-        raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
-    if value < low:
-        raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+        raise ValueError(f"{name} must be {want}, got {value!r}")
+    if value < low or (high is not None and value > high):
+        raise ValueError(f"{name} must be {want}, got {value!r}")
     return int(value)
 
 
@@ -34,6 +39,8 @@ def _check_real(name: str, value: Any) -> float:
         raise ValueError(f"{name} must be a real number, got {value!r}")
     if value != value or value in (float("inf"), float("-inf")):
         raise ValueError(f"{name} must be a finite real number, got {value!r}")
+    if abs(value) > MAX_REWARD:
+        raise ValueError(f"{name} must be a real number in [-{MAX_REWARD:g}, {MAX_REWARD:g}], got {value!r}")
     return float(value)
 
 
@@ -77,20 +84,30 @@ class PursuitConfig:
     prey_ties: str = "priority"
     _shape: tuple[int, int] = field(init=False, repr=False, compare=False, default=(0, 0))
 
+    def __new__(cls, *args: Any, **options: Any) -> PursuitConfig:
+        """Reject an unknown keyword with a ValueError naming it and the allowed ones."""
+        known = [f.name for f in dataclasses.fields(cls) if f.init]
+        unknown = sorted(set(options) - set(known))
+        if unknown or len(args) > len(known):
+            what = unknown or [f"{len(args)} positional arguments"]
+            raise ValueError(f"unknown option(s) {what}; allowed: {sorted(known)}")
+        return super().__new__(cls)
+
     def __post_init__(self) -> None:
         gs = self.grid_size
         if isinstance(gs, list | tuple):
             if len(gs) != 2:
                 raise ValueError(f"grid_size must be an int or a pair (H, W), got {gs!r}")
-            h = _check_int("grid_size[0]", gs[0], 1)
-            w = _check_int("grid_size[1]", gs[1], 1)
+            h = _check_int("grid_size[0]", gs[0], 1, MAX_GRID_SIDE)
+            w = _check_int("grid_size[1]", gs[1], 1, MAX_GRID_SIDE)
             object.__setattr__(self, "grid_size", (h, w))
         else:
-            h = w = _check_int("grid_size", gs, 1)
+            h = w = _check_int("grid_size", gs, 1, MAX_GRID_SIDE)
             object.__setattr__(self, "grid_size", h)
-        for name in ("n_predators", "sensor_range", "prey_sensor_range", "max_cycles"):
-            object.__setattr__(self, name, _check_int(name, getattr(self, name), 1))
-        object.__setattr__(self, "n_prey", _check_int("n_prey", self.n_prey, 0))
+        for name, high in (("n_predators", MAX_ROBOTS), ("sensor_range", MAX_GRID_SIDE),
+                           ("prey_sensor_range", MAX_GRID_SIDE), ("max_cycles", MAX_CYCLES)):
+            object.__setattr__(self, name, _check_int(name, getattr(self, name), 1, high))
+        object.__setattr__(self, "n_prey", _check_int("n_prey", self.n_prey, 0, MAX_ROBOTS))
         reach = max(self.sensor_range, self.prey_sensor_range)
         if min(h, w) < 2 * reach + 1:
             raise ValueError(

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from pursuit_env import _kernels as K
+from pursuit_env import validate as V
 from pursuit_env.config import PursuitConfig
 
 
@@ -150,7 +151,7 @@ class BatchedPursuit:
         """Start ``n_worlds`` fresh episodes.
 
         Args:
-            seed: non-negative int; world ``b`` draws from ``(seed, world_offset + b)``
+            seed: int in ``0..2**63 - 1``; world ``b`` draws from ``(seed, world_offset + b)``
                 alone. ``None`` draws a seed from the OS.
             n_worlds: batch size B >= 1.
             predators, prey: optional explicit cells, ``[[r, c], ...]`` of length
@@ -161,9 +162,9 @@ class BatchedPursuit:
             raise ValueError(f"n_worlds must be an integer >= 1, got {n_worlds!r}")
         if seed is None:
             seed = int(np.random.SeedSequence().generate_state(1, dtype=np.uint64)[0] >> 1)
-        if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-            raise ValueError(f"seed must be a non-negative integer or None, got {seed!r}")
-        rng = K.seed_worlds(int(seed) % 2**63, int(n_worlds), int(world_offset))
+        seed = V.check_seed(seed)
+        world_offset = V.check_seed(world_offset, "world_offset")
+        rng = K.seed_worlds(seed, int(n_worlds), world_offset)
         return self._fresh(rng, predators, prey)
 
     def _fresh(self, rng: np.ndarray, predators: Any, prey: Any) -> WorldState:
@@ -209,7 +210,12 @@ class BatchedPursuit:
 
         Each world continues its own generator, so this is deterministic.
         """
-        done = np.asarray(done, dtype=np.bool_)
+        V.check_state(state, self.config)
+        done = np.asarray(done)
+        if done.shape != (state.n_worlds,) or done.dtype.kind not in "biu":
+            raise ValueError(f"done must be a ({state.n_worlds},) boolean array, got {done.dtype} "
+                             f"{done.shape}")
+        done = done.astype(np.bool_)
         K.place_batch(done, K.flat_grid(state.grid), state.predators, state.prey, state.rng,
                       state.t, state.encircled, self.geometry)
         state.team_reward[done] = 0.0
@@ -221,9 +227,12 @@ class BatchedPursuit:
     def observe(self, state: WorldState, out: np.ndarray | None = None) -> np.ndarray:
         """Every predator's observation: (B, N, obs_dim) float32 of 0/1."""
         cfg = self.config
+        V.check_state(state, cfg)
         shape = (state.n_worlds, cfg.n_predators, cfg.obs_dim)
         if out is None:
             out = np.empty(shape, np.float32)
+        else:
+            V.check_out(out, shape)
         kernel = K.observe_batch if state.n_worlds >= self.parallel_min_worlds else K.observe_batch_serial
         kernel(K.flat_grid(state.grid), state.predators, self.geometry,
                cfg.observation == "paper32", out)
@@ -252,11 +261,14 @@ class BatchedPursuit:
             state: the current state (left untouched unless ``inplace``).
             actions: (B, N) integers 0..4.
             inplace: update ``state`` itself (fast path for training loops).
-            validate: check the actions (skip only on trusted, already-checked input).
+            validate: check the actions and the state (skip only on trusted,
+                already-checked input: a bad array reaches the compiled kernel unchecked).
         Returns:
             the new state and a :class:`StepOutput`.
         """
         cfg = self.config
+        if validate:
+            V.check_state(state, cfg)
         a = self.check_actions(actions, state.n_worlds) if validate else actions
         s = state if inplace else state.copy()
         # Every entry is written by the kernel (float32 directly: no cast copy).

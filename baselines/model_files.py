@@ -1,0 +1,121 @@
+"""Loading saved Stable-Baselines3 models without running code from the file.
+
+An SB3 ``.zip`` holds a ``data`` JSON whose non-JSON entries (the policy class,
+the spaces, schedules, buffers ...) are *pickled* (``":serialized:"``), and
+SB3's ``load`` unpickles them: a crafted zip runs whatever code it likes the
+moment it is loaded. The weights (``policy.pth``) are safe: SB3 reads them
+with ``torch.load(weights_only=True)``.
+
+:func:`safe_load` never unpickles: every entry of ``data`` that carries a
+``":serialized:"`` field is replaced (SB3's ``custom_objects``) by an object
+rebuilt from the project's sidecar ``model.json`` (plain JSON: algorithm,
+game config, hyper-parameters), so only the JSON values and the weights come
+from the zip. A zip without a sidecar is refused unless ``trust=True``; then
+SB3's own ``load`` runs, pickles included -- only for files you made yourself.
+"""
+
+from __future__ import annotations
+
+import json
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+#: What ``--trust-model`` says in errors and help.
+TRUST_HINT = ("pass --trust-model (trust_model=True) to load it with Stable-Baselines3's own "
+              "loader, which runs the file's pickled code; only for files you made yourself")
+
+
+def serialized_keys(path: str | Path) -> list[str]:
+    """The entries of the zip's ``data`` JSON that SB3 would unpickle (``":serialized:"``)."""
+    try:
+        with zipfile.ZipFile(path) as z:
+            data = json.loads(z.read("data"))
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+        raise ValueError(f"{path} is not a saved Stable-Baselines3 model: {exc}") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{path} is not a saved Stable-Baselines3 model: its data is not an object")
+    return sorted(k for k, v in data.items() if isinstance(v, dict) and ":serialized:" in v)
+
+
+def rebuilt_objects(algo: str, meta: dict[str, Any]) -> dict[str, Any]:
+    """SB3 ``custom_objects`` rebuilt from the sidecar: spaces, policy class and kwargs.
+
+    Schedules and rollout buffers are set to values that SB3 rebuilds (or does
+    not need) when a model is only used to act.
+    """
+    from gymnasium import spaces
+    from stable_baselines3 import DQN, PPO
+
+    from pursuit_env.config import PursuitConfig
+
+    cfg = PursuitConfig.from_dict(meta["config"]) if "config" in meta else PursuitConfig()
+    cls = {"ppo": PPO, "dqn": DQN}[algo]
+    hp = meta.get("hyperparameters", {}) if isinstance(meta.get("hyperparameters"), dict) else {}
+    arch = hp.get("net_arch", [64, 64])
+    if not (isinstance(arch, list) and all(isinstance(x, int) and 0 < x <= 1 << 16 for x in arch)):
+        raise ValueError(f"sidecar net_arch must be a list of positive integers, got {arch!r}")
+    lr = hp.get("learning_rate", 3e-4)
+    lr = float(lr) if isinstance(lr, int | float) and not isinstance(lr, bool) else 3e-4
+    return {
+        "policy_class": cls.policy_aliases["MlpPolicy"],
+        "policy_kwargs": {"net_arch": list(arch)},
+        "observation_space": spaces.Box(0.0, 1.0, (cfg.obs_dim,), np.float32),
+        "action_space": spaces.Discrete(5),
+        "learning_rate": lr,
+        "lr_schedule": None,          # rebuilt by _setup_model from learning_rate
+        "clip_range": 0.2,            # PPO: only used by training
+        "clip_range_vf": None,
+        "exploration_schedule": None,  # DQN: rebuilt by _setup_model
+        "_last_obs": None,
+        "_last_episode_starts": None,
+        "_last_original_obs": None,
+        "ep_info_buffer": None,
+        "ep_success_buffer": None,
+        "rollout_buffer_class": None,
+        "rollout_buffer_kwargs": {},
+        "replay_buffer_class": None,
+        "replay_buffer_kwargs": {},
+        "_logger": None,
+        "env": None,
+    }
+
+
+def safe_load(path: str | Path, meta: dict[str, Any], trust: bool = False) -> Any:
+    """Load the SB3 model at ``path`` (a ``.zip``) described by the sidecar ``meta``.
+
+    With a sidecar, every pickled entry is replaced and never unpickled (an
+    entry the sidecar cannot rebuild is refused). Without one, the zip is
+    refused unless ``trust``; with ``trust`` SB3 tries PPO then DQN.
+    """
+    from stable_baselines3 import DQN, PPO
+
+    classes = {"ppo": PPO, "dqn": DQN}
+    if "algo" not in meta:
+        if not trust:
+            raise ValueError(f"{path} has no model.json sidecar, so it may not be a model this "
+                             f"toolkit trained; {TRUST_HINT}")
+        errors = []
+        for algo, cls in classes.items():
+            try:
+                return cls.load(path, device="cpu"), {"algo": algo}
+            except Exception as exc:  # noqa: BLE001 - try the next algorithm
+                errors.append(f"{algo}: {exc}")
+        raise ValueError(f"{path} is not a saved PPO or DQN model ({'; '.join(errors)})")
+    algo = meta["algo"]
+    if algo not in classes:
+        raise ValueError(f"{path}: sidecar algo must be one of {tuple(classes)}, got {algo!r}")
+    if trust:
+        return classes[algo].load(path, device="cpu"), meta
+    custom = rebuilt_objects(algo, meta)
+    left = [k for k in serialized_keys(path) if k not in custom]
+    if left:
+        raise ValueError(f"{path} holds pickled entries this toolkit does not rebuild ({left}); "
+                         f"{TRUST_HINT}")
+    try:
+        model = classes[algo].load(path, device="cpu", custom_objects=custom)
+    except Exception as exc:  # noqa: BLE001 - a foreign or damaged zip: one error
+        raise ValueError(f"{path} is not a loadable {algo.upper()} model: {exc}") from None
+    return model, meta

@@ -1,0 +1,80 @@
+"""Early bounds: every size the command line or the API accepts is checked before any work.
+
+A value too large to run (tens of GB of tables, an evaluation that would take
+years, a seed that overflows 64 bits) is rejected up front with one line naming
+the field and the allowed range, before a folder is created or a byte written.
+"""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from pursuit_env.config import PursuitConfig
+
+#: Largest seed of an evolution (the derived seeds add offsets below 2**62).
+MAX_EVOLVE_SEED = 2**62
+#: Largest seed of an evaluation (seeds are 63-bit).
+MAX_EVAL_SEED = 2**63 - 1
+MAX_POPULATION = 100_000
+MAX_GENERATIONS = 100_000_000
+MAX_EPISODES = 10_000_000
+#: Memory the per-generation episode tables may take.
+MEMORY_BUDGET = 4 * 2**30
+
+
+def int_in(low: int, high: int) -> Any:
+    """An argparse ``type``: an integer in ``low..high`` (also ``1e6``-style whole numbers)."""
+
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            try:
+                f = float(text)
+                v = int(f) if f.is_integer() else None
+            except (ValueError, OverflowError):
+                v = None
+        if v is None or not low <= v <= high:
+            raise argparse.ArgumentTypeError(f"expected an integer in {low}..{high}, got {text!r}")
+        return v
+
+    parse.__name__ = "integer"
+    return parse
+
+
+def check_int(name: str, value: Any, low: int, high: int) -> int:
+    """``value`` as an int in ``low..high``, else a ValueError naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+        raise ValueError(f"{name} must be an integer in {low}..{high}, got {value!r}")
+    return value
+
+
+def episode_bytes(env: PursuitConfig) -> int:
+    """Rough bytes one world of ``env`` takes in the evaluation tables."""
+    h, w = env.shape
+    return h * w + 9 * env.n_predators + 16 * (env.n_predators + env.n_prey) + 64
+
+
+def check_evolve(config: Any, eval_episodes: int = 1) -> None:
+    """Bounds of an :class:`~evolution.trainer.EvolveConfig` and its evaluation, before any work."""
+    check_int("population", config.population, 2, MAX_POPULATION)
+    check_int("generations", config.generations, 0, MAX_GENERATIONS)
+    check_int("seed", config.seed, 0, MAX_EVOLVE_SEED)
+    check_int("episodes_per_generation", config.episodes_per_generation, 1, MAX_EPISODES)
+    check_int("final_episodes", config.final_episodes, 1, MAX_EPISODES)
+    check_int("eval_episodes", eval_episodes, 1, MAX_EPISODES)
+    env = config.env_config()
+    per_world = episode_bytes(env)
+    for name, episodes in (("episodes_per_generation", config.episodes_per_generation),
+                           ("final_episodes", config.final_episodes)):
+        need = config.population * episodes * per_world
+        if need > MEMORY_BUDGET:
+            most = max(1, MEMORY_BUDGET // (config.population * per_world))
+            raise ValueError(f"{name} {episodes} x population {config.population} needs about "
+                             f"{need / 2**30:.0f} GiB of episode tables; at most {most} episodes "
+                             f"fit in {MEMORY_BUDGET // 2**30} GiB at this population and game")
+    genome_bytes = config.population * config.network.genome_bits
+    if genome_bytes > MEMORY_BUDGET:
+        raise ValueError(f"population {config.population} x {config.network.genome_bits}-bit genomes "
+                         f"needs {genome_bytes / 2**30:.0f} GiB; use fewer genomes or descriptors")

@@ -1,0 +1,123 @@
+"""Checks at the Python boundary of the compiled kernels.
+
+The kernels index arrays without bounds checks (that is what makes them fast),
+so every array that reaches them from outside is checked here first: its
+shape against the game's configuration, its dtype, its memory layout, and the
+cells it names against the grid. A bad input raises :class:`ValueError` naming
+the field; it never reaches a kernel, so it can neither crash the process nor
+be scored as if it were a valid world.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+from pursuit_env.config import PursuitConfig
+
+#: Largest seed accepted (seeds are 63-bit: a larger one would wrap round to another).
+MAX_SEED = 2**63 - 1
+
+# field -> (dtype, shape builder from (B, N, M, H, W))
+_FIELDS: dict[str, tuple[type, Any]] = {
+    "predators": (np.int64, lambda b, n, m, h, w: (b, n, 2)),
+    "prey": (np.int64, lambda b, n, m, h, w: (b, m, 2)),
+    "grid": (np.int8, lambda b, n, m, h, w: (b, h, w)),
+    "t": (np.int64, lambda b, n, m, h, w: (b,)),
+    "rng": (np.uint64, lambda b, n, m, h, w: (b,)),
+    "encircled": (np.bool_, lambda b, n, m, h, w: (b, m)),
+    "team_reward": (np.float64, lambda b, n, m, h, w: (b,)),
+    "captured_steps": (np.int64, lambda b, n, m, h, w: (b,)),
+    "capture_events": (np.int64, lambda b, n, m, h, w: (b,)),
+    "first_capture": (np.int64, lambda b, n, m, h, w: (b,)),
+}
+
+
+def check_seed(seed: Any, name: str = "seed") -> int:
+    """A seed as an int in ``0..2**63 - 1``; anything else is a ValueError naming ``name``."""
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or not 0 <= seed <= MAX_SEED:
+        raise ValueError(f"{name} must be an integer in 0..2**63 - 1, got {seed!r}")
+    return int(seed)
+
+
+def check_array(name: str, arr: Any, dtype: type, shape: tuple[int, ...]) -> None:
+    """``arr`` must be a C-contiguous, writeable ndarray of exactly ``dtype`` and ``shape``."""
+    if not isinstance(arr, np.ndarray):
+        raise ValueError(f"{name} must be a numpy array, got {type(arr).__name__}")
+    if arr.dtype != np.dtype(dtype):
+        raise ValueError(f"{name} must have dtype {np.dtype(dtype)}, got {arr.dtype}")
+    if arr.shape != tuple(shape):
+        raise ValueError(f"{name} must have shape {tuple(shape)}, got {arr.shape}")
+    if not arr.flags.c_contiguous:
+        raise ValueError(f"{name} must be C-contiguous (np.ascontiguousarray)")
+    if not arr.flags.writeable:
+        raise ValueError(f"{name} must be writeable")
+
+
+def check_out(out: Any, shape: tuple[int, ...]) -> None:
+    """An ``observe(out=...)`` buffer: float32, C-contiguous, writeable, of ``shape``."""
+    check_array("out", out, np.float32, shape)
+
+
+def check_state(state: Any, config: PursuitConfig) -> None:
+    """``state`` must be a world state of ``config``'s game, consistent with itself.
+
+    Checks every array's dtype, shape (same B everywhere, the game's N, M, H, W)
+    and layout; that every robot's cell is on the grid, marked there, and that
+    the grid holds no other marks; and that the clocks are in range.
+    """
+    fields = [f for f in _FIELDS if not hasattr(state, f)]
+    if fields:
+        raise ValueError(f"state must be a WorldState, missing {fields}")
+    pred = state.predators
+    if not isinstance(pred, np.ndarray) or pred.ndim != 3 or pred.shape[0] < 1:
+        raise ValueError("state.predators must be a (B, N, 2) array with B >= 1")
+    b, n, m = pred.shape[0], config.n_predators, config.n_prey
+    h, w = config.shape
+    for name, (dtype, shape) in _FIELDS.items():
+        check_array(f"state.{name}", getattr(state, name), dtype, shape(b, n, m, h, w))
+    code, wb, i = _check_cells(state.predators, state.prey, state.grid, state.t)
+    if code == 1 or code == 2:
+        name = "predators" if code == 1 else "prey"
+        cell = getattr(state, name)[wb, i].tolist()
+        raise ValueError(f"state.{name}[{wb}, {i}] = {cell} is outside the grid: "
+                         f"rows 0..{h - 1}, cols 0..{w - 1}")
+    if code == 3 or code == 4:
+        name, mark = ("predators", 1) if code == 3 else ("prey", 2)
+        raise ValueError(f"state.grid[{wb}] does not mark state.{name}[{wb}, {i}] with {mark}")
+    if code == 5:
+        raise ValueError(f"state.grid[{wb}] must hold exactly the robots' cells (0 empty, "
+                         "1 predator, 2 prey), one robot a cell")
+    if code == 6:
+        raise ValueError(f"state.t[{wb}] must be >= 0")
+
+
+@njit(cache=True)
+def _check_cells(pred, prey, grid, t):  # noqa: ANN001, ANN202 - numba arrays
+    """``(code, world, index)``: 0 all good; 1/2 a predator/prey off the grid; 3/4 its cell
+    not marked; 5 the grid holds other marks; 6 a negative clock."""
+    b, h, w = grid.shape
+    for k in range(b):
+        if t[k] < 0:
+            return 6, k, 0
+        for kind in range(2):
+            cells = pred if kind == 0 else prey
+            for i in range(cells.shape[1]):
+                r, c = cells[k, i, 0], cells[k, i, 1]
+                if r < 0 or r >= h or c < 0 or c >= w:
+                    return 1 + kind, k, i
+                if grid[k, r, c] != 1 + kind:
+                    return 3 + kind, k, i
+        marks = 0
+        for r in range(h):
+            for c in range(w):
+                v = grid[k, r, c]
+                if v != 0:
+                    if v != 1 and v != 2:
+                        return 5, k, 0
+                    marks += 1
+        if marks != pred.shape[1] + prey.shape[1]:
+            return 5, k, 0
+    return 0, 0, 0
