@@ -78,6 +78,19 @@ _positive_int = _int_at_least(1, "a positive integer")
 _seed = _int_at_least(0, "a non-negative integer")
 
 
+def _int_in(low: int, high: int):  # noqa: ANN202 - an argparse type factory
+    """An argparse ``type`` accepting integers in ``low..high``."""
+    base = _int_at_least(low, f"an integer in {low}..{high}")
+
+    def parse(text: str) -> int:
+        v = base(text)
+        if v > high:
+            raise argparse.ArgumentTypeError(f"expected an integer in {low}..{high}, got {text!r}")
+        return v
+
+    return parse
+
+
 def _parse_sets(items: list[str] | None) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for item in items or []:
@@ -100,6 +113,9 @@ def cmd_train(args: argparse.Namespace) -> int:
     overrides = _parse_sets(args.set)
     if args.n_worlds is not None:
         overrides["n_worlds"] = args.n_worlds
+    from baselines.checks import check_overrides
+
+    check_overrides(args.algo, overrides)
     try:
         from baselines import sb3_agents
     except ImportError as exc:
@@ -125,7 +141,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     specs = [s for s in (t.strip() for t in args.teams.split(",")) if s]
     if not specs:
         raise _usage_error("--teams is empty")
-    teams, costs = cmp.resolve_teams(specs, cfg, seed=args.team_seed)
+    teams, costs = cmp.resolve_teams(specs, cfg, seed=args.team_seed, trust_model=args.trust_model)
     for label, team in teams.items():
         meta = getattr(team, "meta", None)
         if isinstance(meta, dict) and meta.get("seed") == args.seed:
@@ -153,13 +169,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Train an SB3 agent; writes OUT/model.zip, OUT/model.json (algorithm, "
                     "config, training cost) and TensorBoard logs in OUT/tb.")
     tr.add_argument("algo", choices=("ppo", "dqn"))
-    tr.add_argument("--timesteps", type=_positive_int, required=True,
+    tr.add_argument("--timesteps", type=_int_in(1, 10**12), required=True,
                     help="agent-steps to train (one per predator per step)")
-    tr.add_argument("--seed", type=_seed, default=0)
+    tr.add_argument("--seed", type=_int_in(0, 2**32 - 1), default=0)
     tr.add_argument("--out", required=True, help="output directory")
     tr.add_argument("--vec", choices=("native", "supersuit"), default="native",
                     help="vector env route (default: native, the batched core)")
-    tr.add_argument("--n-worlds", type=_positive_int, default=None,
+    tr.add_argument("--n-worlds", type=_int_in(1, 100_000), default=None,
                     help="parallel worlds (default: 32 for PPO, 4 for DQN)")
     tr.add_argument("--reward", choices=("own", "team"), default="own",
                     help="own: each predator's reward (default); team: the world's mean reward")
@@ -178,13 +194,17 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "evolved team (via evolution.teams); prefix LABEL= to name a row.")
     cp.add_argument("--teams", default="random,greedy,distributed",
                     help="comma-separated team specs (default: random,greedy,distributed)")
-    cp.add_argument("--episodes", type=_positive_int, default=1000)
-    cp.add_argument("--seed", type=_seed, default=EVAL_SEED,
+    cp.add_argument("--episodes", type=_int_in(1, 10_000_000), default=1000)
+    cp.add_argument("--seed", type=_int_in(0, 2**63 - 1), default=EVAL_SEED,
                     help=f"evaluation seed (default {EVAL_SEED}, held out from training)")
-    cp.add_argument("--team-seed", type=_seed, default=0,
+    cp.add_argument("--team-seed", type=_int_in(0, 2**63 - 1), default=0,
                     help="seed of the scripted teams' own random choices")
     cp.add_argument("--out", default="results/compare", help="output directory")
-    cp.add_argument("--batch", type=_positive_int, default=256, help="worlds per batch")
+    cp.add_argument("--batch", type=_int_in(1, 100_000), default=256, help="worlds per batch")
     cp.add_argument("--force", action="store_true", help="overwrite an existing comparison")
+    cp.add_argument("--trust-model", action="store_true",
+                    help="load SB3 .zip files that have no model.json sidecar with "
+                         "Stable-Baselines3's own loader, which runs code pickled in the file: "
+                         "only for files you made yourself (docs/baselines.md)")
     _add_game_args(cp)
     cp.set_defaults(func=cmd_compare)

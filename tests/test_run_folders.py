@@ -1,0 +1,179 @@
+"""Run folders: the lock, resume rules, checkpoints on signals, recovery from a kill."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from evolution import runfolder
+from evolution.cli import main
+from evolution.network import NetworkSpec
+from evolution.run import evolve, metrics_csv
+from evolution.trainer import EvolveConfig
+
+TINY = ["--population", "4", "--descriptors", "20", "--final-episodes", "1", "--eval-episodes",
+        "1", "--no-gif", "--no-progress"]
+
+
+def cfg(**kw):
+    return EvolveConfig(**{**dict(generations=6, population=4, checkpoint_every=2, final_episodes=1,
+                                  network=NetworkSpec(n_descriptors=20)), **kw})
+
+
+def files(out: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in sorted(out.iterdir()) if p.name != runfolder.LOCK_FILE}
+
+
+def rc_err(capsys, argv):
+    rc = main(argv)
+    err = capsys.readouterr().err.strip()
+    return rc, err
+
+
+def one_line(capsys, argv, match):
+    rc, err = rc_err(capsys, argv)
+    assert rc == 2, err
+    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+    assert match in err, err
+    return err
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs") / "done"
+    assert main(["evolve", "--out", str(out), "--generations", "6", "--checkpoint-every", "2",
+                 *TINY]) == 0
+    return out
+
+
+def test_resume_finished_run_without_checkpoint_keeps_results(finished, tmp_path, capsys):
+    out = tmp_path / "copy"
+    out.mkdir()
+    for name, data in files(finished).items():
+        (out / name).write_bytes(data)
+    (out / "checkpoint.npz").unlink()
+    before = files(out)
+    one_line(capsys, ["evolve", "--resume", str(out)], "checkpoint.npz is missing")
+    assert files(out) == before
+
+
+def test_resume_finished_run_is_refused_unless_extended(finished, tmp_path, capsys):
+    out = tmp_path / "copy"
+    out.mkdir()
+    for name, data in files(finished).items():
+        (out / name).write_bytes(data)
+    before = files(out)
+    one_line(capsys, ["evolve", "--resume", str(out)], "finished at generation 6")
+    assert files(out) == before
+    # extending it is allowed and keeps the first 6 rows
+    assert main(["evolve", "--resume", str(out), "--generations", "8", "--no-gif",
+                 "--no-progress", "--eval-episodes", "1"]) == 0
+    rows = (out / "metrics.csv").read_text().splitlines()
+    assert len(rows) == 9 and rows[:7] == before["metrics.csv"].decode().splitlines()
+
+
+def test_resume_keeps_saved_target_and_refuses_conflicting_flags(tmp_path, capsys):
+    out = tmp_path / "run"
+    evolve(cfg(generations=8), out, progress=False, gif=False, eval_episodes=1, stop_after=2)
+    saved = (out / "config.json").read_bytes()
+    for flag in (["--seed", "3"], ["--method", "total"], ["--grid-size", "12"], ["--paper"],
+                 ["--out", str(tmp_path / "elsewhere")], ["--mutation-rate", "0.5"]):
+        one_line(capsys, ["evolve", "--resume", str(out), *flag], "resume")
+        assert (out / "config.json").read_bytes() == saved
+    assert not (tmp_path / "elsewhere").exists()
+    # a typed flag that agrees with the saved run is fine; no --generations: the saved 8
+    assert main(["evolve", "--resume", str(out), "--seed", "0", "--no-gif", "--no-progress",
+                 "--eval-episodes", "1"]) == 0
+    assert json.loads((out / "config.json").read_text())["generations"] == 8
+    assert len((out / "metrics.csv").read_text().splitlines()) == 9
+
+
+def test_paper_with_a_contradicting_flag_is_an_error(tmp_path, capsys):
+    one_line(capsys, ["evolve", "--paper", "--mutation-rate", "0.5", "--out",
+                      str(tmp_path / "p")], "--paper")
+    assert not (tmp_path / "p").exists()
+
+
+def test_locked_folder_is_refused(tmp_path, capsys):
+    out = tmp_path / "run"
+    with runfolder.locked(out):
+        one_line(capsys, ["evolve", "--out", str(out), "--generations", "2", *TINY], "in use")
+        one_line(capsys, ["evolve", "--resume", str(out)], "nothing to resume")
+    assert sorted(os.listdir(out)) == [runfolder.LOCK_FILE]
+
+
+def test_kill_during_config_write_leaves_a_usable_folder(tmp_path, capsys):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / ".config.json.x1y2.tmp").write_text('{"meth')  # the half-written temp of a kill
+    assert main(["evolve", "--out", str(out), "--generations", "2", "--checkpoint-every", "1",
+                 *TINY]) == 0
+    assert not [n for n in os.listdir(out) if n.endswith(".tmp")]
+    assert (out / "summary.json").exists()
+    # a run killed before its first checkpoint (config.json alone) may start again
+    lone = tmp_path / "lone"
+    lone.mkdir()
+    (lone / "config.json").write_text((out / "config.json").read_text())
+    assert main(["evolve", "--out", str(lone), "--generations", "2", *TINY]) == 0
+
+
+def test_sigterm_checkpoints_and_resumes_identically(tmp_path, monkeypatch):
+    import evolution.run as R
+
+    out = tmp_path / "run"
+    config = cfg(generations=100_000, checkpoint_every=0)
+    step = R.Evolution.step
+
+    def step_then_signal(self):
+        row = step(self)
+        if self.generation == 7:  # a signal in the middle of a generation's work
+            os.kill(os.getpid(), signal.SIGTERM)
+        return row
+
+    monkeypatch.setattr(R.Evolution, "step", step_then_signal)
+    with pytest.raises(runfolder.RunInterrupted) as exc:
+        evolve(config, out, progress=False, gif=False, eval_episodes=1)
+    monkeypatch.undo()
+    assert exc.value.exit_code == 128 + signal.SIGTERM
+    assert f"pursuit evolve --resume {out}" in exc.value.message
+    with np.load(out / "checkpoint.npz") as z:
+        g = int(z["generation"])
+    assert g == 7
+    text = (out / "metrics.csv").read_text()
+    assert len(text.splitlines()) == g + 1
+    alone = evolve(config, None, progress=False, gif=False, eval_episodes=1, stop_after=g)
+    assert text == metrics_csv(alone.metrics)
+    assert signal.getsignal(signal.SIGTERM) == signal.SIG_DFL  # handlers put back
+
+
+def test_two_runs_at_once_and_ctrl_c(tmp_path):
+    """Two processes on one --out: the second is refused; Ctrl-C checkpoints the first."""
+    out = tmp_path / "run"
+    env = {**os.environ, "NUMBA_NUM_THREADS": "1", "PYTHONPATH": os.getcwd()}
+    argv = [sys.executable, "-m", "evolution.cli", "evolve", "--out", str(out), "--generations",
+            "1000000", "--checkpoint-every", "0", *TINY]
+    first = subprocess.Popen(argv, env=env, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.time() + 120
+        while not (out / "config.json").exists():
+            assert time.time() < deadline and first.poll() is None, "first run did not start"
+            time.sleep(0.2)
+        second = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=120)
+        assert second.returncode == 2, second.stderr
+        assert "in use" in second.stderr and "Traceback" not in second.stderr
+        first.send_signal(signal.SIGINT)
+        _, err = first.communicate(timeout=120)
+    finally:
+        if first.poll() is None:
+            first.kill()
+    assert first.returncode == 130, err
+    assert "resume with: pursuit evolve --resume" in err and "Traceback" not in err
+    assert (out / "checkpoint.npz").exists() and (out / "metrics.csv").exists()
