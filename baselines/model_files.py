@@ -40,6 +40,17 @@ def serialized_keys(path: str | Path) -> list[str]:
     return sorted(k for k, v in data.items() if isinstance(v, dict) and ":serialized:" in v)
 
 
+def _train_freq(value: Any) -> Any:
+    """DQN's ``train_freq`` from the sidecar: an int, or ``[n, "step" | "episode"]``."""
+    if isinstance(value, int) and not isinstance(value, bool) and value >= 1:
+        return value
+    if (isinstance(value, list | tuple) and len(value) == 2 and isinstance(value[0], int)
+            and value[0] >= 1 and value[1] in ("step", "episode")):
+        return (int(value[0]), str(value[1]))
+    raise ValueError(f"sidecar train_freq must be an integer >= 1 or [n, 'step'|'episode'], "
+                     f"got {value!r}")
+
+
 def rebuilt_objects(algo: str, meta: dict[str, Any]) -> dict[str, Any]:
     """SB3 ``custom_objects`` rebuilt from the sidecar: spaces, policy class and kwargs.
 
@@ -69,6 +80,7 @@ def rebuilt_objects(algo: str, meta: dict[str, Any]) -> dict[str, Any]:
         "clip_range": 0.2,            # PPO: only used by training
         "clip_range_vf": None,
         "exploration_schedule": None,  # DQN: rebuilt by _setup_model
+        "train_freq": _train_freq(hp.get("train_freq", 1)),  # DQN: converted by _setup_model
         "_last_obs": None,
         "_last_episode_starts": None,
         "_last_original_obs": None,

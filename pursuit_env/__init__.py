@@ -11,13 +11,17 @@ from __future__ import annotations
 
 from typing import Any
 
-import gymnasium
-from pettingzoo import AECEnv
-from pettingzoo.utils import parallel_to_aec, wrappers
+from pursuit_env import threads as _threads
 
-from pursuit_env.config import PursuitConfig
-from pursuit_env.core import BatchedPursuit, StepOutput, WorldState
-from pursuit_env.parallel import PursuitParallelEnv, metadata
+_threads.configure()  # before numba starts its thread pool (see pursuit_env.threads)
+
+import gymnasium  # noqa: E402
+from pettingzoo import AECEnv  # noqa: E402
+from pettingzoo.utils import parallel_to_aec, wrappers  # noqa: E402
+
+from pursuit_env.config import PursuitConfig  # noqa: E402
+from pursuit_env.core import BatchedPursuit, StepOutput, WorldState  # noqa: E402
+from pursuit_env.parallel import PursuitParallelEnv, metadata  # noqa: E402
 
 __all__ = [
     "BatchedPursuit",

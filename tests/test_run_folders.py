@@ -19,12 +19,12 @@ from evolution.network import NetworkSpec
 from evolution.run import evolve, metrics_csv
 from evolution.trainer import EvolveConfig
 
-TINY = ["--population", "4", "--descriptors", "20", "--final-episodes", "1", "--eval-episodes",
+TINY = ["--population", "16", "--descriptors", "20", "--final-episodes", "1", "--eval-episodes",
         "1", "--no-gif", "--no-progress"]
 
 
 def cfg(**kw):
-    return EvolveConfig(**{**dict(generations=6, population=4, checkpoint_every=2, final_episodes=1,
+    return EvolveConfig(**{**dict(generations=6, population=16, checkpoint_every=2, final_episodes=1,
                                   network=NetworkSpec(n_descriptors=20)), **kw})
 
 

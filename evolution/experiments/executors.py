@@ -9,7 +9,11 @@ file; runs depend only on their seeds, so all executors give identical files.
   numba's thread pool is not fork-safe). Each worker uses ``threads`` numba
   threads (default 1: on a busy machine one process per core beats threads).
 - ``ray``: ``ray.init(address=...)`` (a local instance when no address is
-  given, with ``workers`` CPUs), one ``ray.remote`` task per chunk.
+  given, with ``workers`` CPUs), one ``ray.remote`` task per chunk. A local
+  instance listens on the loopback interface only, with Ray's token
+  authentication on (Ray >= 2.52: ``RAY_AUTH_MODE=token``, the token made by
+  ``ray.init``); a cluster given by ``--ray-address`` keeps its own settings
+  (see docs/experiments.md for what one needs).
 
 Progress comes back through a queue as run-generations done.
 """
@@ -94,6 +98,22 @@ def check_ray_address(address: str, timeout: float = 5.0) -> None:
                          f"{host or '127.0.0.1'}:{port} ({exc.strerror or exc})") from None
 
 
+def local_ray_options(workers: int, ray_version: str) -> dict[str, Any]:
+    """``ray.init`` keywords for a local, private instance: loopback only, token auth on.
+
+    Sets ``RAY_AUTH_MODE=token`` in this process's environment (inherited by the
+    processes Ray starts) unless the variable is already set, where Ray
+    supports it (2.52 and later).
+    """
+    import os
+
+    parts = [int(x) if x.isdigit() else 0 for x in ray_version.split(".")[:2]]
+    if tuple(parts + [0] * (2 - len(parts))) >= (2, 52):
+        os.environ.setdefault("RAY_AUTH_MODE", "token")
+    return {"num_cpus": max(1, workers), "include_dashboard": False, "log_to_driver": False,
+            "_node_ip_address": "127.0.0.1"}
+
+
 def run_ray(tasks: list[ChunkTask], on_done: Done, workers: int = 1,
             progress: Progress | None = None, address: str | None = None) -> None:
     """Run ``tasks`` as Ray tasks (``ray.init(address)`` or a local instance)."""
@@ -109,7 +129,7 @@ def run_ray(tasks: list[ChunkTask], on_done: Done, workers: int = 1,
             check_ray_address(address)
             ray.init(address=address, log_to_driver=False)
         else:
-            ray.init(num_cpus=max(1, workers), include_dashboard=False, log_to_driver=False)
+            ray.init(**local_ray_options(workers, getattr(ray, "__version__", "0")))
         started = True
     try:
         q = Queue()
