@@ -159,7 +159,7 @@ def cmd_evolve(a: argparse.Namespace) -> int:
     given = cli_checks.given_dests(a._parser, getattr(a, "_argv", []))
     cli_checks.check_paper(a, given, PAPER_PRESET)
     if a.resume is not None:
-        if not (a.resume / "config.json").is_file():
+        if not any((a.resume / f).is_file() for f in ("config.json", "checkpoint.npz")):
             raise ValueError(f"--resume {a.resume}: no config.json there, nothing to resume")
         saved = load_config(a.resume).to_dict()
         cli_checks.check_resume_flags(a, given, saved, PAPER_PRESET)

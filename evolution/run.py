@@ -61,10 +61,13 @@ def prepare_output(out: Path, resume: bool) -> None:
 
 
 def load_config(out: Path) -> EvolveConfig:
-    """The configuration saved in a run folder."""
+    """The configuration saved in a run folder (from the checkpoint if ``config.json`` is lost)."""
     try:
         return EvolveConfig.from_dict(json.loads((out / CONFIG_FILE).read_text()))
     except (OSError, ValueError, TypeError, AttributeError) as exc:
+        saved = runfolder.config_from_checkpoint(out)
+        if saved is not None:
+            return EvolveConfig.from_dict(saved)
         raise ValueError(f"{out / CONFIG_FILE} is unreadable: {exc}; start a new --out (the "
                          f"folder's other files are left as they are)") from None
 

@@ -12,6 +12,9 @@
   command that resumes the run.
 - **Temp files** (``.NAME.*.tmp`` of interrupted atomic writes) are removed
   once the lock is held: no writer can be using them then.
+- **Recovery**: a lost or damaged ``config.json`` is rebuilt from the copy in
+  ``checkpoint.npz``; a folder is never left that both a fresh start and
+  ``--resume`` refuse without saying which files to move.
 """
 
 from __future__ import annotations
@@ -104,9 +107,26 @@ def check_fresh(out: Path) -> None:
                          f"resume it: {resume_command(out)}")
 
 
+def config_from_checkpoint(out: Path) -> dict | None:
+    """The run configuration stored inside ``out``'s checkpoint, or None if there is none."""
+    import json
+
+    import numpy as np
+
+    try:
+        with np.load(out / CHECKPOINT_FILE, allow_pickle=False) as z:
+            saved = json.loads(str(z["config"]))
+    except Exception:  # noqa: BLE001 - missing or damaged: no recovery from it
+        return None
+    return saved if isinstance(saved, dict) else None
+
+
 def check_resume(out: Path) -> None:
-    """``out`` may be resumed: it has a config, and results only together with a checkpoint."""
-    if not (out / CONFIG_FILE).exists():
+    """``out`` may be resumed: it has a config, and results only together with a checkpoint.
+
+    A lost or damaged ``config.json`` is recovered from the checkpoint, which holds a copy.
+    """
+    if not (out / CONFIG_FILE).exists() and config_from_checkpoint(out) is None:
         raise ValueError(f"--resume {out}: no {CONFIG_FILE} there, nothing to resume")
     if not (out / CHECKPOINT_FILE).exists():
         found = [f for f in RESULT_FILES if (out / f).exists()]

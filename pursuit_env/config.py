@@ -20,11 +20,10 @@ MAX_GRID_SIDE, MAX_CYCLES, MAX_ROBOTS, MAX_REWARD = 1000, 1_000_000, 10_000, 1e6
 
 
 def _check_int(name: str, value: Any, low: int, high: int | None = None) -> int:
-    want = f"an integer >= {low}" if high is None else f"an integer in {low}..{high}"
-    if isinstance(value, bool) or not isinstance(value, int | _np_integer()):
-        raise ValueError(f"{name} must be {want}, got {value!r}")
-    if value < low or (high is not None and value > high):
-        raise ValueError(f"{name} must be {want}, got {value!r}")
+    if isinstance(value, bool) or not isinstance(value, int | _np_integer()) or value < low:
+        raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+    if high is not None and value > high:
+        raise ValueError(f"{name} must be an integer <= {high}, got {value!r}")
     return int(value)
 
 

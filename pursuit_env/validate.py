@@ -38,7 +38,8 @@ _FIELDS: dict[str, tuple[type, Any]] = {
 def check_seed(seed: Any, name: str = "seed") -> int:
     """A seed as an int in ``0..2**63 - 1``; anything else is a ValueError naming ``name``."""
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or not 0 <= seed <= MAX_SEED:
-        raise ValueError(f"{name} must be an integer in 0..2**63 - 1, got {seed!r}")
+        none = " or None" if name == "seed" else ""
+        raise ValueError(f"{name} must be a non-negative integer{none} below 2**63, got {seed!r}")
     return int(seed)
 
 

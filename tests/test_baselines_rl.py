@@ -195,7 +195,9 @@ def test_sampled_ppo_policy_is_batch_size_free(trained):
 def test_load_policy_detects_algo_without_sidecar_and_checks_obs(trained, tmp_path):
     root = trained[0]
     (tmp_path / "m.zip").write_bytes((root / "dqn" / "model.zip").read_bytes())
-    model, meta = sb3_agents.load_model(tmp_path / "m.zip")
+    with pytest.raises(ValueError, match="no model.json sidecar"):  # could run pickled code
+        sb3_agents.load_model(tmp_path / "m.zip")
+    model, meta = sb3_agents.load_model(tmp_path / "m.zip", trust=True)
     assert meta == {"algo": "dqn"} or meta["algo"] == "dqn"
     with pytest.raises(ValueError, match="inputs"):
         sb3_agents.load_policy(str(root / "ppo" / "model.zip"), PursuitConfig(observation="sensors16"))

@@ -48,7 +48,7 @@ def test_bad_config(options, match):
 def test_unknown_config_key():
     with pytest.raises(ValueError, match=r"unknown option\(s\) \['grid'\]; allowed: "):
         PursuitConfig.from_dict({"grid": 10})
-    with pytest.raises(TypeError, match="grid"):
+    with pytest.raises(ValueError, match=r"unknown option\(s\) \['grid'\]; allowed: "):
         pursuit_env.parallel_env(grid=10)
 
 

@@ -177,3 +177,19 @@ def test_two_runs_at_once_and_ctrl_c(tmp_path):
     assert first.returncode == 130, err
     assert "resume with: pursuit evolve --resume" in err and "Traceback" not in err
     assert (out / "checkpoint.npz").exists() and (out / "metrics.csv").exists()
+
+
+@pytest.mark.parametrize("damage", ["truncated", "missing"])
+def test_lost_config_is_recovered_from_the_checkpoint(tmp_path, damage):
+    out = tmp_path / "run"
+    evolve(cfg(), out, progress=False, gif=False, eval_episodes=1, stop_after=2)
+    good = (out / "config.json").read_text()
+    if damage == "truncated":
+        (out / "config.json").write_text(good[: len(good) // 2])
+    else:
+        (out / "config.json").unlink()
+    assert main(["evolve", "--resume", str(out), "--no-gif", "--no-progress",
+                 "--eval-episodes", "1"]) == 0
+    assert json.loads((out / "config.json").read_text()) == json.loads(good)
+    whole = evolve(cfg(), None, progress=False, gif=False, eval_episodes=1, stop_after=6)
+    assert (out / "metrics.csv").read_text() == metrics_csv(whole.metrics)
