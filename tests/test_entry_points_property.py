@@ -150,3 +150,32 @@ def test_a_couple_of_subprocess_runs_print_no_traceback(tmp_path):
         assert p.returncode == 2 and "Traceback" not in p.stderr, p.stderr
         assert len(p.stderr.strip().splitlines()) == 1, p.stderr
 
+
+
+EVOLVE_FIELDS = ["population", "generations", "seed", "episodes_per_generation", "final_episodes",
+                 "checkpoint_every", "capture_bonus", "eval_episodes"]
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(field=st.sampled_from(EVOLVE_FIELDS),
+       value=st.one_of(st.integers(min_value=-(2**70), max_value=2**70), st.floats(),
+                       st.booleans(), st.none()))
+def test_evolve_api_rejects_by_field_before_any_work(tmp_path, field, value):
+    """``evolve(EvolveConfig(...))``: a bad size is a ValueError naming it, before the folder
+    is touched (the held lock refuses whatever passes, so nothing runs)."""
+    from evolution.run import evolve
+    from evolution.trainer import EvolveConfig
+
+    out = tmp_path / "held"
+    with runfolder.locked(out):
+        try:
+            kw = {} if field == "eval_episodes" else {field: value}
+            config = EvolveConfig(**kw)
+            evolve(config, out, progress=False, gif=False,
+                   eval_episodes=value if field == "eval_episodes" else 1)
+        except ValueError as exc:
+            msg = str(exc)
+            assert field in msg or "in use" in msg, msg
+        else:
+            raise AssertionError("the held lock must refuse an accepted run")
+        assert [p.name for p in out.iterdir()] == [runfolder.LOCK_FILE]
