@@ -107,7 +107,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="held-out episodes for the best team's summary")
     p.add_argument("--out", type=Path, default=Path("runs/evolve"), help="output folder")
     p.add_argument("--resume", type=Path, metavar="DIR",
-                   help="continue the run in DIR (its config.json; --generations may extend it)")
+                   help="continue the run in DIR with its saved configuration and target "
+                        "(--generations extends it, --checkpoint-every may change; any other "
+                        "flag must agree with the saved run)")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--no-gif", action="store_true")
     _add_env_args(p)
