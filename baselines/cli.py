@@ -13,13 +13,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from pursuit_env.cli_args import (
-    UsageError,
-    add_game_args,
-    game_options,
-    positive_int,
-    seed_int,
-)
+from pursuit_env.cli_args import UsageError, add_game_args, game_options, int_in
 from pursuit_env.config import PursuitConfig
 
 
@@ -73,6 +67,9 @@ def cmd_train(args: argparse.Namespace) -> int:
     overrides = _parse_sets(args.set)
     if args.n_worlds is not None:
         overrides["n_worlds"] = args.n_worlds
+    from baselines.checks import check_overrides
+
+    check_overrides(args.algo, overrides)
     try:
         from baselines import sb3_agents
     except ImportError as exc:
@@ -96,13 +93,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Train an SB3 agent; writes OUT/model.zip, OUT/model.json (algorithm, "
                     "config, training cost) and TensorBoard logs in OUT/tb.")
     tr.add_argument("algo", choices=("ppo", "dqn"))
-    tr.add_argument("--timesteps", type=positive_int, required=True,
+    tr.add_argument("--timesteps", type=int_in(1, 10**12), required=True,
                     help="agent-steps to train (one per predator per step)")
-    tr.add_argument("--seed", type=seed_int, default=0)
+    tr.add_argument("--seed", type=int_in(0, 2**32 - 1), default=0)
     tr.add_argument("--out", required=True, help="output directory")
     tr.add_argument("--vec", choices=("native", "supersuit"), default="native",
                     help="vector env route (default: native, the batched core)")
-    tr.add_argument("--n-worlds", type=positive_int, default=None,
+    tr.add_argument("--n-worlds", type=int_in(1, 100_000), default=None,
                     help="parallel worlds (default: 32 for PPO, 4 for DQN)")
     tr.add_argument("--reward", choices=("own", "team"), default="own",
                     help="own: each predator's reward (default); team: the world's mean reward")

@@ -9,7 +9,7 @@ to its snapshot and checkpoint files and the sweep's progress counter.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -33,12 +33,14 @@ class Reporter:
 
 
 def run_generations(evo: Evolution, generations: int, reporters: Sequence[Reporter] = (),
-                    checkpoint_every: int = 0, stop_after: int | None = None) -> None:
+                    checkpoint_every: int = 0, stop_after: int | None = None,
+                    should_stop: Callable[[], bool] | None = None) -> None:
     """Step ``evo`` until it has done ``generations`` generations.
 
     A checkpoint is taken every ``checkpoint_every`` generations (0: none)
     before the last, and once more at the end. ``stop_after`` ends the loop
-    early (after a checkpoint) once that generation is reached.
+    early (after a checkpoint) once that generation is reached, and so does
+    ``should_stop()`` turning true (a signal, asked after every generation).
     """
     for r in reporters:
         r.start(evo)
@@ -47,7 +49,7 @@ def run_generations(evo: Evolution, generations: int, reporters: Sequence[Report
         for r in reporters:
             r.generation(evo, row)
         g = evo.generation
-        early = stop_after is not None and g >= stop_after
+        early = (stop_after is not None and g >= stop_after) or bool(should_stop and should_stop())
         if early or (checkpoint_every and g % checkpoint_every == 0 and g < generations):
             for r in reporters:
                 r.checkpoint(evo)

@@ -26,6 +26,24 @@ from pursuit_env.core import WorldState
 TEAM_FILE = "team.npz"
 
 
+def check_team_fits(genomes: np.ndarray, trained_on: PursuitConfig, game: PursuitConfig) -> None:
+    """Raise ValueError unless a team evolved on ``trained_on`` can play ``game``.
+
+    The network's inputs are the sensor bits, so the game must keep the team's
+    ``sensor_range`` and ``observation``; a team of one genome per robot needs
+    exactly that many robots (a one-genome team drives any number).
+    """
+    for name in ("sensor_range", "observation"):
+        mine, theirs = getattr(trained_on, name), getattr(game, name)
+        if mine != theirs:
+            raise ValueError(f"{name} {theirs!r} does not fit this team: its networks read the "
+                             f"inputs of {name} {mine!r}")
+    n = genomes.shape[0]
+    if n != 1 and n != game.n_predators:
+        raise ValueError(f"n_predators {game.n_predators} does not fit this team: it holds one "
+                         f"genome for each of {n} robots")
+
+
 @njit(cache=True, parallel=True)
 def _act(obs, robot_net, nets, brain, rng, n_bits, out):
     for b in prange(obs.shape[0]):
@@ -48,9 +66,19 @@ class EvolvedTeam:
 
     def __init__(self, genomes: np.ndarray, spec: NetworkSpec, env: PursuitConfig,
                  seed: int = 0) -> None:
-        genomes = np.atleast_2d(np.asarray(genomes, np.uint8))
+        raw = np.asarray(genomes)
+        if raw.dtype.kind not in "biu" or raw.ndim not in (1, 2) or raw.size == 0 \
+                or not np.all((raw == 0) | (raw == 1)):
+            raise ValueError("genomes must be a non-empty (n, L) array of bits 0/1")
+        if raw.shape[-1] != spec.genome_bits:
+            raise ValueError(f"genomes must be {spec.genome_bits} bits long for "
+                             f"{spec.n_descriptors} descriptors, got {raw.shape[-1]}")
+        genomes = np.atleast_2d(raw.astype(np.uint8))
         if genomes.shape[0] not in (1, env.n_predators):
             raise ValueError(f"a team has 1 or {env.n_predators} genomes, got {genomes.shape[0]}")
+        if env.obs_dim > K.N_INPUT:
+            raise ValueError(f"the game gives {env.obs_dim} inputs, the networks take at most "
+                             f"{K.N_INPUT} (sensor_range / observation)")
         self.genomes, self.spec, self.env = genomes, spec, env
         # Decode without folding: the policy reads the first 16 bits only and the
         # copy's edges are folded onto them below, exact for paper32.
@@ -62,6 +90,11 @@ class EvolvedTeam:
 
     def __call__(self, obs: np.ndarray, state: WorldState | None = None) -> np.ndarray:
         """Actions (B, N) for observations (B, N, D)."""
+        obs = np.asarray(obs)
+        want = (self.env.n_predators, self.env.obs_dim)
+        if obs.ndim != 3 or obs.shape[1:] != want:
+            raise ValueError(f"obs must have shape (B, {want[0]}, {want[1]}) for this team, "
+                             f"got {obs.shape}")
         b = obs.shape[0]
         if self._rng is None or len(self._rng) != b:
             self._rng = R.seed_worlds(self.seed, b, 0)
@@ -88,6 +121,8 @@ class EvolvedTeam:
                 genomes, meta = z["genomes"], json.loads(str(z["meta"]))
             spec = NetworkSpec(**meta["network"])
             env = PursuitConfig.from_dict(meta["env"])
-        except (OSError, KeyError, ValueError) as exc:
-            raise ValueError(f"{path} is not a valid team file: {exc}") from None
-        return cls(genomes, spec, env, seed)
+            team = cls(genomes, spec, env, seed)
+        except Exception as exc:  # noqa: BLE001 - truncated, empty, foreign: all one error
+            raise ValueError(f"{path} is not a valid team file: {exc or type(exc).__name__}"
+                             ) from None
+        return team

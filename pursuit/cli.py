@@ -15,14 +15,13 @@ import json
 import sys
 from pathlib import Path
 
-from pursuit_env.cli_args import (
-    OneLineParser,
-    UsageError,
-    add_game_args,
-    game_options,
-    positive_int,
-    seed_int,
-)
+from pursuit_env.cli_args import OneLineParser, UsageError, add_game_args, game_options, int_in
+
+MAX_EPISODES = 10_000_000  # episodes of one evaluation
+MAX_EVAL_SEED = 2**63 - 1  # seeds are 63-bit
+TRUST_HELP = ("load an SB3 .zip that has no model.json sidecar with Stable-Baselines3's own "
+              "loader, which runs code pickled in the file: only for files you made yourself "
+              "(docs/baselines.md)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -46,9 +45,10 @@ def build_parser() -> argparse.ArgumentParser:
 def _register_eval(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("eval", help="evaluate a team on fresh seeds (mean and 95%% CI)")
     p.add_argument("team", help="run folder / team.npz, SB3 .zip, or random / greedy / distributed")
-    p.add_argument("--episodes", type=positive_int, default=1000)
-    p.add_argument("--seed", type=seed_int, default=12345)
+    p.add_argument("--episodes", type=int_in(1, MAX_EPISODES), default=1000)
+    p.add_argument("--seed", type=int_in(0, MAX_EVAL_SEED), default=12345)
     p.add_argument("--json", action="store_true", help="print JSON")
+    p.add_argument("--trust-model", action="store_true", help=TRUST_HELP)
     add_game_args(p)
     p.set_defaults(func=cmd_eval)
 
@@ -60,7 +60,8 @@ def cmd_eval(a: argparse.Namespace) -> int:
     from pursuit_env.evaluate import run_episodes, summarize
 
     opts = game_options(a)
-    policy, env = load_team(a.team, PursuitConfig(**opts) if opts else None, seed=a.seed)
+    policy, env = load_team(a.team, PursuitConfig(**opts) if opts else None, seed=a.seed,
+                            trust_model=a.trust_model)
     s = summarize(run_episodes(policy, env, a.episodes, seed=a.seed))
     s["team"] = a.team
     s["seed"] = a.seed
@@ -87,14 +88,15 @@ def _register_compare(sub: argparse._SubParsersAction) -> None:
                     "evolved run folder / team.npz; prefix LABEL= to name a row.")
     cp.add_argument("--teams", default="random,greedy,distributed",
                     help="comma-separated team specs (default: random,greedy,distributed)")
-    cp.add_argument("--episodes", type=positive_int, default=1000)
-    cp.add_argument("--seed", type=seed_int, default=EVAL_SEED,
+    cp.add_argument("--episodes", type=int_in(1, MAX_EPISODES), default=1000)
+    cp.add_argument("--seed", type=int_in(0, MAX_EVAL_SEED), default=EVAL_SEED,
                     help=f"evaluation seed (default {EVAL_SEED}, held out from training)")
-    cp.add_argument("--team-seed", type=seed_int, default=0,
+    cp.add_argument("--team-seed", type=int_in(0, MAX_EVAL_SEED), default=0,
                     help="seed of the scripted teams' own random choices")
     cp.add_argument("--out", default="results/compare", help="output directory")
-    cp.add_argument("--batch", type=positive_int, default=256, help="worlds per batch")
+    cp.add_argument("--batch", type=int_in(1, 100_000), default=256, help="worlds per batch")
     cp.add_argument("--force", action="store_true", help="overwrite an existing comparison")
+    cp.add_argument("--trust-model", action="store_true", help=TRUST_HELP)
     add_config_arg(cp)
     add_game_args(cp)
     cp.set_defaults(func=cmd_compare)
@@ -114,7 +116,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     specs = [s for s in (t.strip() for t in args.teams.split(",")) if s]
     if not specs:
         raise UsageError("--teams is empty")
-    teams, costs = resolve_teams(specs, cfg, seed=args.team_seed)
+    teams, costs = resolve_teams(specs, cfg, seed=args.team_seed, trust_model=args.trust_model)
     for label, team in teams.items():
         meta = getattr(team, "meta", None)
         if isinstance(meta, dict) and meta.get("seed") == args.seed:
@@ -131,15 +133,25 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the CLI; returns the exit code (0 ok, 2 user error)."""
+    """Run the CLI; returns the exit code (0 ok, 2 user error, 130 interrupted)."""
+    from evolution.runfolder import RunInterrupted
+
     parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
+    args._argv = argv  # which flags were typed (``evolution.cli_checks``)
     try:
         return int(args.func(args) or 0)
-    except (UsageError, ValueError, FileNotFoundError, PermissionError, NotADirectoryError,
-            IsADirectoryError) as exc:
-        print(f"pursuit {args.command}: error: {exc}", file=sys.stderr)
+    except (UsageError, ValueError, OSError, OverflowError) as exc:
+        msg = " ".join(str(exc).split()) or type(exc).__name__  # always one line
+        print(f"pursuit {args.command}: error: {msg}", file=sys.stderr)
         return 2
+    except MemoryError:
+        print(f"pursuit {args.command}: error: out of memory; use smaller sizes", file=sys.stderr)
+        return 2
+    except RunInterrupted as exc:
+        print(f"pursuit {args.command}: {exc.message}", file=sys.stderr)
+        return exc.exit_code
     except KeyboardInterrupt:
         print(f"pursuit {args.command}: interrupted", file=sys.stderr)
         return 130

@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from baselines import scripted
-from evolution.teams import EvolvedTeam
+from evolution.teams import EvolvedTeam, check_team_fits
 from evolution.trainer import EvolveConfig
 from pursuit_env.config import PursuitConfig
 from pursuit_env.evaluate import TeamPolicy, random_policy
@@ -68,10 +68,15 @@ def _is_sb3_model(spec: str) -> bool:
                                                   or (p / "model.json").exists()))
 
 
-def resolve(spec: str, config: PursuitConfig | None = None, seed: int = 0) -> Team:
+def resolve(spec: str, config: PursuitConfig | None = None, seed: int = 0,
+            trust_model: bool = False) -> Team:
     """Resolve one team spec (see the module docstring).
 
     ``seed`` seeds the team's own random choices (scripted teams, tie draws).
+    ``trust_model`` lets an SB3 zip without its ``model.json`` sidecar load
+    through SB3's own loader, which unpickles (runs) code stored in the file
+    (``baselines.model_files``). An evolved team asked to play another game
+    than its own is checked to fit it (``evolution.teams.check_team_fits``).
     """
     label, body = split_label(spec.strip())
     if not body:
@@ -89,28 +94,31 @@ def resolve(spec: str, config: PursuitConfig | None = None, seed: int = 0) -> Te
         except ImportError as exc:
             raise ValueError(f"team {body!r} is a saved SB3 model, which needs the rl extra "
                              f"(torch, stable-baselines3): {exc}") from None
-        policy = sb3_agents.load_policy(body, cfg)
+        policy = sb3_agents.load_policy(body, cfg, trust=trust_model)
         meta = getattr(policy, "meta", {})
         return Team(label or str(meta.get("algo", "sb3")).upper(), policy, cfg,
                     sb3_agents.training_cost(body) or None)
     if path.is_dir() or path.suffix == ".npz":
         team = EvolvedTeam.load(path, seed)
-        return Team(label or f"evolved:{_evolved_name(body)}", team, config or team.env,
+        if config is not None and config != team.env:
+            check_team_fits(team.genomes, team.env, config)
+            team = EvolvedTeam(team.genomes, team.spec, config, seed)
+        return Team(label or f"evolved:{_evolved_name(body)}", team, team.env,
                     evolved_cost(path))
     names = ", ".join(dict.fromkeys(("random", *scripted.SCRIPTED_TEAMS)))
     raise ValueError(f"unknown team {body!r}: give one of {names}, an SB3 .zip model, "
                      f"or an evolved run folder / team.npz")
 
 
-def load_team(spec: str, config: PursuitConfig | None = None, seed: int = 0
-              ) -> tuple[TeamPolicy, PursuitConfig]:
+def load_team(spec: str, config: PursuitConfig | None = None, seed: int = 0,
+              trust_model: bool = False) -> tuple[TeamPolicy, PursuitConfig]:
     """``(policy, game)`` of a team spec (:func:`resolve` without label and cost)."""
-    team = resolve(spec, config, seed)
+    team = resolve(spec, config, seed, trust_model)
     return team.policy, team.config
 
 
-def resolve_teams(specs: list[str], config: PursuitConfig, seed: int = 0
-                  ) -> tuple[dict[str, TeamPolicy], dict[str, dict]]:
+def resolve_teams(specs: list[str], config: PursuitConfig, seed: int = 0,
+                  trust_model: bool = False) -> tuple[dict[str, TeamPolicy], dict[str, dict]]:
     """Resolve every spec on one game; repeated labels get ``#2``, ``#3`` suffixes.
 
     Returns ``(teams, costs)``: label -> policy, label -> training cost.
@@ -118,7 +126,7 @@ def resolve_teams(specs: list[str], config: PursuitConfig, seed: int = 0
     teams: dict[str, TeamPolicy] = {}
     costs: dict[str, dict] = {}
     for spec in specs:
-        team = resolve(spec, config, seed)
+        team = resolve(spec, config, seed, trust_model)
         label, base, k = team.label, team.label, 2
         while label in teams:
             label = f"{base} #{k}"

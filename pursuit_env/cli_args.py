@@ -12,7 +12,15 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable
 
-from pursuit_env.config import MOVE_ORDERS, OBSERVATIONS, PREY_POLICIES, PREY_TIES
+from pursuit_env.config import (
+    MAX_CYCLES,
+    MAX_GRID_SIDE,
+    MAX_ROBOTS,
+    MOVE_ORDERS,
+    OBSERVATIONS,
+    PREY_POLICIES,
+    PREY_TIES,
+)
 
 #: ``PursuitConfig`` fields with a command-line flag (``--grid-size`` for ``grid_size``).
 GAME_FLAGS = ("grid_size", "n_predators", "n_prey", "sensor_range", "prey_sensor_range",
@@ -29,6 +37,26 @@ class OneLineParser(argparse.ArgumentParser):
 
     def error(self, message: str) -> None:  # type: ignore[override]
         self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def int_in(low: int, high: int) -> Callable[[str], int]:
+    """An argparse ``type``: an integer in ``low..high`` (also ``1e6``-style whole numbers)."""
+
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            try:
+                f = float(text)
+                v = int(f) if f.is_integer() else None
+            except (ValueError, OverflowError):
+                v = None
+        if v is None or not low <= v <= high:
+            raise argparse.ArgumentTypeError(f"expected an integer in {low}..{high}, got {text!r}")
+        return v
+
+    parse.__name__ = "integer"
+    return parse
 
 
 def int_at_least(low: int, what: str) -> Callable[[str], int]:
@@ -53,12 +81,15 @@ seed_int = int_at_least(0, "a non-negative integer")
 def add_game_args(p: argparse.ArgumentParser) -> None:
     """The game's options as flags (unset flags leave the defaults or a saved game)."""
     g = p.add_argument_group("game (pursuit_env options)")
-    g.add_argument("--grid-size", type=int, help="side of the torus (default 10)")
-    g.add_argument("--n-predators", type=int, help="robots (default 20)")
-    g.add_argument("--n-prey", type=int, help="prey (default 1)")
-    g.add_argument("--sensor-range", type=int, help="predator sensor range (default 2)")
-    g.add_argument("--prey-sensor-range", type=int, help="prey sensor range (default 2)")
-    g.add_argument("--max-cycles", type=int, help="steps per episode, the life time (default 20)")
+    g.add_argument("--grid-size", type=int_in(1, MAX_GRID_SIDE), help="side of the torus (default 10)")
+    g.add_argument("--n-predators", type=int_in(1, MAX_ROBOTS), help="robots (default 20)")
+    g.add_argument("--n-prey", type=int_in(0, MAX_ROBOTS), help="prey (default 1)")
+    g.add_argument("--sensor-range", type=int_in(1, MAX_GRID_SIDE),
+                   help="predator sensor range (default 2)")
+    g.add_argument("--prey-sensor-range", type=int_in(1, MAX_GRID_SIDE),
+                   help="prey sensor range (default 2)")
+    g.add_argument("--max-cycles", type=int_in(1, MAX_CYCLES),
+                   help="steps per episode, the life time (default 20)")
     g.add_argument("--move-order", choices=MOVE_ORDERS, help="predator move order (default random)")
     g.add_argument("--observation", choices=OBSERVATIONS, help="input layout (default paper32)")
     g.add_argument("--reward-adjacent", type=float, help="weight of f1 (default 1)")

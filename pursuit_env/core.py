@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from pursuit_env import kernels as K
+from pursuit_env import validate as V
 from pursuit_env.config import PursuitConfig
 from pursuit_env.geometry import PREDATOR, PREY
 
@@ -155,7 +156,7 @@ class BatchedPursuit:
         """Start ``n_worlds`` fresh episodes.
 
         Args:
-            seed: non-negative int; world ``b`` draws from ``(seed, world_offset + b)``
+            seed: int in ``0..2**63 - 1``; world ``b`` draws from ``(seed, world_offset + b)``
                 alone. ``None`` draws a seed from the OS.
             n_worlds: batch size B >= 1.
             predators, prey: optional explicit cells, ``[[r, c], ...]`` of length
@@ -166,9 +167,9 @@ class BatchedPursuit:
             raise ValueError(f"n_worlds must be an integer >= 1, got {n_worlds!r}")
         if seed is None:
             seed = int(np.random.SeedSequence().generate_state(1, dtype=np.uint64)[0] >> 1)
-        if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-            raise ValueError(f"seed must be a non-negative integer or None, got {seed!r}")
-        rng = K.seed_worlds(int(seed) % 2**63, int(n_worlds), int(world_offset))
+        seed = V.check_seed(seed)
+        world_offset = V.check_seed(world_offset, "world_offset")
+        rng = K.seed_worlds(seed, int(n_worlds), world_offset)
         return self.start(rng, predators, prey)
 
     def start(self, rng: np.ndarray, predators: Any = None, prey: Any = None) -> WorldState:
@@ -222,16 +223,23 @@ class BatchedPursuit:
 
         Each world continues its own generator, so this is deterministic.
         """
-        done = np.asarray(done, dtype=np.bool_)
-        K.start_worlds(done, K.world(state), self.rules)
+        V.check_state(state, self.config)
+        done = np.asarray(done)
+        if done.shape != (state.n_worlds,) or done.dtype.kind not in "biu":
+            raise ValueError(f"done must be a ({state.n_worlds},) boolean array, got {done.dtype} "
+                             f"{done.shape}")
+        K.start_worlds(done.astype(np.bool_), K.world(state), self.rules)
 
     # -- observe ---------------------------------------------------------------
     def observe(self, state: WorldState, out: np.ndarray | None = None) -> np.ndarray:
         """Every predator's observation: (B, N, obs_dim) float32 of 0/1."""
         cfg = self.config
+        V.check_state(state, cfg)
         shape = (state.n_worlds, cfg.n_predators, cfg.obs_dim)
         if out is None:
             out = np.empty(shape, np.float32)
+        else:
+            V.check_out(out, shape)
         kernel = K.observe_batch if state.n_worlds >= self.parallel_min_worlds else K.observe_batch_serial
         kernel(K.world(state), self.rules, out)
         return out
@@ -259,11 +267,14 @@ class BatchedPursuit:
             state: the current state (left untouched unless ``inplace``).
             actions: (B, N) integers 0..4.
             inplace: update ``state`` itself (fast path for training loops).
-            validate: check the actions (skip only on trusted, already-checked input).
+            validate: check the actions and the state (skip only on trusted,
+                already-checked input: a bad array reaches the compiled kernel unchecked).
         Returns:
             the new state and a :class:`StepOutput`.
         """
         cfg = self.config
+        if validate:
+            V.check_state(state, cfg)
         a = self.check_actions(actions, state.n_worlds) if validate else actions
         s = state if inplace else state.copy()
         # Every entry is written by the kernel (float32 directly: no cast copy).
