@@ -141,6 +141,7 @@ class BatchedPursuit:
         elif options:
             config = dataclasses.replace(config, **options)
         self.config = config
+        self._token = object()  # marks the states this core made or stepped (see _check)
         self.rules = K.rules(config)
         self.geometry = K.Geometry(*self.rules[:6])
 
@@ -201,7 +202,7 @@ class BatchedPursuit:
         )
         if predators is None and prey is None:
             K.start_worlds(np.ones(b, np.bool_), K.world(state), self.rules)
-            return state
+            return self._own(state)
         if predators is None or prey is None:
             raise ValueError("options 'predators' and 'prey' must be given together")
         p = _as_cells("predators", predators, n, (h, w))
@@ -216,14 +217,24 @@ class BatchedPursuit:
         if m:
             state.grid[:, q[:, 0], q[:, 1]] = PREY
         K.begin_episodes(K.world(state), self.rules)
+        return self._own(state)
+
+    def _own(self, state: WorldState) -> WorldState:
+        state._owner = self._token
         return state
+
+    def _check(self, state: WorldState) -> None:
+        """Validate a state before a kernel reads it: shapes, dtypes, cells in range always;
+        the grid's consistency with the positions only for a state this core did not make
+        (its own states stay consistent under its kernels)."""
+        V.check_state(state, self.config, consistent=getattr(state, "_owner", None) is self._token)
 
     def reset_done(self, state: WorldState, done: np.ndarray) -> None:
         """Re-place, in place, the worlds where ``done`` is True (auto-reset).
 
         Each world continues its own generator, so this is deterministic.
         """
-        V.check_state(state, self.config)
+        self._check(state)
         done = np.asarray(done)
         if done.shape != (state.n_worlds,) or done.dtype.kind not in "biu":
             raise ValueError(f"done must be a ({state.n_worlds},) boolean array, got {done.dtype} "
@@ -234,7 +245,7 @@ class BatchedPursuit:
     def observe(self, state: WorldState, out: np.ndarray | None = None) -> np.ndarray:
         """Every predator's observation: (B, N, obs_dim) float32 of 0/1."""
         cfg = self.config
-        V.check_state(state, cfg)
+        self._check(state)
         shape = (state.n_worlds, cfg.n_predators, cfg.obs_dim)
         if out is None:
             out = np.empty(shape, np.float32)
@@ -274,7 +285,7 @@ class BatchedPursuit:
         """
         cfg = self.config
         if validate:
-            V.check_state(state, cfg)
+            self._check(state)
         a = self.check_actions(actions, state.n_worlds) if validate else actions
         s = state if inplace else state.copy()
         # Every entry is written by the kernel (float32 directly: no cast copy).
@@ -282,6 +293,7 @@ class BatchedPursuit:
         adjacent = np.empty((s.n_worlds, cfg.n_predators), np.bool_)
         kernel = K.step_batch if s.n_worlds >= self.parallel_min_worlds else K.step_batch_serial
         n_enc = kernel(a, K.world(s), self.rules, rewards, adjacent)
+        self._own(s)
         terminated = (n_enc > 0) if cfg.end_on_capture else np.zeros(s.n_worlds, np.bool_)
         truncated = (s.t >= cfg.max_cycles) & ~terminated
         return s, StepOutput(

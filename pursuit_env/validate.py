@@ -63,12 +63,14 @@ def check_out(out: Any, shape: tuple[int, ...]) -> None:
     check_array("out", out, np.float32, shape)
 
 
-def check_state(state: Any, config: PursuitConfig) -> None:
-    """``state`` must be a world state of ``config``'s game, consistent with itself.
+def check_state(state: Any, config: PursuitConfig, consistent: bool = False) -> None:
+    """``state`` must be a world state of ``config``'s game.
 
-    Checks every array's dtype, shape (same B everywhere, the game's N, M, H, W)
-    and layout; that every robot's cell is on the grid, marked there, and that
-    the grid holds no other marks; and that the clocks are in range.
+    Always checked (cheap): every array's dtype, shape (same B everywhere, the
+    game's N, M, H, W) and layout, every robot's cell on the grid, the clocks
+    and the prey memory in range -- what the kernels need to stay in bounds.
+    Unless ``consistent`` (the caller made the state itself), also that the
+    grid marks exactly the robots' cells, one robot a cell.
     """
     fields = [f for f in _FIELDS if not hasattr(state, f)]
     if fields:
@@ -80,7 +82,7 @@ def check_state(state: Any, config: PursuitConfig) -> None:
     h, w = config.shape
     for name, (dtype, shape) in _FIELDS.items():
         check_array(f"state.{name}", getattr(state, name), dtype, shape(b, n, m, h, w))
-    code, wb, i = _check_cells(state.predators, state.prey, state.grid, state.t)
+    code, wb, i = _check_cells(state.predators, state.prey, state.grid, state.t, not consistent)
     if code == 1 or code == 2:
         name = "predators" if code == 1 else "prey"
         cell = getattr(state, name)[wb, i].tolist()
@@ -103,9 +105,10 @@ def check_state(state: Any, config: PursuitConfig) -> None:
 
 
 @njit(cache=True)
-def _check_cells(pred, prey, grid, t):  # noqa: ANN001, ANN202 - numba arrays
+def _check_cells(pred, prey, grid, t, marks_too):  # noqa: ANN001, ANN202 - numba arrays
     """``(code, world, index)``: 0 all good; 1/2 a predator/prey off the grid; 3/4 its cell
-    not marked; 5 the grid holds other marks; 6 a negative clock."""
+    not marked; 5 the grid holds other marks; 6 a negative clock. Codes 3-5 only with
+    ``marks_too`` (a pass over every grid cell)."""
     b, h, w = grid.shape
     for k in range(b):
         if t[k] < 0:
@@ -116,8 +119,10 @@ def _check_cells(pred, prey, grid, t):  # noqa: ANN001, ANN202 - numba arrays
                 r, c = cells[k, i, 0], cells[k, i, 1]
                 if r < 0 or r >= h or c < 0 or c >= w:
                     return 1 + kind, k, i
-                if grid[k, r, c] != 1 + kind:
+                if marks_too and grid[k, r, c] != 1 + kind:
                     return 3 + kind, k, i
+        if not marks_too:
+            continue
         marks = 0
         for r in range(h):
             for c in range(w):
