@@ -135,7 +135,7 @@ class PursuitConfig:
         for name in ("reward_adjacent", "reward_eat"):
             object.__setattr__(self, name, _check_real(name, getattr(self, name)))
         if self.prey_ties is not None:
-            if self.prey_ties not in PREY_TIES:
+            if not isinstance(self.prey_ties, str) or self.prey_ties not in PREY_TIES:
                 raise ValueError(f"prey_ties must be one of {tuple(PREY_TIES)}, got {self.prey_ties!r}")
             warnings.warn("prey_ties is deprecated: use prey_policy='paper' or 'random_ties'",
                           DeprecationWarning, stacklevel=3)
@@ -145,7 +145,7 @@ class PursuitConfig:
                                  f"prey_policy={self.prey_policy!r}; give prey_policy alone")
             object.__setattr__(self, "prey_policy", policy)
             object.__setattr__(self, "prey_ties", None)
-        if self.prey_policy not in PREY_POLICIES:
+        if not isinstance(self.prey_policy, str) or self.prey_policy not in PREY_POLICIES:
             raise ValueError(f"prey_policy must be one of {PREY_POLICIES}, got {self.prey_policy!r}")
         if not isinstance(self.end_on_capture, bool):
             raise ValueError(f"end_on_capture must be True or False, got {self.end_on_capture!r}")
@@ -188,7 +188,7 @@ class PursuitConfig:
             raise ValueError(f"unknown option(s) {unknown}; allowed: {sorted(known - {'prey_ties'})}")
         ties = d.pop("prey_ties", None)
         if ties is not None:
-            if ties not in PREY_TIES:
+            if not isinstance(ties, str) or ties not in PREY_TIES:
                 raise ValueError(f"prey_ties must be one of {tuple(PREY_TIES)}, got {ties!r}")
             d.setdefault("prey_policy", PREY_TIES[ties])
         return cls(**d)
