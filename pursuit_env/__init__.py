@@ -4,7 +4,8 @@ PettingZoo / Gymnasium environments.
 - :func:`parallel_env` -- PettingZoo ``ParallelEnv`` (one world).
 - :func:`env` / :func:`raw_env` -- the AEC version (wrapped / unwrapped).
 - :class:`BatchedPursuit` -- B worlds stepped at once; the single source of the rules.
-- ``gymnasium.make("pursuit_env/Pursuit-v0")`` -- one learning predator.
+- ``gymnasium.make("pursuit_env:pursuit_env/Pursuit-v0")`` -- one learning predator (the
+  ``pursuit_env:`` prefix imports this package first, so it works in a fresh process).
 """
 
 from __future__ import annotations

@@ -4,6 +4,16 @@ Registered as ``pursuit_env/Pursuit-v0``. The learner is predator ``learner``;
 the other predators are driven by ``teammates``, a callable mapping the (N, D)
 observation array of all predators to N actions (default: uniform random, from
 the env's own ``np_random`` so that seeding makes episodes reproducible).
+
+Make it with ``gymnasium.make("pursuit_env:pursuit_env/Pursuit-v0", ...)``: the
+``pursuit_env:`` prefix makes Gymnasium import the package (which registers the
+id) first, so the call works in any process, a fresh worker's included.
+
+Infos, from ``reset`` on, at every step: the ParallelEnv's six keys
+(:data:`~pursuit_env.parallel.INFO_KEYS`) for the learner: ``adjacent``,
+``encircled``, ``team_reward``, ``captured_steps``, ``capture_events``,
+``first_capture_step`` (-1 until a capture). Render modes: ``ansi``,
+``rgb_array`` and ``human`` (a matplotlib window, drawn at every reset and step).
 """
 
 from __future__ import annotations
@@ -17,6 +27,7 @@ from gymnasium import spaces
 
 from pursuit_env import render as _render
 from pursuit_env.core import BatchedPursuit
+from pursuit_env.parallel import show_frame
 
 TeammatePolicy = Callable[[np.ndarray], np.ndarray]
 
@@ -27,11 +38,11 @@ class PursuitGymEnv(gym.Env):
     Args:
         teammates: callable ``obs (N, D) -> actions (N,)``; ``None`` = random.
         learner: index of the learning predator.
-        render_mode: ``None``, ``"ansi"`` or ``"rgb_array"``.
+        render_mode: ``None``, ``"ansi"``, ``"rgb_array"`` or ``"human"``.
         **options: the game's options (:class:`~pursuit_env.PursuitConfig`).
     """
 
-    metadata = {"render_modes": ["ansi", "rgb_array"], "render_fps": 4}
+    metadata = {"render_modes": ["ansi", "rgb_array", "human"], "render_fps": 4}
 
     def __init__(self, teammates: TeammatePolicy | None = None, learner: int = 0,
                  render_mode: str | None = None, **options: Any) -> None:
@@ -40,7 +51,8 @@ class PursuitGymEnv(gym.Env):
         if not isinstance(learner, int) or not 0 <= learner < cfg.n_predators:
             raise ValueError(f"learner must be an integer in 0..{cfg.n_predators - 1}, got {learner!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}")
+            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, "
+                             f"got {render_mode!r}")
         self.teammates = teammates
         self.learner = learner
         self.render_mode = render_mode
@@ -48,6 +60,13 @@ class PursuitGymEnv(gym.Env):
         self.action_space = spaces.Discrete(5)
         self.world = None
         self._obs = None
+        self._window: Any = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickle / deep-copy without the render window (it is reopened on the next render)."""
+        state = self.__dict__.copy()
+        state["_window"] = None
+        return state
 
     def reset(self, *, seed: int | None = None, options: dict | None = None
               ) -> tuple[np.ndarray, dict]:
@@ -58,7 +77,22 @@ class PursuitGymEnv(gym.Env):
         self.world = self.core.reset(seed=world_seed, predators=options.get("predators"),
                                      prey=options.get("prey"))
         self._obs = self.core.observe(self.world)[0]
-        return self._obs[self.learner].copy(), {}
+        prey = self.world.grid[0] == 2
+        near = (np.roll(prey, 1, 0) | np.roll(prey, -1, 0) | np.roll(prey, 1, 1)
+                | np.roll(prey, -1, 1))
+        r, c = self.world.predators[0, self.learner]
+        info = self._info(bool(near[r, c]))
+        if self.render_mode == "human":
+            self.render()
+        return self._obs[self.learner].copy(), info
+
+    def _info(self, adjacent: bool) -> dict[str, Any]:
+        """The learner's info: the ParallelEnv's keys (INFO_KEYS), same types."""
+        w = self.world
+        return {"adjacent": adjacent, "encircled": bool(w.encircled[0].any()),
+                "team_reward": float(w.team_reward[0]), "captured_steps": int(w.captured_steps[0]),
+                "capture_events": int(w.capture_events[0]),
+                "first_capture_step": int(w.first_capture[0])}
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
         """Act for the learner; teammates act from their own observations."""
@@ -72,16 +106,31 @@ class PursuitGymEnv(gym.Env):
         joint[self.learner] = int(action)
         self.world, out = self.core.step(self.world, joint[None, :], inplace=True)
         self._obs = self.core.observe(self.world)[0]
-        info = {"adjacent": bool(out.adjacent[0, self.learner]),
-                "encircled": bool(out.encircled[0].any()),
-                "team_reward": float(self.world.team_reward[0])}
+        info = self._info(bool(out.adjacent[0, self.learner]))
+        if self.render_mode == "human":
+            self.render()
         return (self._obs[self.learner].copy(), float(out.rewards[0, self.learner]),
                 bool(out.terminated[0]), bool(out.truncated[0]), info)
 
     def render(self) -> str | np.ndarray | None:
-        """ansi text or an RGB array of the world."""
+        """ansi text, an RGB array of the world, or (``human``) draw it in a window."""
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode=...")
+            return None
+        if self.world is None:
+            raise RuntimeError("render() called before reset()")
         if self.render_mode == "ansi":
             return _render.ansi(self.world)
+        img = _render.rgb_array(self.world)
         if self.render_mode == "rgb_array":
-            return _render.rgb_array(self.world)
+            return img
+        self._window = show_frame(self._window, img, self.metadata["render_fps"])
         return None
+
+    def close(self) -> None:
+        """Close the render window, if any."""
+        if self._window is not None:
+            import matplotlib.pyplot as plt
+
+            plt.close(self._window[0])
+            self._window = None

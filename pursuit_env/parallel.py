@@ -16,6 +16,14 @@ Prey                flees: the free neighbour (or stay) maximising the summed
 Encircled           all four neighbours of the prey hold predators
 Episode end         every agent truncated after ``max_cycles`` (20) steps;
                     terminated at a capture with ``end_on_capture=True``
+Infos (per robot)   the same six keys from ``reset`` on, at every step:
+                    ``adjacent`` (bool, this robot 4-adjacent to a prey),
+                    ``encircled`` (bool, some prey encircled), and the
+                    episode so far: ``team_reward`` (float), ``captured_steps``,
+                    ``capture_events`` (int), ``first_capture_step`` (int, -1
+                    until a capture)
+Seeding             ``reset(seed=s)`` seeds the world and ``np_random`` (a
+                    ``numpy.random.Generator``, for wrappers such as frame skip)
 ==================  ===========================================================
 
 Grid: an ``H x W`` torus, ``(row, col)``, up = row - 1. Each step the predators
@@ -29,11 +37,19 @@ from typing import Any
 
 import numpy as np
 from gymnasium import spaces
+from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 
 from pursuit_env import render as _render
 from pursuit_env.config import PursuitConfig
 from pursuit_env.core import BatchedPursuit, WorldState
+
+#: The info keys of every agent, from ``reset`` on (see the module docstring).
+INFO_KEYS = ("adjacent", "encircled", "team_reward", "captured_steps", "capture_events",
+             "first_capture_step")
+# numpy's integer scalars that the fast path of step() takes as they are.
+_NP_INTS = frozenset({np.int64, np.int32, np.int16, np.int8, np.uint8, np.uint16, np.uint32,
+                      np.uint64, np.intp})
 
 metadata = {
     "name": "pursuit_v0",
@@ -75,6 +91,31 @@ class PursuitParallelEnv(ParallelEnv):
         self.world: WorldState | None = None
         self._next_seed: int | None = None
         self._window: Any = None
+        self._np_random: np.random.Generator | None = None
+        self.np_random_seed: int | None = None
+
+    @property
+    def np_random(self) -> np.random.Generator:
+        """The env's generator, seeded by ``reset(seed=...)`` (as Gymnasium's ``Env.np_random``).
+
+        Wrappers draw from it (PettingZoo's and SuperSuit's frame skip with a
+        random range); the game itself draws from the world's own generator.
+        Read before any seeded reset, it is seeded from the OS.
+        """
+        if self._np_random is None:
+            self._np_random, self.np_random_seed = seeding.np_random()
+        return self._np_random
+
+    @np_random.setter
+    def np_random(self, value: np.random.Generator) -> None:
+        self._np_random = value
+        self.np_random_seed = -1
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickle / deep-copy without the render window (it is reopened on the next render)."""
+        state = self.__dict__.copy()
+        state["_window"] = None
+        return state
 
     def observation_space(self, agent: str) -> spaces.Box:
         """The observation space of ``agent`` (the same for all)."""
@@ -107,9 +148,11 @@ class PursuitParallelEnv(ParallelEnv):
         else:
             self.world = self.core.reset(seed=seed, n_worlds=1, predators=options.get("predators"),
                                          prey=options.get("prey"))
+        if seed is not None:  # validated by the core's reset above
+            self._np_random, self.np_random_seed = seeding.np_random(int(seed))
         self.agents = list(self.possible_agents)
         obs = self._observations()
-        infos = {a: {} for a in self.agents}
+        infos = self._infos(self.agents, self._adjacent_now(), bool(self.world.encircled[0].any()))
         if self.render_mode == "human":
             self.render()
         return obs, infos
@@ -136,19 +179,35 @@ class PursuitParallelEnv(ParallelEnv):
         rewards = dict(zip(agents, rew))
         terminations = dict.fromkeys(agents, term)
         truncations = dict.fromkeys(agents, trunc)
+        infos = self._infos(agents, adj, any_enc)
         if final:
-            metrics = self.episode_metrics()
-            infos = {a: {"adjacent": x, "encircled": any_enc, **metrics} for a, x in zip(agents, adj)}
             self.agents = []
-        else:
-            infos = {a: {"adjacent": x, "encircled": any_enc} for a, x in zip(agents, adj)}
         if self.render_mode == "human":
             self.render()
         return obs, rewards, terminations, truncations, infos
 
+    def _infos(self, agents: list[str], adjacent: list[bool], encircled: bool) -> dict[str, dict]:
+        """Every agent's info dict: its ``adjacent`` flag, then the world's keys (INFO_KEYS)."""
+        w = self.world
+        tr, cs = float(w.team_reward[0]), int(w.captured_steps[0])
+        ce, fc = int(w.capture_events[0]), int(w.first_capture[0])
+        return {a: {"adjacent": x, "encircled": encircled, "team_reward": tr, "captured_steps": cs,
+                    "capture_events": ce, "first_capture_step": fc}
+                for a, x in zip(agents, adjacent)}
+
+    def _adjacent_now(self) -> list[bool]:
+        """Per live agent: 4-adjacent to a prey in the current world (the f1 test)."""
+        prey = self.world.grid[0] == 2
+        near = (np.roll(prey, 1, 0) | np.roll(prey, -1, 0) | np.roll(prey, 1, 1)
+                | np.roll(prey, -1, 1))
+        p = self.world.predators[0]
+        adj = near[p[:, 0], p[:, 1]].tolist()
+        return [adj[self._index[a]] for a in self.agents]
+
     def _joint_fast(self, actions: Any) -> np.ndarray | None:
-        """The (1, N) action array when every live agent has a plain int in 0..4
-        and nothing else is given; ``None`` sends the input to the full check."""
+        """The (1, N) action array when every live agent has an int (Python's or a
+        numpy integer scalar) in 0..4 and nothing else is given; ``None`` sends the
+        input to the full check."""
         if type(actions) is not dict or len(actions) != len(self.agents) or (
                 len(self.agents) != len(self.possible_agents)):
             return None
@@ -156,7 +215,8 @@ class PursuitParallelEnv(ParallelEnv):
         index = self._index
         for agent, a in actions.items():
             i = index.get(agent)
-            if i is None or type(a) is not int or not 0 <= a <= 4:
+            t = type(a)
+            if i is None or (t is not int and t not in _NP_INTS) or not 0 <= a <= 4:
                 return None
             joint[i] = a
         return np.array([joint], np.int64)
@@ -232,18 +292,7 @@ class PursuitParallelEnv(ParallelEnv):
         return None
 
     def _show(self, img: np.ndarray) -> None:
-        # matplotlib picks a GUI backend when a screen exists and Agg otherwise,
-        # so 'human' never fails on a headless machine.
-        import matplotlib.pyplot as plt
-
-        if self._window is None:
-            fig, ax = plt.subplots(figsize=(4, 4))
-            ax.set_axis_off()
-            self._window = (fig, ax.imshow(img))
-        else:
-            self._window[1].set_data(img)
-        self._window[0].canvas.draw_idle()
-        plt.pause(1.0 / metadata["render_fps"]) if plt.get_backend().lower() != "agg" else None
+        self._window = show_frame(self._window, img, metadata["render_fps"])
 
     def close(self) -> None:
         """Close the render window, if any."""
@@ -252,3 +301,24 @@ class PursuitParallelEnv(ParallelEnv):
 
             plt.close(self._window[0])
             self._window = None
+
+
+def show_frame(window: Any, img: np.ndarray, fps: int) -> tuple[Any, Any]:
+    """Draw ``img`` in a matplotlib window; ``window`` is ``None`` (open one) or the
+    ``(figure, image)`` pair this returned before. Returns that pair.
+
+    matplotlib picks a GUI backend when a screen exists and Agg otherwise, so
+    ``human`` rendering never fails on a headless machine.
+    """
+    import matplotlib.pyplot as plt
+
+    if window is None:
+        fig, ax = plt.subplots(figsize=(4, 4))
+        ax.set_axis_off()
+        window = (fig, ax.imshow(img))
+    else:
+        window[1].set_data(img)
+    window[0].canvas.draw_idle()
+    if plt.get_backend().lower() != "agg":
+        plt.pause(1.0 / fps)
+    return window

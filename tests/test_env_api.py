@@ -21,6 +21,7 @@ from pettingzoo.test import (
 )
 
 import pursuit_env
+from pursuit_env.parallel import INFO_KEYS
 
 
 @pytest.fixture(autouse=True)
@@ -109,12 +110,12 @@ def test_gym_view_steps_and_renders():
                          n_predators=5, max_cycles=4,
                          teammates=lambda obs: np.zeros(len(obs), np.int64))
     obs, info = env.reset(seed=0)
-    assert obs.shape == (32,) and info == {}
+    assert obs.shape == (32,) and set(info) == set(INFO_KEYS)
     for t in range(1, 5):
         obs, r, term, trunc, info = env.step(2)
         assert env.observation_space.contains(obs)
         assert r in (0.0, 1.0, 2.0)
-        assert {"adjacent", "encircled", "team_reward"} <= set(info)
+        assert set(info) == set(INFO_KEYS)
         assert trunc == (t == 4) and not term
     assert "team_reward=" in env.render()
 
@@ -184,15 +185,16 @@ def test_render_without_mode_warns_and_returns_none():
 
 def test_infos_and_observation_dicts():
     env = pursuit_env.parallel_env(**SMALL, max_cycles=2)
-    obs, infos = env.reset(seed=0)
-    assert all(i == {} for i in infos.values())
-    obs, rew, term, trunc, infos = env.step({a: 0 for a in env.agents})
-    assert set(obs) == set(rew) == set(term) == set(trunc) == set(infos) == set(env.possible_agents)
-    assert all(set(i) == {"adjacent", "encircled"} for i in infos.values())
-    assert all(isinstance(r, float) for r in rew.values())
-    obs, rew, term, trunc, infos = env.step({a: 0 for a in env.agents})
     want = {"adjacent", "encircled", "team_reward", "captured_steps", "capture_events",
             "first_capture_step"}
+    obs, infos = env.reset(seed=0)
+    assert all(set(i) == want for i in infos.values())
+    assert all(i["first_capture_step"] == -1 and i["team_reward"] == 0.0 for i in infos.values())
+    obs, rew, term, trunc, infos = env.step({a: 0 for a in env.agents})
+    assert set(obs) == set(rew) == set(term) == set(trunc) == set(infos) == set(env.possible_agents)
+    assert all(set(i) == want for i in infos.values())
+    assert all(isinstance(r, float) for r in rew.values())
+    obs, rew, term, trunc, infos = env.step({a: 0 for a in env.agents})
     assert all(set(i) == want for i in infos.values())
 
 
