@@ -188,6 +188,8 @@ def resolve_team(spec: str, config: PursuitConfig, seed: int = 0
       ``distributed:`` variant, see :func:`baselines.scripted.make_team`);
     - a saved SB3 model: a ``.zip`` or a training directory holding
       ``model.zip`` (label: the algorithm, e.g. ``PPO``; cost from the sidecar);
+    - a saved RLlib PPO folder (``rllib.json`` and ``checkpoint/``, see
+      :mod:`baselines.rllib_agents`; label ``RLlib PPO``);
     - anything else is handed to ``evolution.teams.load_team(spec, config)``
       (an evolved team), if that module is installed.
     """
@@ -199,6 +201,15 @@ def resolve_team(spec: str, config: PursuitConfig, seed: int = 0
     head = body.split(":", 1)[0]
     if head in scripted.SCRIPTED_TEAMS:
         return label or body, scripted.make_team(body, config, seed), None
+    from baselines import rllib_agents
+
+    if rllib_agents.is_rllib_model(body):
+        try:
+            policy = rllib_agents.load_policy(body, config)
+        except ImportError as exc:
+            raise ValueError(f"team {body!r} is a saved RLlib model, which needs ray[rllib] and "
+                             f"torch: {exc}") from None
+        return label or "RLlib PPO", policy, rllib_agents.training_cost(body) or None
     if _is_sb3_model(body):
         try:
             from baselines import sb3_agents

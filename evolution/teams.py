@@ -105,7 +105,8 @@ def load_team(spec: str, config: PursuitConfig | None = None, seed: int = 0
     """Resolve a team spec to ``(policy, game)``.
 
     ``spec`` is ``random``, a scripted team name (``baselines.scripted``), a
-    Stable-Baselines3 model (``.zip``), or an evolved team (a run folder or a
+    Stable-Baselines3 model (``.zip``), an RLlib PPO folder
+    (``baselines.rllib_agents``), or an evolved team (a run folder or a
     ``team.npz``). ``config`` defaults to the evolved team's own game, else the
     default game.
     """
@@ -117,6 +118,11 @@ def load_team(spec: str, config: PursuitConfig | None = None, seed: int = 0
     if spec in scripted.SCRIPTED_TEAMS:
         return scripted.make_team(spec, cfg, seed), cfg
     path = Path(spec)
+    from baselines import rllib_agents  # an RLlib PPO folder: its own game unless one is given
+
+    if rllib_agents.is_rllib_model(path):
+        game = config or rllib_agents.config_of(path)
+        return rllib_agents.load_policy(path, game), game
     if path.suffix == ".zip" or (path.is_dir() and (path / "model.json").exists()):
         from baselines import sb3_agents  # an SB3 model, or its training folder
 
