@@ -216,7 +216,11 @@ class PursuitParallelEnv(ParallelEnv):
         for agent, a in actions.items():
             i = index.get(agent)
             t = type(a)
-            if i is None or (t is not int and t not in _NP_INTS) or not 0 <= a <= 4:
+            if t is not int:
+                if t not in _NP_INTS:
+                    return None
+                a = int(a)  # numpy scalars compare and convert slower than ints
+            if i is None or not 0 <= a <= 4:
                 return None
             joint[i] = a
         return np.array([joint], np.int64)
