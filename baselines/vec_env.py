@@ -232,6 +232,20 @@ class _SeedableSuperSuit(VecEnvWrapper):
         return self.venv.step_wait()
 
 
+def _without_reset_infos(par: Any) -> Any:
+    """``par`` with empty reset infos. SuperSuit's vector env merges the next
+    episode's reset infos over the last step's infos at an auto-reset, which
+    would replace the finished episode's metrics with the new one's zeros."""
+    from pettingzoo.utils.wrappers import BaseParallelWrapper
+
+    class _NoResetInfos(BaseParallelWrapper):
+        def reset(self, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
+            obs, _ = self.env.reset(seed=seed, options=options)
+            return obs, {a: {} for a in obs}
+
+    return _NoResetInfos(par)
+
+
 def make_supersuit_vec_env(n_worlds: int, config: PursuitConfig | None = None,
                            seed: int | None = 0) -> VecEnv:
     """The standard SuperSuit route: ParallelEnv -> MarkovVectorEnv -> ConcatVecEnv -> SB3.
@@ -244,7 +258,7 @@ def make_supersuit_vec_env(n_worlds: int, config: PursuitConfig | None = None,
     from pursuit_env.parallel import PursuitParallelEnv
 
     n_worlds = _check_n_worlds(n_worlds)
-    par = PursuitParallelEnv(config=config or PursuitConfig())
+    par = _without_reset_infos(PursuitParallelEnv(config=config or PursuitConfig()))
     venv = ss.pettingzoo_env_to_vec_env_v1(par)
     venv = ss.concat_vec_envs_v1(venv, n_worlds, num_cpus=0, base_class="stable_baselines3")
     return _SeedableSuperSuit(venv, None if seed is None else _check_seed(seed))

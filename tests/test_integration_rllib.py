@@ -83,8 +83,11 @@ def test_training_saves_a_checkpoint_and_its_sidecar(trained):
 
 
 def test_loaded_policy_plays_and_does_not_depend_on_the_batch(trained):
+    import ray
+
     cfg = PursuitConfig(**GAME)
     policy = rllib_agents.load_policy(trained)
+    assert not ray.is_initialized()  # loading the policy starts no Ray
     a = run_episodes(policy, cfg, 12, seed=5, batch=12)
     b = run_episodes(policy, cfg, 12, seed=5, batch=5)
     for k in a:
