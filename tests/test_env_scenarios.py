@@ -514,7 +514,7 @@ def test_truncation_after_exactly_max_cycles():
         _, _, term, trunc, infos = step(env, LEFT, DOWN)
         assert all(v == (t == 3) for v in trunc.values())
         assert not any(term.values())
-        assert ("team_reward" in infos["predator_0"]) == (t == 3)
+        assert "team_reward" in infos["predator_0"]  # the metrics at every step, not only the last
         assert env.agents == ([] if t == 3 else env.possible_agents)
     with pytest.raises(RuntimeError, match="after the episode ended"):
         step(env, EAT, EAT)
