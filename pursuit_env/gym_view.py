@@ -27,7 +27,7 @@ from gymnasium import spaces
 
 from pursuit_env import render as _render
 from pursuit_env.core import BatchedPursuit
-from pursuit_env.parallel import show_frame
+from pursuit_env.parallel import adjacent_to_prey, show_frame
 
 TeammatePolicy = Callable[[np.ndarray], np.ndarray]
 
@@ -77,11 +77,7 @@ class PursuitGymEnv(gym.Env):
         self.world = self.core.reset(seed=world_seed, predators=options.get("predators"),
                                      prey=options.get("prey"))
         self._obs = self.core.observe(self.world)[0]
-        prey = self.world.grid[0] == 2
-        near = (np.roll(prey, 1, 0) | np.roll(prey, -1, 0) | np.roll(prey, 1, 1)
-                | np.roll(prey, -1, 1))
-        r, c = self.world.predators[0, self.learner]
-        info = self._info(bool(near[r, c]))
+        info = self._info(bool(adjacent_to_prey(self.world)[self.learner]))
         if self.render_mode == "human":
             self.render()
         return self._obs[self.learner].copy(), info

@@ -47,7 +47,7 @@ from pursuit_env.core import BatchedPursuit, WorldState
 #: The info keys of every agent, from ``reset`` on (see the module docstring).
 INFO_KEYS = ("adjacent", "encircled", "team_reward", "captured_steps", "capture_events",
              "first_capture_step")
-# numpy's integer scalars that the fast path of step() takes as they are.
+# numpy's integer scalars that the fast path of step() takes (converted to int).
 _NP_INTS = frozenset({np.int64, np.int32, np.int16, np.int8, np.uint8, np.uint16, np.uint32,
                       np.uint64, np.intp})
 
@@ -197,11 +197,7 @@ class PursuitParallelEnv(ParallelEnv):
 
     def _adjacent_now(self) -> list[bool]:
         """Per live agent: 4-adjacent to a prey in the current world (the f1 test)."""
-        prey = self.world.grid[0] == 2
-        near = (np.roll(prey, 1, 0) | np.roll(prey, -1, 0) | np.roll(prey, 1, 1)
-                | np.roll(prey, -1, 1))
-        p = self.world.predators[0]
-        adj = near[p[:, 0], p[:, 1]].tolist()
+        adj = adjacent_to_prey(self.world).tolist()
         return [adj[self._index[a]] for a in self.agents]
 
     def _joint_fast(self, actions: Any) -> np.ndarray | None:
@@ -305,6 +301,14 @@ class PursuitParallelEnv(ParallelEnv):
 
             plt.close(self._window[0])
             self._window = None
+
+
+def adjacent_to_prey(world: WorldState) -> np.ndarray:
+    """(N,) bool: each predator of world 0 has a prey on one of its four torus neighbours."""
+    prey = world.grid[0] == 2  # grid codes: 0 empty, 1 predator, 2 prey
+    near = np.roll(prey, 1, 0) | np.roll(prey, -1, 0) | np.roll(prey, 1, 1) | np.roll(prey, -1, 1)
+    p = world.predators[0]
+    return near[p[:, 0], p[:, 1]]
 
 
 def show_frame(window: Any, img: np.ndarray, fps: int) -> tuple[Any, Any]:
