@@ -10,6 +10,9 @@ spec                       team
 ``distributed:...``        variants (see :func:`baselines.scripted.make_team`)
 ``PATH.zip`` or a folder   a saved Stable-Baselines3 model (needs the ``rl``
 with ``model.zip``         extra); label: its algorithm; cost from its sidecar
+a folder with              a saved RLlib PPO policy (``baselines.rllib_agents``;
+``rllib.json``             needs ``ray[rllib]`` and ``trust_model``: RLlib
+                           checkpoints load through pickle); label ``RLlib PPO``
 a run folder or            an evolved team (``evolution.teams.EvolvedTeam``);
 ``team.npz``               cost from the run's ``summary.json``
 =========================  ====================================================
@@ -88,6 +91,20 @@ def resolve(spec: str, config: PursuitConfig | None = None, seed: int = 0,
     if head in scripted.SCRIPTED_TEAMS:
         return Team(label or body, scripted.make_team(body, cfg, seed), cfg)
     path = Path(body)
+    from baselines import rllib_agents
+
+    if rllib_agents.is_rllib_model(path):
+        if not trust_model:
+            raise ValueError(f"team {body!r} is an RLlib checkpoint, whose module loads through "
+                             "pickle (it can run code stored in the files): pass --trust-model "
+                             "(trust_model=True) for a checkpoint you made yourself")
+        game = config or rllib_agents.config_of(path)
+        try:
+            policy = rllib_agents.load_policy(path, game)
+        except ImportError as exc:
+            raise ValueError(f"team {body!r} is a saved RLlib model, which needs ray[rllib] and "
+                             f"torch: {exc}") from None
+        return Team(label or "RLlib PPO", policy, game, rllib_agents.training_cost(body) or None)
     if _is_sb3_model(body):
         try:
             from baselines import sb3_agents
