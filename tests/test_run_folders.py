@@ -139,6 +139,7 @@ def test_sigterm_checkpoints_and_resumes_identically(tmp_path, monkeypatch):
         return row
 
     monkeypatch.setattr(R.Evolution, "step", step_then_signal)
+    before = signal.getsignal(signal.SIGTERM)
     with pytest.raises(runfolder.RunInterrupted) as exc:
         evolve(config, out, progress=False, gif=False, eval_episodes=1)
     monkeypatch.undo()
@@ -151,7 +152,7 @@ def test_sigterm_checkpoints_and_resumes_identically(tmp_path, monkeypatch):
     assert len(text.splitlines()) == g + 1
     alone = evolve(config, None, progress=False, gif=False, eval_episodes=1, stop_after=g)
     assert text == metrics_csv(alone.metrics)
-    assert signal.getsignal(signal.SIGTERM) == signal.SIG_DFL  # handlers put back
+    assert signal.getsignal(signal.SIGTERM) == before  # handlers put back
 
 
 def test_two_runs_at_once_and_ctrl_c(tmp_path):

@@ -10,10 +10,12 @@ file; runs depend only on their seeds, so all executors give identical files.
   threads (default 1: on a busy machine one process per core beats threads).
 - ``ray``: ``ray.init(address=...)`` (a local instance when no address is
   given, with ``workers`` CPUs), one ``ray.remote`` task per chunk. A local
-  instance listens on the loopback interface only, with Ray's token
-  authentication on (Ray >= 2.52: ``RAY_AUTH_MODE=token``, the token made by
-  ``ray.init``); a cluster given by ``--ray-address`` keeps its own settings
-  (see docs/experiments.md for what one needs).
+  instance runs with Ray's token authentication on (Ray >= 2.52:
+  ``RAY_AUTH_MODE=token``, the token made by ``ray.init``), without the
+  dashboard; Ray itself resolves a loopback node address to the machine's
+  routable one, so the token is what keeps other clients out. A cluster given
+  by ``--ray-address`` keeps its own settings (docs/experiments.md says what
+  one needs).
 
 Progress comes back through a queue as run-generations done.
 """
@@ -99,7 +101,7 @@ def check_ray_address(address: str, timeout: float = 5.0) -> None:
 
 
 def local_ray_options(workers: int, ray_version: str) -> dict[str, Any]:
-    """``ray.init`` keywords for a local, private instance: loopback only, token auth on.
+    """``ray.init`` keywords for a local, private instance: token auth on, no dashboard.
 
     Sets ``RAY_AUTH_MODE=token`` in this process's environment (inherited by the
     processes Ray starts) unless the variable is already set, where Ray
@@ -110,8 +112,7 @@ def local_ray_options(workers: int, ray_version: str) -> dict[str, Any]:
     parts = [int(x) if x.isdigit() else 0 for x in ray_version.split(".")[:2]]
     if tuple(parts + [0] * (2 - len(parts))) >= (2, 52):
         os.environ.setdefault("RAY_AUTH_MODE", "token")
-    return {"num_cpus": max(1, workers), "include_dashboard": False, "log_to_driver": False,
-            "_node_ip_address": "127.0.0.1"}
+    return {"num_cpus": max(1, workers), "include_dashboard": False, "log_to_driver": False}
 
 
 def run_ray(tasks: list[ChunkTask], on_done: Done, workers: int = 1,
