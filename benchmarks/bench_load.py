@@ -6,10 +6,10 @@ kernels) for about ``--seconds`` after a warm-up, and reports agent-steps/s
 (predator actions per second). Rows: the OpenMP wait policy (``ACTIVE``:
 threads spin while they wait, OpenMP's usual behaviour; ``PASSIVE``: they
 sleep, what ``pursuit_env`` sets by default, see ``pursuit_env.threads``).
-Columns: 1 thread (serial) or all CPUs, with no competitor or with
+Columns: 1 thread (serial) or all CPUs, alone (no competitor of its own) or with
 ``--busy`` processes spinning on the CPUs meanwhile.
 
-The "idle" columns are only idle if nothing else runs on the machine: the
+The "alone" columns are only idle if nothing else runs on the machine: the
 table prints the load average at the start so a reader can tell. Run::
 
     python benchmarks/bench_load.py [--seconds S] [--busy K] [--threads T]
@@ -81,7 +81,7 @@ def main() -> None:
     print(f"CPUs: {os.cpu_count()}, load average at start: {load:.2f}; B = 1024 worlds, "
           f"{a.seconds:g} s a cell; agent-steps/s (millions)\n")
     cols = [(1, 0), (a.threads, 0), (1, a.busy), (a.threads, a.busy)]
-    head = " | ".join(f"{t} thread{'s' if t > 1 else ''}, {'idle' if k == 0 else f'{k} busy'}"
+    head = " | ".join(f"{t} thread{'s' if t > 1 else ''}, {'alone' if k == 0 else f'{k} busy'}"
                       for t, k in cols)
     print(f"| wait policy | {head} |")
     print("|---" * (len(cols) + 1) + "|")

@@ -79,7 +79,8 @@ def check_state(state: Any, config: PursuitConfig) -> None:
     h, w = config.shape
     for name, (dtype, shape) in _FIELDS.items():
         check_array(f"state.{name}", getattr(state, name), dtype, shape(b, n, m, h, w))
-    code, wb, i = _check_cells(state.predators, state.prey, state.grid, state.t)
+    code, wb, i = _check_cells(state.predators, state.prey, state.grid,
+                               state.grid.reshape(b, -1).view(np.uint8), state.t)
     if code == 1 or code == 2:
         name = "predators" if code == 1 else "prey"
         cell = getattr(state, name)[wb, i].tolist()
@@ -96,9 +97,10 @@ def check_state(state: Any, config: PursuitConfig) -> None:
 
 
 @njit(cache=True)
-def _check_cells(pred, prey, grid, t):  # noqa: ANN001, ANN202 - numba arrays
+def _check_cells(pred, prey, grid, flat, t):  # noqa: ANN001, ANN202 - numba arrays
     """``(code, world, index)``: 0 all good; 1/2 a predator/prey off the grid; 3/4 its cell
-    not marked; 5 the grid holds other marks; 6 a negative clock."""
+    not marked; 5 the grid holds other marks; 6 a negative clock. ``flat`` is the grid as
+    (B, H * W) uint8 (a negative int8 reads as > 2)."""
     b, h, w = grid.shape
     for k in range(b):
         if t[k] < 0:
@@ -112,13 +114,11 @@ def _check_cells(pred, prey, grid, t):  # noqa: ANN001, ANN202 - numba arrays
                 if grid[k, r, c] != 1 + kind:
                     return 3 + kind, k, i
         marks = 0
-        for r in range(h):
-            for c in range(w):
-                v = grid[k, r, c]
-                if v != 0:
-                    if v != 1 and v != 2:
-                        return 5, k, 0
-                    marks += 1
-        if marks != pred.shape[1] + prey.shape[1]:
+        top = 0
+        for j in range(flat.shape[1]):  # branch-free: vectorised by LLVM
+            v = flat[k, j]
+            marks += v != 0
+            top = max(top, v)
+        if top > 2 or marks != pred.shape[1] + prey.shape[1]:
             return 5, k, 0
     return 0, 0, 0
