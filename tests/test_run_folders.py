@@ -194,3 +194,28 @@ def test_lost_config_is_recovered_from_the_checkpoint(tmp_path, damage):
     assert json.loads((out / "config.json").read_text()) == json.loads(good)
     whole = evolve(cfg(), None, progress=False, gif=False, eval_episodes=1, stop_after=6)
     assert (out / "metrics.csv").read_text() == metrics_csv(whole.metrics)
+
+
+def test_kill_9_then_resume_is_byte_identical(tmp_path):
+    """SIGKILL at a random moment (the lock dies with the process): --resume gives exactly
+    the uninterrupted metrics.csv."""
+    out = tmp_path / "run"
+    env = {**os.environ, "NUMBA_NUM_THREADS": "1", "PYTHONPATH": os.getcwd()}
+    gens = ["--generations", "3000", "--checkpoint-every", "7"]
+    p = subprocess.Popen([sys.executable, "-m", "evolution.cli", "evolve", "--out", str(out),
+                          *gens, *TINY], env=env, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.time() + 120
+        while not (out / "checkpoint.npz").exists():
+            assert time.time() < deadline and p.poll() is None, "the run did not checkpoint"
+            time.sleep(0.05)
+        time.sleep(float(np.random.default_rng().uniform(0.0, 0.5)))
+    finally:
+        p.kill()
+        p.wait()
+    assert main(["evolve", "--resume", str(out), "--no-gif", "--no-progress",
+                 "--eval-episodes", "1"]) == 0
+    config = EvolveConfig.from_dict(json.loads((out / "config.json").read_text()))
+    whole = evolve(config, None, progress=False, gif=False, eval_episodes=1, stop_after=3000)
+    assert (out / "metrics.csv").read_text() == metrics_csv(whole.metrics)
+    assert not [n for n in os.listdir(out) if n.endswith(".tmp")]
