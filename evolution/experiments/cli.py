@@ -20,8 +20,10 @@ import time
 from pathlib import Path
 from typing import Any
 
+from evolution.bounds import MAX_EPISODES, MAX_EVOLVE_SEED, MAX_GENERATIONS
 from evolution.experiments.configs import EXPERIMENTS, settings_for
 from evolution.experiments.executors import EXECUTORS
+from pursuit_env.cli_args import int_in
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -30,23 +32,24 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("experiment", choices=tuple(EXPERIMENTS),
                    help="which figure's configurations to run (all: the 12 of them)")
-    p.add_argument("--runs", type=int, default=50, help="runs per configuration (default 50)")
-    p.add_argument("--generations", type=int, default=20000,
+    p.add_argument("--runs", type=int_in(1, 100_000), default=50, help="runs per configuration (default 50)")
+    p.add_argument("--generations", type=int_in(1, MAX_GENERATIONS), default=20000,
                    help="generations per run (default 20000)")
     p.add_argument("--out", required=True, help="sweep folder (created; reused on restart)")
-    p.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+    p.add_argument("--workers", type=int_in(1, 4096), default=os.cpu_count() or 1,
                    help="worker processes / Ray CPUs (default: all cores)")
-    p.add_argument("--threads", type=int, default=1,
+    p.add_argument("--threads", type=int_in(1, 4096), default=1,
                    help="numba threads per worker (default 1)")
     p.add_argument("--executor", choices=EXECUTORS, default="local")
     p.add_argument("--ray-address", default=None,
                    help="Ray cluster address for --executor ray (default: a local instance)")
-    p.add_argument("--seed", type=int, default=0, help="sweep seed (run seeds derive from it)")
-    p.add_argument("--chunk-runs", type=int, default=None,
+    p.add_argument("--seed", type=int_in(0, MAX_EVOLVE_SEED), default=0,
+                   help="sweep seed (run seeds derive from it)")
+    p.add_argument("--chunk-runs", type=int_in(1, 100_000), default=None,
                    help="runs per chunk, evolved in lockstep (default: about 10)")
-    p.add_argument("--checkpoint-every", type=int, default=500,
+    p.add_argument("--checkpoint-every", type=int_in(0, MAX_GENERATIONS), default=500,
                    help="generations between checkpoints (default 500)")
-    p.add_argument("--snapshots", type=int, default=20,
+    p.add_argument("--snapshots", type=int_in(1, 10_000), default=20,
                    help="best-team snapshots per run for the stage analysis (default 20)")
     p.add_argument("--base", default=None,
                    help="JSON file of EvolveConfig fields to use instead of the defaults "
@@ -54,9 +57,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "sweep.json to reuse that sweep's base")
     p.add_argument("--configs", default=None,
                    help="comma-separated configuration names: run only these")
-    p.add_argument("--stage-episodes", type=int, default=20,
+    p.add_argument("--stage-episodes", type=int_in(1, MAX_EPISODES), default=20,
                    help="episodes replayed per snapshot team (default 20)")
-    p.add_argument("--robust-episodes", type=int, default=100,
+    p.add_argument("--robust-episodes", type=int_in(1, MAX_EPISODES), default=100,
                    help="episodes per number of frozen robots (default 100)")
     p.add_argument("--no-analysis", action="store_true", help="run the sweep only")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
