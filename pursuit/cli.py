@@ -84,8 +84,9 @@ def _register_compare(sub: argparse._SubParsersAction) -> None:
         "compare", help="compare teams on the same held-out seeds (table + plot)",
         description="Evaluate teams on the same episodes; writes OUT/compare.md, compare.csv "
                     "and compare.png. Team specs: a scripted name (random, greedy, distributed, "
-                    "distributed:nearest ...), a saved SB3 model (.zip or its directory), or an "
-                    "evolved run folder / team.npz; prefix LABEL= to name a row.")
+                    "distributed:nearest ...), a saved SB3 model (.zip or its directory), an RLlib "
+                    "PPO folder (examples/rllib_ppo.py; with --trust-model), or an evolved run "
+                    "folder / team.npz; prefix LABEL= to name a row.")
     cp.add_argument("--teams", default="random,greedy,distributed",
                     help="comma-separated team specs (default: random,greedy,distributed)")
     cp.add_argument("--episodes", type=int_in(1, MAX_EPISODES), default=1000)
