@@ -100,12 +100,16 @@ def cmd_train(args: argparse.Namespace) -> int:
     overrides = _parse_sets(args.set)
     if args.n_worlds is not None:
         overrides["n_worlds"] = args.n_worlds
+    if args.warm_start is not None:
+        overrides["warm_start"] = args.warm_start
     try:
         from baselines import sb3_agents
     except ImportError as exc:
         raise _usage_error(f"training needs the rl extra (pip install -e '.[rl]'): {exc}") from None
     meta = sb3_agents.train(args.algo, args.timesteps, seed=args.seed, out=out, vec=args.vec,
-                            config=cfg, progress=not args.no_progress, reward=args.reward,
+                            config=cfg, progress=not args.no_progress,
+                            **({} if args.reward is None else {"reward": args.reward}),
+                            **({} if args.curriculum is None else {"curriculum": args.curriculum}),
                             **overrides)
     print(f"saved {out / 'model.zip'} ({meta['algo']}, {meta['agent_steps']:,} agent-steps = "
           f"{meta['env_steps']:,} env steps, {meta['wall_seconds']:.1f} s); "
@@ -153,16 +157,25 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Train an SB3 agent; writes OUT/model.zip, OUT/model.json (algorithm, "
                     "config, training cost) and TensorBoard logs in OUT/tb.")
     tr.add_argument("algo", choices=("ppo", "dqn"))
-    tr.add_argument("--timesteps", type=_positive_int, required=True,
-                    help="agent-steps to train (one per predator per step)")
+    tr.add_argument("--timesteps", type=_positive_int, default=None,
+                    help="agent-steps to train (one per predator per step; default: "
+                         "sb3_agents.DEFAULT_TIMESTEPS, 10,000,000 for PPO, 1,000,000 for DQN)")
     tr.add_argument("--seed", type=_seed, default=0)
     tr.add_argument("--out", required=True, help="output directory")
     tr.add_argument("--vec", choices=("native", "supersuit"), default="native",
                     help="vector env route (default: native, the batched core)")
     tr.add_argument("--n-worlds", type=_positive_int, default=None,
                     help="parallel worlds (default: 32 for PPO, 4 for DQN)")
-    tr.add_argument("--reward", choices=("own", "team"), default="own",
-                    help="own: each predator's reward (default); team: the world's mean reward")
+    tr.add_argument("--reward", choices=("own", "team"), default=None,
+                    help="own: each predator's reward; team: the world's mean reward "
+                         "(default: own)")
+    tr.add_argument("--curriculum", default=None, metavar="NAME|JSON|FILE",
+                    help="train stage by stage: a name (none, random-ties), a JSON list of stages "
+                         "such as '[{\"fraction\": 0.4, \"game\": {\"prey_ties\": \"random\"}}, "
+                         "{\"fraction\": 0.6}]', or a file holding one (default: none)")
+    tr.add_argument("--warm-start", choices=("none", "greedy", "distributed"), default=None,
+                    help="PPO: imitate this scripted team (behaviour cloning) before RL; "
+                         "none trains from scratch (default: greedy)")
     tr.add_argument("--set", action="append", metavar="KEY=VALUE",
                     help="override a hyper-parameter, e.g. --set ent_coef=0.05 (repeatable)")
     tr.add_argument("--no-progress", action="store_true", help="no progress bar")

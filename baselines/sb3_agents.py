@@ -30,6 +30,9 @@ from stable_baselines3 import DQN, PPO
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.vec_env import VecMonitor
 
+from baselines.curriculum import Stage, parse_curriculum, stage_steps
+from baselines.policies import policy_kwargs
+from baselines.schedules import LinearSchedules
 from baselines.vec_env import VEC_ROUTES, make_vec_env
 from pursuit_env.atomic import atomic_write_text
 from pursuit_env.config import PursuitConfig
@@ -50,7 +53,12 @@ DEFAULTS: dict[str, dict[str, Any]] = {
         "gamma": 0.95,
         "gae_lambda": 0.95,
         "ent_coef": 0.01,
+        "ent_coef_end": None,    # None: constant; else linear to this value over the run
+        "learning_rate_end": None,
         "net_arch": [64, 64],
+        "policy_inputs": "all",  # or "sensors16": the policy reads the 16 bits, not the copy
+        "warm_start": "greedy",  # imitate this scripted team before PPO ("none": from scratch)
+        "warm_start_episodes": 2000,
     },
     "dqn": {
         "n_worlds": 4,           # 4 x 20 = 80 slots
@@ -67,6 +75,14 @@ DEFAULTS: dict[str, dict[str, Any]] = {
         "net_arch": [64, 64],
     },
 }
+
+
+#: Training budget (agent-steps) when ``timesteps`` is not given.
+DEFAULT_TIMESTEPS: dict[str, int] = {"ppo": 10_000_000, "dqn": 1_000_000}
+#: Reward mode of the vector env when ``reward`` is not given.
+DEFAULT_REWARD: dict[str, str] = {"ppo": "own", "dqn": "own"}
+#: Curriculum when ``curriculum`` is not given (see :mod:`baselines.curriculum`).
+DEFAULT_CURRICULUM: dict[str, str] = {"ppo": "none", "dqn": "none"}
 
 
 def limit_threads(torch_threads: int = 1, numba_threads: int | None = 1) -> None:
@@ -150,35 +166,49 @@ class TeamMetricsCallback(BaseCallback):
         self._flush()
 
 
-def _model_kwargs(algo: str, hp: dict[str, Any]) -> dict[str, Any]:
-    kw = {k: v for k, v in hp.items() if k not in ("n_worlds", "net_arch")}
-    kw["policy_kwargs"] = {"net_arch": list(hp["net_arch"])}
+_NOT_SB3 = ("n_worlds", "net_arch", "ent_coef_end", "learning_rate_end", "policy_inputs", "warm_start",
+            "warm_start_episodes")
+
+
+def _model_kwargs(algo: str, hp: dict[str, Any], n_sensor_bits: int = 16) -> dict[str, Any]:
+    kw = {k: v for k, v in hp.items() if k not in _NOT_SB3}
+    kw["policy_kwargs"] = policy_kwargs(hp["net_arch"], hp.get("policy_inputs", "all"), n_sensor_bits)
     return kw
 
 
 def train(
     algo: str,
-    timesteps: int,
+    timesteps: int | None = None,
     seed: int = 0,
     out: str | os.PathLike = "runs/baseline",
     vec: str = "native",
     config: PursuitConfig | None = None,
     progress: bool = True,
     tensorboard: bool = True,
-    reward: str = "own",
+    reward: str | None = None,
+    curriculum: str | list[Any] | tuple[Stage, ...] | None = None,
     **overrides: Any,
 ) -> dict[str, Any]:
     """Train ``algo`` ("ppo" or "dqn") for ``timesteps`` agent-steps; save it in ``out``.
+
+    ``timesteps``, ``reward`` and ``curriculum`` default to
+    :data:`DEFAULT_TIMESTEPS`, :data:`DEFAULT_REWARD` and :data:`DEFAULT_CURRICULUM`.
 
     Writes ``out/model.zip``, ``out/model.json`` (the sidecar that
     :func:`load_policy` reads) and TensorBoard logs under ``out/tb``.
     ``overrides`` replace entries of :data:`DEFAULTS` (``n_worlds`` too).
     ``reward="team"`` trains on each world's mean reward (native route only).
+    ``curriculum`` (see :func:`baselines.curriculum.parse_curriculum`) trains
+    stage by stage on changed games, with ``timesteps`` split by the stages'
+    fractions; ``config`` is the game the model is saved for.
     Agent-steps are SB3's ``num_timesteps``: one per predator per step;
     ``env_steps`` in the sidecar counts world steps (agent-steps / N).
     Returns the sidecar's content.
     """
     algo = _check_algo(algo)
+    timesteps = DEFAULT_TIMESTEPS[algo] if timesteps is None else timesteps
+    reward = DEFAULT_REWARD[algo] if reward is None else reward
+    curriculum = DEFAULT_CURRICULUM[algo] if curriculum is None else curriculum
     if isinstance(timesteps, bool) or not isinstance(timesteps, int) or timesteps < 1:
         raise ValueError(f"timesteps must be an integer >= 1, got {timesteps!r}")
     if vec not in VEC_ROUTES:
@@ -191,15 +221,42 @@ def train(
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     limit_threads()
-    env = VecMonitor(make_vec_env(vec, int(hp["n_worlds"]), cfg, seed, reward=reward))
-    model = _CLASSES[algo](
-        "MlpPolicy", env, seed=seed, device="cpu", verbose=0,
-        tensorboard_log=str(out / "tb") if tensorboard else None, **_model_kwargs(algo, hp),
-    )
-    callbacks = CallbackList([TqdmCallback(timesteps, disable=not progress),
-                              TeamMetricsCallback(cfg.n_predators)])
+    stages = parse_curriculum(curriculum)
+    if any(s.config(cfg).obs_dim != cfg.obs_dim or s.config(cfg).n_predators != cfg.n_predators
+           for s in stages):
+        raise ValueError("curriculum stages must keep n_predators, observation and sensor_range")
+    model: Any = None
+    env: Any = None
+    warm: dict[str, float] = {}
     t0 = time.perf_counter()
-    model.learn(total_timesteps=timesteps, callback=callbacks, tb_log_name=algo)
+    schedules = LinearSchedules(timesteps, (hp.get("ent_coef", 0.0), hp.get("ent_coef_end")),
+                                (hp["learning_rate"], hp.get("learning_rate_end")))
+    for k, (stage, steps) in enumerate(zip(stages, stage_steps(timesteps, stages), strict=True)):
+        if steps < 1:
+            continue
+        if env is not None:
+            env.close()
+        env = VecMonitor(make_vec_env(vec, int(hp["n_worlds"]), stage.config(cfg), seed + k,
+                                      reward=stage.reward or reward))
+        if model is None:
+            model = _CLASSES[algo](
+                "MlpPolicy", env, seed=seed, device="cpu", verbose=0,
+                tensorboard_log=str(out / "tb") if tensorboard else None,
+                **_model_kwargs(algo, hp, cfg.n_sensor_bits),
+            )
+            if hp.get("warm_start", "none") != "none":
+                from baselines.warmstart import warm_start
+
+                warm = warm_start(model, hp["warm_start"], stage.config(cfg),
+                                  episodes=int(hp["warm_start_episodes"]), seed=seed,
+                                  reward=stage.reward or reward)
+        else:
+            model.set_env(env)
+        callbacks = [TqdmCallback(steps, disable=not progress), TeamMetricsCallback(cfg.n_predators)]
+        if algo == "ppo":
+            callbacks.append(schedules)
+        model.learn(total_timesteps=steps, callback=CallbackList(callbacks), tb_log_name=algo,
+                    reset_num_timesteps=model.num_timesteps == 0)
     wall = time.perf_counter() - t0
     model_path = out / "model.zip"
     tmp_model = out / ".model.tmp.zip"
@@ -217,6 +274,8 @@ def train(
         "seed": seed,
         "vec": vec,
         "reward": reward,
+        "curriculum": [s.to_dict() for s in stages],
+        **({"warm_start": warm} if warm else {}),
         "hyperparameters": hp,
         "stable_baselines3": stable_baselines3.__version__,
     }
@@ -348,5 +407,6 @@ def config_of(path: str | os.PathLike) -> PursuitConfig | None:
     return PursuitConfig.from_dict(meta["config"]) if "config" in meta else None
 
 
-__all__ = ["ALGOS", "DEFAULTS", "load_model", "load_policy", "read_sidecar", "limit_threads",
+__all__ = ["ALGOS", "DEFAULTS", "DEFAULT_CURRICULUM", "DEFAULT_REWARD", "DEFAULT_TIMESTEPS",
+           "load_model", "load_policy", "read_sidecar", "limit_threads",
            "train", "training_cost"]

@@ -144,7 +144,7 @@ def test_vec_env_bad_arguments():
 def trained(tmp_path_factory):
     root = tmp_path_factory.mktemp("sb3")
     ppo = sb3_agents.train("ppo", 1600, seed=1, out=root / "ppo", progress=False,
-                           n_worlds=2, n_steps=20, batch_size=200, n_epochs=1)
+                           n_worlds=2, n_steps=20, batch_size=200, n_epochs=1, warm_start_episodes=8)
     dqn = sb3_agents.train("dqn", 1200, seed=1, out=root / "dqn", progress=False,
                            n_worlds=1, learning_starts=200, buffer_size=2000, batch_size=32)
     return root, ppo, dqn
@@ -205,7 +205,8 @@ def test_load_policy_detects_algo_without_sidecar_and_checks_obs(trained, tmp_pa
 
 def test_train_supersuit_route_and_bad_options(tmp_path):
     meta = sb3_agents.train("ppo", 400, seed=0, out=tmp_path / "ss", vec="supersuit", progress=False,
-                            tensorboard=False, n_worlds=1, n_steps=20, batch_size=100, n_epochs=1)
+                            tensorboard=False, n_worlds=1, n_steps=20, batch_size=100, n_epochs=1,
+                            warm_start="none")
     assert meta["vec"] == "supersuit" and (tmp_path / "ss" / "model.zip").exists()
     with pytest.raises(ValueError, match="unknown ppo option"):
         sb3_agents.train("ppo", 10, out=tmp_path / "x", progress=False, buffer_size=3)
@@ -216,7 +217,8 @@ def test_train_supersuit_route_and_bad_options(tmp_path):
 def test_cli_train(tmp_path, capsys):
     out = tmp_path / "cli"
     args = ["baseline", "train", "ppo", "--timesteps", "400", "--seed", "2", "--out", str(out),
-            "--n-worlds", "1", "--set", "n_steps=20", "--set", "batch_size=100", "--no-progress"]
+            "--n-worlds", "1", "--set", "n_steps=20", "--set", "batch_size=100", "--no-progress",
+            "--warm-start", "none"]
     assert pursuit(args) == 0
     assert "saved" in capsys.readouterr().out
     assert json.loads((out / "model.json").read_text())["seed"] == 2
