@@ -159,7 +159,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("algo", choices=("ppo", "dqn"))
     tr.add_argument("--timesteps", type=_positive_int, default=None,
                     help="agent-steps to train (one per predator per step; default: "
-                         "sb3_agents.DEFAULT_TIMESTEPS, 10,000,000 for PPO, 1,000,000 for DQN)")
+                         "4,000,000 for PPO, 1,000,000 for DQN)")
     tr.add_argument("--seed", type=_seed, default=0)
     tr.add_argument("--out", required=True, help="output directory")
     tr.add_argument("--vec", choices=("native", "supersuit"), default="native",

@@ -78,7 +78,7 @@ DEFAULTS: dict[str, dict[str, Any]] = {
 
 
 #: Training budget (agent-steps) when ``timesteps`` is not given.
-DEFAULT_TIMESTEPS: dict[str, int] = {"ppo": 10_000_000, "dqn": 1_000_000}
+DEFAULT_TIMESTEPS: dict[str, int] = {"ppo": 4_000_000, "dqn": 1_000_000}
 #: Reward mode of the vector env when ``reward`` is not given.
 DEFAULT_REWARD: dict[str, str] = {"ppo": "own", "dqn": "own"}
 #: Curriculum when ``curriculum`` is not given (see :mod:`baselines.curriculum`).

@@ -43,6 +43,7 @@ class LinearSchedules(BaseCallback):
         if hasattr(model, "ent_coef"):
             model.ent_coef = linear(*self.ent, done, self.total)
         lr = linear(*self.lr, done, self.total)
+        model.learning_rate = lr  # what a saved model rebuilds its schedule from
         model.lr_schedule = lambda _progress: lr
 
     def _on_training_start(self) -> None:

@@ -15,7 +15,7 @@ from stable_baselines3 import PPO  # noqa: E402
 from baselines import sb3_agents  # noqa: E402
 from baselines.curriculum import CURRICULA, Stage, parse_curriculum, stage_steps  # noqa: E402
 from baselines.policies import SensorBits, policy_kwargs  # noqa: E402
-from baselines.schedules import linear  # noqa: E402
+from baselines.schedules import LinearSchedules, linear  # noqa: E402
 from baselines.vec_env import PursuitVecEnv  # noqa: E402
 from baselines.warmstart import demonstrations, warm_start  # noqa: E402
 from evolution.cli import main as pursuit  # noqa: E402
@@ -74,6 +74,21 @@ def test_linear_schedule_values():
     assert linear(0.1, 0.0, 500, 100) == 0.0  # clipped at the end
 
 
+def test_linear_schedules_callback_follows_the_global_step_count():
+    class Fake:
+        num_timesteps = 0
+        ent_coef = 0.5
+        lr_schedule = None
+
+    cb = LinearSchedules(1000, (0.2, 0.0), (1e-3, None))
+    cb.model = Fake()
+    for done, ent in ((0, 0.2), (250, 0.15), (1000, 0.0), (4000, 0.0)):
+        cb.model.num_timesteps = done
+        cb._on_rollout_end()
+        assert cb.model.ent_coef == pytest.approx(ent)
+        assert cb.model.lr_schedule(0.3) == 1e-3  # constant rate, whatever SB3's progress
+
+
 def test_training_applies_the_schedules_and_the_curriculum(tmp_path):
     stages = [{"fraction": 1, "game": {"prey_ties": "random"}, "reward": "team"}, {"fraction": 1}]
     meta = sb3_agents.train("ppo", 1600, seed=3, out=tmp_path / "m", progress=False, tensorboard=False,
@@ -83,9 +98,9 @@ def test_training_applies_the_schedules_and_the_curriculum(tmp_path):
                                   {"fraction": 1, "game": {}}]
     assert meta["agent_steps"] >= 1600 and meta["config"] == PursuitConfig().to_dict()
     model = PPO.load(tmp_path / "m" / "model.zip", device="cpu")
-    # the last update ran at 1200 of 1600 steps: 3/4 of the way from start to end
-    assert model.ent_coef == pytest.approx(0.1 * (1 - 1200 / 1600))
-    assert model.lr_schedule(0.0) == pytest.approx(1e-3 + (1e-4 - 1e-3) * 1200 / 1600)
+    # the last update follows the rollout that reaches 1600 of 1600 steps: the end values
+    assert model.ent_coef == pytest.approx(0.0)
+    assert model.lr_schedule(1.0) == pytest.approx(1e-4)
     with pytest.raises(ValueError, match="curriculum stages must keep"):
         sb3_agents.train("ppo", 100, out=tmp_path / "x", progress=False, tensorboard=False,
                          curriculum=[{"fraction": 1, "game": {"observation": "sensors16"}}], **TINY)
