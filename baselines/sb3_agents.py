@@ -221,6 +221,10 @@ def train(
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     limit_threads()
+    from baselines.warmstart import WARM_STARTS
+
+    if algo == "ppo" and hp["warm_start"] not in WARM_STARTS:
+        raise ValueError(f"warm_start must be one of {WARM_STARTS}, got {hp['warm_start']!r}")
     stages = parse_curriculum(curriculum)
     if any(s.config(cfg).obs_dim != cfg.obs_dim or s.config(cfg).n_predators != cfg.n_predators
            for s in stages):

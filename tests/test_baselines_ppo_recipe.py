@@ -101,6 +101,8 @@ def test_training_applies_the_schedules_and_the_curriculum(tmp_path):
     # the last update follows the rollout that reaches 1600 of 1600 steps: the end values
     assert model.ent_coef == pytest.approx(0.0)
     assert model.lr_schedule(1.0) == pytest.approx(1e-4)
+    with pytest.raises(ValueError, match="warm_start must be one of"):
+        sb3_agents.train("ppo", 100, out=tmp_path / "x", progress=False, **{**TINY, "warm_start": "smart"})
     with pytest.raises(ValueError, match="curriculum stages must keep"):
         sb3_agents.train("ppo", 100, out=tmp_path / "x", progress=False, tensorboard=False,
                          curriculum=[{"fraction": 1, "game": {"observation": "sensors16"}}], **TINY)
