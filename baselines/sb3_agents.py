@@ -53,7 +53,7 @@ DEFAULTS: dict[str, dict[str, Any]] = {
         "gamma": 0.95,
         "gae_lambda": 0.95,
         "ent_coef": 0.01,
-        "ent_coef_end": None,    # None: constant; else linear to this value over the run
+        "ent_coef_end": 0.0,     # linear to this value over the run (None: constant)
         "learning_rate_end": None,
         "net_arch": [64, 64],
         "policy_inputs": "all",  # or "sensors16": the policy reads the 16 bits, not the copy
