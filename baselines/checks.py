@@ -28,7 +28,12 @@ _RULES: dict[str, tuple[str, float, float]] = {
     "target_update_interval": ("int", 1, 1_000_000_000),
     "exploration_fraction": ("float", 0.0, 1.0),
     "exploration_final_eps": ("float", 0.0, 1.0),
+    "ent_coef_end": ("float", 0.0, 1e3),
+    "learning_rate_end": ("float", 1e-12, 10.0),
+    "warm_start_episodes": ("int", 1, 10_000_000),
 }
+#: Options that may also be ``None`` (``--set KEY=null``): "no schedule".
+_NULLABLE = ("ent_coef_end", "learning_rate_end")
 
 
 def check_overrides(algo: str, overrides: dict[str, Any]) -> None:
@@ -41,7 +46,7 @@ def check_overrides(algo: str, overrides: dict[str, Any]) -> None:
                 raise ValueError(f"net_arch must be a non-empty list of layer sizes in 1..65536, "
                                  f"got {value!r}")
             continue
-        if key not in _RULES:
+        if key not in _RULES or (value is None and key in _NULLABLE):
             continue  # unknown names are reported by sb3_agents.train with the allowed list
         kind, low, high = _RULES[key]
         ok_type = (isinstance(value, int) if kind == "int" else isinstance(value, int | float))
