@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from evolution import selection
+from evolution.curriculum import CURRICULA, DEFAULT_RECIPE
 from evolution.network import ACTIVATIONS, MAPPINGS, TIES, NetworkSpec
 from evolution.selection import Operators
 from evolution.selection.base import CROSSOVER_POINTS, MUTATION_UNITS
@@ -63,18 +64,27 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("evolve", help="evolve descriptor networks with the paper's GA",
                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--method", choices=selection.methods(), default=EvolveConfig.method)
-    p.add_argument("--generations", type=int, default=EvolveConfig.generations,
-                   help="generations (one tournament = one generation)")
+    p.add_argument("--generations", type=int,
+                   help=f"generations in all, curriculum included (one tournament = one "
+                        f"generation; default {DEFAULT_RECIPE['generations']}, "
+                        f"{EvolveConfig.generations} with --paper)")
+    p.add_argument("--curriculum", choices=tuple(CURRICULA),
+                   help="stages played before the run's own game (evolution.curriculum; "
+                        "default 'encircle', 'none' with --paper)")
     p.add_argument("--crossover-rate", type=_rate, default=ops.crossover_rate, help="cp")
     p.add_argument("--mutation-rate", type=_rate, default=ops.mutation_rate, help="mp per unit")
     p.add_argument("--mutation-unit", choices=MUTATION_UNITS, default=ops.mutation_unit)
     p.add_argument("--crossover-points", choices=CROSSOVER_POINTS, default=ops.crossover_points)
     p.add_argument("--evaluation", choices=("class", "team"), default=EvolveConfig.evaluation)
     p.add_argument("--episodes-per-generation", type=int,
-                   default=EvolveConfig.episodes_per_generation)
+                   help=f"episodes per evaluated genome, selection on their mean (default "
+                        f"{DEFAULT_RECIPE['episodes_per_generation']}, "
+                        f"{EvolveConfig.episodes_per_generation} with --paper)")
     p.add_argument("--different-episodes", action="store_true",
                    help="each genome meets its own episodes (default: a generation shares them)")
-    p.add_argument("--population", type=int, default=EvolveConfig.population)
+    p.add_argument("--population", type=int,
+                   help=f"genomes per run (default {EvolveConfig.population}; "
+                        f"{2 * EvolveConfig.population} with --method islands)")
     p.add_argument("--capture-bonus", type=float, default=EvolveConfig.capture_bonus,
                    help="fitness bonus per step with the prey encircled (0: the paper's f1 + f2)")
     p.add_argument("--seed", type=int, default=0)
@@ -87,7 +97,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="constant-1 input node 58")
     p.add_argument("--paper", action="store_true",
                    help="the paper's literal settings: cp 0.6, mp 0.03 per bit, lowest-index "
-                        "ties, ignore mapping, no bias")
+                        "ties, ignore mapping, no bias, one episode per evaluation, no "
+                        "curriculum, 5000 generations")
     p.add_argument("--checkpoint-every", type=int, default=EvolveConfig.checkpoint_every)
     p.add_argument("--final-episodes", type=int, default=EvolveConfig.final_episodes,
                    help="held-out episodes per genome to pick the best team")
@@ -120,13 +131,22 @@ def config_from_args(a: argparse.Namespace) -> EvolveConfig:
     """Build the :class:`EvolveConfig` from ``pursuit evolve`` arguments."""
     cp, mp, unit, ties = a.crossover_rate, a.mutation_rate, a.mutation_unit, a.ties
     mapping, bias = a.mapping, a.bias
+    recipe = {"generations": EvolveConfig.generations, "curriculum": "none",
+              "episodes_per_generation": EvolveConfig.episodes_per_generation} if a.paper else {
+        **DEFAULT_RECIPE, "curriculum": "encircle"}
+    generations = a.generations if a.generations is not None else recipe["generations"]
+    episodes = (a.episodes_per_generation if a.episodes_per_generation is not None
+                else recipe["episodes_per_generation"])
+    stages = CURRICULA[a.curriculum or recipe["curriculum"]]
+    population = a.population or (2 * EvolveConfig.population if a.method == "islands"
+                                  else EvolveConfig.population)
     if a.paper:
         cp, mp, unit, ties = (PAPER_PRESET["crossover_rate"], PAPER_PRESET["mutation_rate"],
                               PAPER_PRESET["mutation_unit"], PAPER_PRESET["ties"])
         mapping, bias = PAPER_PRESET["mapping"], PAPER_PRESET["bias"]
     return EvolveConfig(
-        method=a.method, generations=a.generations, population=a.population,
-        evaluation=a.evaluation, episodes_per_generation=a.episodes_per_generation,
+        method=a.method, generations=generations, population=population,
+        evaluation=a.evaluation, episodes_per_generation=episodes, stages=stages,
         same_episodes=not a.different_episodes, seed=a.seed,
         operators=Operators(cp, mp, unit, a.crossover_points),
         network=NetworkSpec(a.descriptors, mapping, a.activation, a.weight_scale, ties, bias),

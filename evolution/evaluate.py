@@ -185,6 +185,8 @@ class Evaluation:
         fitness: (R, K) mean fitness of each asked genome over its episodes.
         team_reward, captured_steps, capture_events, captured: (R,) means over
             the generation's episodes (under ``team``, the shared episodes).
+        behaviour: (R, K, 2) each asked genome's mean team reward and capture
+            rate over its episodes (``class`` evaluation; ``None`` under ``team``).
     """
 
     fitness: np.ndarray
@@ -192,6 +194,7 @@ class Evaluation:
     captured_steps: np.ndarray
     capture_events: np.ndarray
     captured: np.ndarray
+    behaviour: np.ndarray | None = None
 
 
 class Evaluator:
@@ -266,6 +269,9 @@ class Evaluator:
             team = res.team_reward.reshape(n_runs, k, e)
             bonus = self.capture_bonus * res.captured_steps.reshape(n_runs, k, e)
             fitness = (team + bonus).mean(axis=2)
+            behaviour = np.stack([team.mean(axis=2),
+                                  (res.captured_steps.reshape(n_runs, k, e) > 0).mean(axis=2)],
+                                 axis=2)
             cs = res.captured_steps.reshape(n_runs, k * e)
             ce = res.capture_events.reshape(n_runs, k * e)
             team = team.reshape(n_runs, k * e)
@@ -285,10 +291,12 @@ class Evaluator:
             team = res.team_reward.reshape(n_runs, e)
             cs = res.captured_steps.reshape(n_runs, e)
             ce = res.capture_events.reshape(n_runs, e)
+            behaviour = None
         return Evaluation(
             fitness=fitness,
             team_reward=team.mean(axis=1),
             captured_steps=cs.mean(axis=1),
             capture_events=ce.mean(axis=1),
             captured=(cs > 0).mean(axis=1),
+            behaviour=behaviour,
         )

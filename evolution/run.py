@@ -43,11 +43,14 @@ class EvolveResult:
     out: Path | None
 
 
-def metrics_csv(metrics: np.ndarray) -> str:
-    """``metrics.csv`` text: ``generation`` then :data:`METRIC_COLUMNS`."""
-    lines = [",".join(("generation", *METRIC_COLUMNS))]
+def metrics_csv(metrics: np.ndarray, cost: np.ndarray | None = None) -> str:
+    """``metrics.csv`` text: ``generation``, :data:`METRIC_COLUMNS`, then (with
+    ``cost``, (G, 2)) the generation's ``episodes`` and ``env_steps``."""
+    lines = [",".join(("generation", *METRIC_COLUMNS, *(("episodes", "env_steps")
+                                                        if cost is not None else ())))]
     for g, row in enumerate(metrics, start=1):
-        lines.append(f"{g}," + ",".join(f"{v:.6g}" for v in row))
+        extra = f",{cost[g - 1, 0]},{cost[g - 1, 1]}" if cost is not None else ""
+        lines.append(f"{g}," + ",".join(f"{v:.6g}" for v in row) + extra)
     return "\n".join(lines) + "\n"
 
 
@@ -115,7 +118,8 @@ def evolve(
     def checkpoint() -> None:
         if out is not None:
             evo.save_checkpoint(out / CHECKPOINT_FILE)
-            atomic_write_text(out / METRICS_FILE, metrics_csv(evo.metrics[0, : evo.generation]))
+            atomic_write_text(out / METRICS_FILE, metrics_csv(evo.metrics[0, : evo.generation],
+                                                               evo.cost[: evo.generation]))
 
     bar = None
     if progress:
@@ -147,12 +151,23 @@ def evolve(
     fitness = evo.final_fitness()
     team = EvolvedTeam(evo.best_team(0, fitness), config.network, evo.env, seed=config.seed)
     held_out = run_episodes(team, evo.env, eval_episodes, seed=config.seed + 1_000_003)
-    # Episodes per generation: class evaluation plays every asked genome (all P
-    # under total competition, the 16 of a tournament); team plays one shared one.
-    per_gen = (config.population if config.method == "total" else 16) \
-        if config.evaluation == "class" else 1
-    env_steps = evo.generation * per_gen * config.episodes_per_generation * evo.env.max_cycles
+    # The cost: episodes (and env steps) played per generation, summed over the
+    # run and given per curriculum stage (the last entry is the run's own game).
+    cost = evo.cost[: evo.generation]
+    env_steps = int(cost[:, 1].sum())
+    stages, start = [], 0
+    for st in evo.stages:
+        n = st.generations if st.index < len(evo.stages) - 1 else evo.generation - start
+        n = max(0, min(n, evo.generation - start))
+        part = cost[start : start + n]
+        stages.append({"stage": st.index, "generations": n, "env": st.env,
+                       "capture_bonus": st.capture_bonus,
+                       "episodes_per_generation": st.episodes_per_generation,
+                       "episodes": int(part[:, 0].sum()), "env_steps": int(part[:, 1].sum()),
+                       "episodes_per_generation_played": int(part[0, 0]) if n else 0})
+        start += n
     summary = {"held_out": summarize(held_out), "generations": evo.generation,
+               "episodes": int(cost[:, 0].sum()), "stages": stages,
                "env_steps": env_steps, "agent_steps": env_steps * evo.env.n_predators,
                "wall_seconds_this_session": time.time() - t0}
     if out is not None:

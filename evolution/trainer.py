@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from evolution import _kernels as K
-from evolution import selection
+from evolution import curriculum, selection
 from evolution.evaluate import EVALUATIONS, Evaluator
 from evolution.network import NetworkSpec, random_genomes
 from evolution.selection import GAState, Operators
@@ -53,6 +53,8 @@ class EvolveConfig:
             paper's fitness); metrics' team reward never includes it.
         checkpoint_every: generations between checkpoints (0: only at the end).
         final_episodes: held-out episodes per genome to pick the best team at the end.
+        stages: a curriculum played before the run's own game, a tuple of stage
+            dicts (``evolution.curriculum``); empty: the run's game throughout.
     """
 
     method: str = "tournament-2d"
@@ -68,8 +70,10 @@ class EvolveConfig:
     capture_bonus: float = 0.0
     checkpoint_every: int = 500
     final_episodes: int = 50
+    stages: tuple = ()
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "stages", curriculum.check_stages(self.stages))
         if self.method not in selection.methods():
             raise ValueError(f"method must be one of {selection.methods()}, got {self.method!r}")
         if self.evaluation not in EVALUATIONS:
@@ -83,19 +87,28 @@ class EvolveConfig:
         if isinstance(cb, bool) or not isinstance(cb, int | float) or not 0 <= cb < 1e6:
             raise ValueError(f"capture_bonus must be a number >= 0, got {cb!r}")
         env = self.env_config()  # validate the game options now
+        self.resolved_stages()
         if self.evaluation == "team" and self.population != env.n_predators:
             raise ValueError(f"team evaluation needs population size == n_predators "
                              f"({env.n_predators}), got population {self.population}")
         selection.make(self.method, self.population, self.operators)
+        if self.method == "novelty" and self.evaluation != "class":
+            raise ValueError("method 'novelty' needs evaluation 'class', got 'team'")
 
     def env_config(self) -> PursuitConfig:
         """The game as a validated :class:`PursuitConfig`."""
         return PursuitConfig.from_dict(dict(self.env))
 
+    def resolved_stages(self) -> list[curriculum.Stage]:
+        """The curriculum's stages, then the final phase, every setting filled in."""
+        return curriculum.resolve(self.stages, dict(self.env), self.capture_bonus,
+                                  self.episodes_per_generation)
+
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON form (``config.json``)."""
         d = dataclasses.asdict(self)
         d["env"] = self.env_config().to_dict()
+        d["stages"] = [dict(s) for s in self.stages]
         return d
 
     @classmethod
@@ -141,9 +154,12 @@ class Evolution:
         self._seed_array = np.array(self.run_seeds, np.int64)
         self.env = config.env_config()
         self.selection = selection.make(config.method, config.population, config.operators)
-        self.evaluator = Evaluator(self.env, config.network, config.evaluation,
-                                   config.episodes_per_generation, config.same_episodes,
-                                   config.capture_bonus)
+        self.stages = config.resolved_stages()
+        self.evaluators = [
+            Evaluator(PursuitConfig.from_dict(dict(s.env)), config.network, config.evaluation,
+                      s.episodes_per_generation, config.same_episodes, s.capture_bonus)
+            for s in self.stages]
+        self.evaluator = self.evaluators[-1]
         n_runs, p = len(self.run_seeds), config.population
         pop = np.empty((n_runs, p, config.network.genome_bits), np.uint8)
         for r, s in enumerate(self.run_seeds):
@@ -151,6 +167,8 @@ class Evolution:
         rng = np.array([PK.seed_worlds(s, 1, _GA_STREAM)[0] for s in self.run_seeds], np.uint64)
         self.state = GAState(pop, np.full((n_runs, p), np.nan), rng, 0)
         self.metrics = np.zeros((n_runs, config.generations, len(METRIC_COLUMNS)), np.float32)
+        # Cost of each generation: (episodes played, env steps played) per run.
+        self.cost = np.zeros((config.generations, 2), np.int64)
 
     @property
     def generation(self) -> int:
@@ -162,12 +180,17 @@ class Evolution:
         g = self.state.generation
         asked = self.selection.ask(self.state)
         seeds = derived_seeds(self._seed_array, g)
-        ev = self.evaluator(self.state.population, asked, seeds)
-        self.selection.tell(self.state, asked, ev.fitness)
+        stage = curriculum.stage_at(self.stages, g)
+        evaluator = self.evaluators[stage.index]
+        ev = evaluator(self.state.population, asked, seeds)
+        self.selection.tell(self.state, asked, self.selection.score(self.state, asked, ev))
         row = np.stack([ev.team_reward, ev.captured_steps, ev.capture_events,
                         ev.fitness.max(axis=1), ev.fitness.mean(axis=1), ev.captured], axis=1)
         if g < self.metrics.shape[1]:
             self.metrics[:, g] = row
+            episodes = stage.episodes_per_generation * (
+                asked.shape[1] if self.config.evaluation == "class" else 1)
+            self.cost[g] = episodes, episodes * evaluator.env.max_cycles
         return row
 
     def final_fitness(self, episodes: int | None = None) -> np.ndarray:
@@ -195,7 +218,8 @@ class Evolution:
                      config=np.array(json.dumps(self.config.to_dict())),
                      run_seeds=np.array(self.run_seeds, np.int64),
                      population=self.state.population, fitness=self.state.fitness,
-                     rng=self.state.rng, generation=np.int64(g), metrics=self.metrics[:, :g])
+                     rng=self.state.rng, generation=np.int64(g), metrics=self.metrics[:, :g],
+                     cost=self.cost[:g])
 
     def load_checkpoint(self, path: str | Path) -> None:
         """Restore a checkpoint written by :meth:`save_checkpoint` for this config."""
@@ -223,3 +247,5 @@ class Evolution:
         self.state = GAState(data["population"].copy(), data["fitness"].copy(),
                              data["rng"].copy(), g)
         self.metrics[:, :g] = data["metrics"]
+        if "cost" in data:
+            self.cost[:g] = data["cost"]

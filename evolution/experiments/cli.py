@@ -1,5 +1,6 @@
-"""``pursuit experiment {fig9,fig10,fig11,table4,all}``: the paper's experiments as
-one resumable sweep, then its figures, tables, stages and robustness.
+"""``pursuit experiment {fig9,fig10,fig11,table4,table4-mean,all}``: the paper's
+experiments as one resumable sweep, then its figures, tables, stages and robustness.
+``table4-mean`` is Table 4's configurations with a 10-episode mean fitness.
 
 Example (the full program, see ``docs/experiments.md``)::
 
@@ -20,7 +21,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from evolution.experiments.configs import EXPERIMENTS, settings_for
+from evolution.experiments.configs import EXPERIMENT_BASE, EXPERIMENTS, settings_for
 from evolution.experiments.executors import EXECUTORS
 
 
@@ -98,7 +99,7 @@ def main(args: argparse.Namespace) -> int:
     spec = SweepSpec(runs=args.runs, generations=args.generations, seed=args.seed,
                      chunk_runs=args.chunk_runs or default_chunk_runs(args.runs),
                      snapshots=args.snapshots, checkpoint_every=args.checkpoint_every,
-                     base=_base(args.base))
+                     base={**_base(args.base), **EXPERIMENT_BASE.get(args.experiment, {})})
     sweep = Sweep(args.out, spec, settings)
     t0 = time.time()
     facts = sweep.run(executor=args.executor, workers=args.workers, address=args.ray_address,

@@ -9,6 +9,10 @@ Fig. 11   the four competition methods at cp 0.6, mp 0.03              4
 Table 4   Fig. 9's nine and Fig. 10's three                            11
 ========  ===========================================================  =====
 
+``table4-mean`` reruns Table 4's eleven configurations with every fitness the
+mean of :data:`MEAN_EPISODES` episodes (common random numbers) instead of one:
+does less evaluation noise alone lift them toward the paper's 45-52?
+
 A configuration used by two figures (e.g. 2-D area at cp 0.6 / mp 0.03 is in
 all three) is one entry and is run once. Each configuration is the trainer's
 default :class:`~evolution.trainer.EvolveConfig` (or a user's base) with only
@@ -85,8 +89,14 @@ EXPERIMENTS = {
     "fig10": _fig10(),
     "fig11": _fig11(),
     "table4": _unique(_fig9() + _fig10()),
+    "table4-mean": _unique(_fig9() + _fig10()),
     "all": _unique(_fig9() + _fig10() + _fig11()),
 }
+
+
+MEAN_EPISODES = 10
+# EvolveConfig fields an experiment sets on top of the sweep's base.
+EXPERIMENT_BASE: dict[str, dict] = {"table4-mean": {"episodes_per_generation": MEAN_EPISODES}}
 
 
 def settings_for(experiment: str, only: list[str] | None = None) -> list[Setting]:

@@ -10,7 +10,15 @@ R runs in lockstep, each run drawing from its own generator ``state.rng[r]``.
 ``tournament-linear``  steady state: groups are runs of a window on a ring
 ``tournament-2d``      steady state: groups are 2x2 blocks of a 4x4 window on a
                        2-D torus of the population (5 x 4 for 20)
+``islands``            ``tournament-2d`` on islands of 20, ring migration
+                       every 250 generations (population 40, 60, 80, ...)
+``novelty``            ``tournament-2d`` selecting on fitness plus the novelty of
+                       the team's behaviour (reward, capture rate)
 =====================  ==========================================================
+
+Incremental evolution (a curriculum of games and fitness) is not a selection
+method but a schedule of evaluations: ``EvolveConfig.stages``
+(``evolution.curriculum``), usable with any of them.
 """
 
 from __future__ import annotations

@@ -93,3 +93,10 @@ class Selection:
     def tell(self, state: GAState, asked: np.ndarray, fitness: np.ndarray) -> None:
         """Record ``fitness`` (R, K) of the asked slots and breed, in place."""
         raise NotImplementedError
+
+    def score(self, state: GAState, asked: np.ndarray, evaluation) -> np.ndarray:  # noqa: ANN001
+        """What :meth:`tell` selects on, from an ``evaluate.Evaluation``: its fitness.
+
+        Methods that select on more than fitness (novelty) override this.
+        """
+        return evaluation.fitness

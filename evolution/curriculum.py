@@ -1,0 +1,130 @@
+"""Incremental evolution: a curriculum of games and fitness settings, as data.
+
+A curriculum is a list of *stages* played before the run's own game. Each stage
+is a plain dict, so changing a stage is a one-line data change::
+
+    {"generations": 1500, "env": {"prey_ties": "random"}, "capture_bonus": 20,
+     "episodes_per_generation": 10}
+
+``env`` holds :class:`~pursuit_env.config.PursuitConfig` overrides laid over the
+run's ``env``; ``capture_bonus`` and ``episodes_per_generation`` replace the
+run's values for the stage (absent: the run's own). Stages run in order from
+generation 0; once their generations are used up, the remaining generations of
+the run play the run's own game and fitness (the *final phase*), and the final
+pick of the best team is always made there. The stage of a generation depends
+only on the generation number, so a resumed run replays the same schedule.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from pursuit_env.config import PursuitConfig
+
+STAGE_KEYS = ("generations", "env", "capture_bonus", "episodes_per_generation")
+
+# Named curricula for ``pursuit evolve --curriculum``. "encircle" is the default
+# of ``pursuit evolve``: a prey that breaks its ties at random is caught by the
+# stepping stones (approach, then EAT) that the paper's prey punishes, and a
+# bonus per encircled step pays for them; then the paper's prey and fitness.
+CURRICULA: dict[str, tuple[dict[str, Any], ...]] = {
+    "none": (),
+    "encircle": (
+        {"generations": 2000, "env": {"prey_ties": "random"}, "capture_bonus": 20.0,
+         "episodes_per_generation": 10},
+    ),
+}
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One phase of a run: the game, the fitness and the evaluation effort.
+
+    Attributes:
+        generations: generations in this stage (the final phase: the rest).
+        env: the full game options of the stage.
+        capture_bonus: fitness bonus per encircled step.
+        episodes_per_generation: episodes per evaluated genome.
+        index: position in the curriculum (``len(stages)`` for the final phase).
+    """
+
+    generations: int
+    env: dict[str, Any]
+    capture_bonus: float
+    episodes_per_generation: int
+    index: int
+
+
+def check_stages(stages: Any) -> tuple[dict[str, Any], ...]:
+    """Validate a curriculum and return it as a tuple of plain dicts.
+
+    Raises ``ValueError`` naming the stage and field at the first bad entry.
+    """
+    if isinstance(stages, str):
+        if stages not in CURRICULA:
+            raise ValueError(f"curriculum must be one of {tuple(CURRICULA)}, got {stages!r}")
+        stages = CURRICULA[stages]
+    if not isinstance(stages, list | tuple):
+        raise ValueError(f"stages must be a list of stage dicts, got {type(stages).__name__}")
+    out = []
+    for i, s in enumerate(stages):
+        if not isinstance(s, dict):
+            raise ValueError(f"stages[{i}] must be a dict with keys {STAGE_KEYS}, got {s!r}")
+        unknown = sorted(set(s) - set(STAGE_KEYS))
+        if unknown:
+            raise ValueError(f"stages[{i}] has unknown key(s) {unknown}; allowed: {STAGE_KEYS}")
+        g = s.get("generations")
+        if isinstance(g, bool) or not isinstance(g, int) or g < 0:
+            raise ValueError(f"stages[{i}].generations must be an integer >= 0, got {g!r}")
+        env = s.get("env", {})
+        if not isinstance(env, dict):
+            raise ValueError(f"stages[{i}].env must be a dict of PursuitConfig fields, got {env!r}")
+        cb = s.get("capture_bonus", 0.0)
+        if isinstance(cb, bool) or not isinstance(cb, int | float) or not 0 <= cb < 1e6:
+            raise ValueError(f"stages[{i}].capture_bonus must be a number >= 0, got {cb!r}")
+        e = s.get("episodes_per_generation", 1)
+        if isinstance(e, bool) or not isinstance(e, int) or e < 1:
+            raise ValueError(f"stages[{i}].episodes_per_generation must be an integer >= 1, "
+                             f"got {e!r}")
+        out.append({k: (dict(v) if k == "env" else v) for k, v in s.items()})
+    return tuple(out)
+
+
+def resolve(stages: tuple[dict[str, Any], ...], env: dict[str, Any], capture_bonus: float,
+            episodes: int) -> list[Stage]:
+    """The stages with every setting filled in, then the final phase (generations 0: the rest).
+
+    Each stage's game is validated here (a bad override names its field).
+    """
+    out = []
+    for i, s in enumerate(stages):
+        game = {**env, **s.get("env", {})}
+        try:
+            PursuitConfig.from_dict(dict(game))
+        except ValueError as exc:
+            raise ValueError(f"stages[{i}].env: {exc}") from None
+        out.append(Stage(int(s["generations"]), game,
+                         float(s.get("capture_bonus", capture_bonus)),
+                         int(s.get("episodes_per_generation", episodes)), i))
+    out.append(Stage(0, dict(env), float(capture_bonus), int(episodes), len(stages)))
+    return out
+
+
+def stage_at(stages: list[Stage], generation: int) -> Stage:
+    """The stage that plays ``generation`` (0-based); past the curriculum, the final phase."""
+    start = 0
+    for s in stages[:-1]:
+        if generation < start + s.generations:
+            return s
+        start += s.generations
+    return stages[-1]
+
+
+# What ``pursuit evolve`` runs with no flags (``EvolveConfig`` fields over its
+# defaults, which stay the paper's single-stage setting for ``pursuit experiment``).
+DEFAULT_RECIPE: dict[str, Any] = {
+    "generations": 6000,
+    "episodes_per_generation": 20,
+    "stages": CURRICULA["encircle"],
+}
