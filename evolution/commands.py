@@ -100,8 +100,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "ties, ignore mapping, no bias, one episode per evaluation, no "
                         "curriculum, 5000 generations")
     p.add_argument("--checkpoint-every", type=int, default=EvolveConfig.checkpoint_every)
-    p.add_argument("--final-episodes", type=int, default=EvolveConfig.final_episodes,
-                   help="held-out episodes per genome to pick the best team")
+    p.add_argument("--final-episodes", type=int,
+                   help=f"held-out episodes per genome to pick the best team (default "
+                        f"{DEFAULT_RECIPE['final_episodes']}, {EvolveConfig.final_episodes} "
+                        f"with --paper)")
     p.add_argument("--eval-episodes", type=int, default=200,
                    help="held-out episodes for the best team's summary")
     p.add_argument("--out", type=Path, default=Path("runs/evolve"), help="output folder")
@@ -138,8 +140,10 @@ def config_from_args(a: argparse.Namespace) -> EvolveConfig:
     episodes = (a.episodes_per_generation if a.episodes_per_generation is not None
                 else recipe["episodes_per_generation"])
     stages = CURRICULA[a.curriculum or recipe["curriculum"]]
-    population = a.population or (2 * EvolveConfig.population if a.method == "islands"
-                                  else EvolveConfig.population)
+    final = a.final_episodes if a.final_episodes is not None else (
+        EvolveConfig.final_episodes if a.paper else DEFAULT_RECIPE["final_episodes"])
+    population = a.population if a.population is not None else (
+        2 * EvolveConfig.population if a.method == "islands" else EvolveConfig.population)
     if a.paper:
         cp, mp, unit, ties = (PAPER_PRESET["crossover_rate"], PAPER_PRESET["mutation_rate"],
                               PAPER_PRESET["mutation_unit"], PAPER_PRESET["ties"])
@@ -151,7 +155,7 @@ def config_from_args(a: argparse.Namespace) -> EvolveConfig:
         operators=Operators(cp, mp, unit, a.crossover_points),
         network=NetworkSpec(a.descriptors, mapping, a.activation, a.weight_scale, ties, bias),
         env=env_options(a), capture_bonus=a.capture_bonus, checkpoint_every=a.checkpoint_every,
-        final_episodes=a.final_episodes,
+        final_episodes=final,
     )
 
 

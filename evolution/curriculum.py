@@ -27,12 +27,15 @@ STAGE_KEYS = ("generations", "env", "capture_bonus", "episodes_per_generation")
 # Named curricula for ``pursuit evolve --curriculum``. "encircle" is the default
 # of ``pursuit evolve``: a prey that breaks its ties at random is caught by the
 # stepping stones (approach, then EAT) that the paper's prey punishes, and a
-# bonus per encircled step pays for them; then the paper's prey and fitness.
+# bonus per encircled step pays for them; then the paper's prey and fitness,
+# first with 10 episodes per evaluation, then (the final phase) with the run's
+# own 20: the mean of more episodes separates the best encirclers late on.
 CURRICULA: dict[str, tuple[dict[str, Any], ...]] = {
     "none": (),
     "encircle": (
         {"generations": 2000, "env": {"prey_ties": "random"}, "capture_bonus": 20.0,
          "episodes_per_generation": 10},
+        {"generations": 4000, "episodes_per_generation": 10},
     ),
 }
 
@@ -124,7 +127,8 @@ def stage_at(stages: list[Stage], generation: int) -> Stage:
 # What ``pursuit evolve`` runs with no flags (``EvolveConfig`` fields over its
 # defaults, which stay the paper's single-stage setting for ``pursuit experiment``).
 DEFAULT_RECIPE: dict[str, Any] = {
-    "generations": 6000,
+    "generations": 10000,
     "episodes_per_generation": 20,
+    "final_episodes": 200,
     "stages": CURRICULA["encircle"],
 }

@@ -30,28 +30,30 @@ BASE = EvolveConfig().to_dict()
 RECIPE = {**BASE, **DEFAULT_RECIPE, "stages": list(DEFAULT_RECIPE["stages"])}
 PAPER_STAGE = {"generations": 3000, "env": {"prey_ties": "random"}, "capture_bonus": 20.0}
 
+STAGE1 = {"generations": 2000, "env": {"prey_ties": "random"}, "capture_bonus": 20.0,
+          "episodes_per_generation": 10}
+
 SETTINGS: dict[str, dict] = {
-    # The default of `pursuit evolve`.
+    # The default of `pursuit evolve`: 2,000 + 4,000 generations at 10 episodes, 4,000 at 20.
     "default": RECIPE,
+    # Its first version: 2,000 generations at 10 episodes, then 4,000 at 20.
+    "curriculum 2000+4000, 10 then 20 eps": {**BASE, "generations": 6000,
+                                             "episodes_per_generation": 20, "stages": [STAGE1]},
+    # The two-phase curriculum as first measured: 3,000 + 3,000 generations, 10 episodes.
+    "curriculum 3000+3000, 10 eps": {**BASE, "generations": 6000, "episodes_per_generation": 10,
+                                     "stages": [PAPER_STAGE]},
+    # The first version with single-episode evaluation.
+    "default, 1 episode": {**BASE, "generations": 6000, "episodes_per_generation": 1,
+                           "stages": [{**STAGE1, "episodes_per_generation": 1}]},
     # Without the curriculum: the mean over 10 episodes alone, 6,000 generations.
     "no curriculum, 10 eps": {**BASE, "generations": 6000, "episodes_per_generation": 10},
     # Team-level novelty search, no curriculum.
     "novelty, 10 eps": {**BASE, "method": "novelty", "generations": 6000,
                         "episodes_per_generation": 10},
-    # Three islands of 20 with the default curriculum, at the default's episode budget.
+    # Three islands of 20 with the first curriculum, at its episode budget.
     "islands 3x20 + curriculum": {
-        **RECIPE, "method": "islands", "population": 60, "generations": 2000,
-        "stages": [{**RECIPE["stages"][0], "generations": 667}]},
-    # The two-phase curriculum as first measured: 3,000 + 3,000 generations, 10 episodes.
-    "curriculum 3000+3000, 10 eps": {**BASE, "generations": 6000, "episodes_per_generation": 10,
-                                     "stages": [PAPER_STAGE]},
-    "curriculum 2000+4000, 10 then 20 eps": {
-        **BASE, "generations": 6000, "episodes_per_generation": 20,
-        "stages": [{**PAPER_STAGE, "generations": 2000, "episodes_per_generation": 10}]},
-    # Single-episode evaluation with the default curriculum.
-    "default, 1 episode": {**RECIPE, "episodes_per_generation": 1,
-                           "stages": [{**s, "episodes_per_generation": 1}
-                                      for s in RECIPE["stages"]]},
+        **BASE, "method": "islands", "population": 60, "generations": 2000,
+        "episodes_per_generation": 20, "stages": [{**STAGE1, "generations": 667}]},
 }
 
 

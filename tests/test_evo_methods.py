@@ -170,7 +170,8 @@ def test_cli_evolve_islands_end_to_end(tmp_path, capsys):
     saved = json.loads((out / "config.json").read_text())
     assert saved["method"] == "islands" and saved["population"] == 40
     assert saved["stages"] == [dict(s) for s in curriculum.CURRICULA["encircle"]]
-    assert json.loads((out / "summary.json").read_text())["episodes"] == 6 * 32 * 2
+    # all six generations fall in the first stage, which sets 10 episodes per evaluation
+    assert json.loads((out / "summary.json").read_text())["episodes"] == 6 * 32 * 10
     assert main(["evolve", "--method", "islands", "--population", "30", "--out",
                  str(tmp_path / "bad"), "--no-progress"]) == 2
     assert "multiple of 20" in capsys.readouterr().err
