@@ -22,6 +22,15 @@ PAPER_PRESET = {"mutation_rate": 0.03, "mutation_unit": "bit", "ties": "lowest",
                 "crossover_rate": 0.6, "mapping": "ignore", "bias": False}
 
 
+class _Help(argparse.ArgumentDefaultsHelpFormatter):
+    """Show defaults, except for options whose default depends on other flags (None)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        if action.default is None:
+            return action.help or ""
+        return super()._get_help_string(action)
+
+
 def _add_env_args(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("game (pursuit_env options)")
     g.add_argument("--grid-size", type=int, help="side of the torus (default 10)")
@@ -62,7 +71,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     """Register ``evolve``, ``eval`` and ``show-network``."""
     net, ops = NetworkSpec(), Operators()
     p = sub.add_parser("evolve", help="evolve descriptor networks with the paper's GA",
-                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                       formatter_class=_Help)
     p.add_argument("--method", choices=selection.methods(), default=EvolveConfig.method)
     p.add_argument("--generations", type=int,
                    help=f"generations in all, curriculum included (one tournament = one "
@@ -77,9 +86,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--crossover-points", choices=CROSSOVER_POINTS, default=ops.crossover_points)
     p.add_argument("--evaluation", choices=("class", "team"), default=EvolveConfig.evaluation)
     p.add_argument("--episodes-per-generation", type=int,
-                   help=f"episodes per evaluated genome, selection on their mean (default "
-                        f"{DEFAULT_RECIPE['episodes_per_generation']}, "
-                        f"{EvolveConfig.episodes_per_generation} with --paper)")
+                   help=f"episodes per evaluated genome in the run's own game, selection on "
+                        f"their mean (default {DEFAULT_RECIPE['episodes_per_generation']}, "
+                        f"{EvolveConfig.episodes_per_generation} with --paper; a curriculum "
+                        f"stage may set its own: 'encircle' plays 10)")
     p.add_argument("--different-episodes", action="store_true",
                    help="each genome meets its own episodes (default: a generation shares them)")
     p.add_argument("--population", type=int,

@@ -27,15 +27,13 @@ STAGE_KEYS = ("generations", "env", "capture_bonus", "episodes_per_generation")
 # Named curricula for ``pursuit evolve --curriculum``. "encircle" is the default
 # of ``pursuit evolve``: a prey that breaks its ties at random is caught by the
 # stepping stones (approach, then EAT) that the paper's prey punishes, and a
-# bonus per encircled step pays for them; then the paper's prey and fitness,
-# first with 10 episodes per evaluation, then (the final phase) with the run's
-# own 20: the mean of more episodes separates the best encirclers late on.
+# bonus per encircled step pays for them (10 episodes per evaluation); then the
+# paper's prey and fitness with the run's own 20 episodes per evaluation.
 CURRICULA: dict[str, tuple[dict[str, Any], ...]] = {
     "none": (),
     "encircle": (
         {"generations": 2000, "env": {"prey_ties": "random"}, "capture_bonus": 20.0,
          "episodes_per_generation": 10},
-        {"generations": 4000, "episodes_per_generation": 10},
     ),
 }
 
@@ -127,8 +125,8 @@ def stage_at(stages: list[Stage], generation: int) -> Stage:
 # What ``pursuit evolve`` runs with no flags (``EvolveConfig`` fields over its
 # defaults, which stay the paper's single-stage setting for ``pursuit experiment``).
 DEFAULT_RECIPE: dict[str, Any] = {
-    "generations": 10000,
+    "generations": 6000,
     "episodes_per_generation": 20,
-    "final_episodes": 200,
+    "final_episodes": 50,
     "stages": CURRICULA["encircle"],
 }

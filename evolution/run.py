@@ -164,7 +164,7 @@ def evolve(
                        "capture_bonus": st.capture_bonus,
                        "episodes_per_generation": st.episodes_per_generation,
                        "episodes": int(part[:, 0].sum()), "env_steps": int(part[:, 1].sum()),
-                       "episodes_per_generation_played": int(part[0, 0]) if n else 0})
+                       "episodes_per_generation_all_genomes": int(part[0, 0]) if n else 0})
         start += n
     summary = {"held_out": summarize(held_out), "generations": evo.generation,
                "episodes": int(cost[:, 0].sum()), "stages": stages,

@@ -34,11 +34,13 @@ STAGE1 = {"generations": 2000, "env": {"prey_ties": "random"}, "capture_bonus": 
           "episodes_per_generation": 10}
 
 SETTINGS: dict[str, dict] = {
-    # The default of `pursuit evolve`: 2,000 + 4,000 generations at 10 episodes, 4,000 at 20.
-    "default": RECIPE,
-    # Its first version: 2,000 generations at 10 episodes, then 4,000 at 20.
-    "curriculum 2000+4000, 10 then 20 eps": {**BASE, "generations": 6000,
-                                             "episodes_per_generation": 20, "stages": [STAGE1]},
+    # The default of `pursuit evolve`: 2,000 generations against the random-tie prey
+    # with the capture bonus at 10 episodes, then 4,000 against the paper's prey at 20.
+    "curriculum 2000+4000, 10 then 20 eps": RECIPE,
+    # A longer variant: 2,000 + 4,000 generations at 10 episodes, then 4,000 at 20.
+    "curriculum 2000+4000+4000, 10, 10, 20 eps": {
+        **RECIPE, "generations": 10000, "final_episodes": 200,
+        "stages": [STAGE1, {"generations": 4000, "episodes_per_generation": 10}]},
     # The two-phase curriculum as first measured: 3,000 + 3,000 generations, 10 episodes.
     "curriculum 3000+3000, 10 eps": {**BASE, "generations": 6000, "episodes_per_generation": 10,
                                      "stages": [PAPER_STAGE]},
@@ -83,7 +85,8 @@ def run_setting(name: str, d: dict, seeds: list[int], generations: int | None) -
     curve = evo.metrics[:, : cfg.generations // win * win, [0, 5]]
     curve = curve.reshape(len(seeds), -1, win, 2).mean(axis=2)
     return {"setting": name, "config": cfg.to_dict(), "seeds": seeds, "per_seed": per_seed,
-            "episodes": int(evo.cost[:, 0].sum()), "env_steps": int(evo.cost[:, 1].sum()),
+            "episodes_per_run": int(evo.cost[:, 0].sum()),
+            "env_steps_per_run": int(evo.cost[:, 1].sum()),
             "wall_s_all_seeds": wall, "cpu_s_all_seeds": cpu, "curve_window": win,
             "curve": np.round(curve, 3).tolist()}
 
@@ -103,7 +106,7 @@ def plot(path: Path) -> None:
         rew = " / ".join(f"{p['team_reward']:.1f}" for p in r["per_seed"])
         cap = " / ".join(f"{p['captured']:.0%}" for p in r["per_seed"])
         lines.append(f"| {r['setting']} | {', '.join(map(str, r['seeds']))} | {rew} | {cap} | "
-                     f"{r['episodes'] // n:,} | {r['cpu_s_all_seeds'] / n:.0f} |")
+                     f"{r['episodes_per_run']:,} | {r['cpu_s_all_seeds'] / n:.0f} |")
     path.with_suffix(".md").write_text("\n".join(lines) + "\n")
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     for i, r in enumerate(rows):
