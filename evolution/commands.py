@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from evolution import bounds, selection
+from evolution.curriculum import CURRICULA, DEFAULT_RECIPE
 from evolution.network import ACTIVATIONS, MAPPINGS, TIES, NetworkSpec
 from evolution.selection import Operators
 from evolution.selection.base import CROSSOVER_POINTS, MUTATION_UNITS
@@ -21,6 +22,15 @@ _I = bounds.int_in
 # ties, descriptors that name no node ignored, no bias input.
 PAPER_PRESET = {"mutation_rate": 0.03, "mutation_unit": "bit", "ties": "lowest",
                 "crossover_rate": 0.6, "mapping": "ignore", "bias": False}
+
+
+class _Help(argparse.ArgumentDefaultsHelpFormatter):
+    """Show defaults, except for options whose default depends on other flags (None)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        if action.default is None:
+            return action.help or ""
+        return super()._get_help_string(action)
 
 
 def _rate(text: str) -> float:
@@ -37,20 +47,30 @@ def register(sub: argparse._SubParsersAction) -> None:
     """Register ``evolve`` and ``show-network``."""
     net, ops = NetworkSpec(), Operators()
     p = sub.add_parser("evolve", help="evolve descriptor networks with the paper's GA",
-                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                       formatter_class=_Help)
     p.add_argument("--method", choices=selection.methods(), default=EvolveConfig.method)
-    p.add_argument("--generations", type=_I(0, bounds.MAX_GENERATIONS), default=EvolveConfig.generations,
-                   help="generations (one tournament = one generation)")
+    p.add_argument("--generations", type=_I(0, bounds.MAX_GENERATIONS),
+                   help=f"generations in all, curriculum included (one tournament = one "
+                        f"generation; default {DEFAULT_RECIPE['generations']}, "
+                        f"{EvolveConfig.generations} with --paper)")
+    p.add_argument("--curriculum", choices=tuple(CURRICULA),
+                   help="stages played before the run's own game (evolution.curriculum; "
+                        "default 'encircle', 'none' with --paper)")
     p.add_argument("--crossover-rate", type=_rate, default=ops.crossover_rate, help="cp")
     p.add_argument("--mutation-rate", type=_rate, default=ops.mutation_rate, help="mp per unit")
     p.add_argument("--mutation-unit", choices=MUTATION_UNITS, default=ops.mutation_unit)
     p.add_argument("--crossover-points", choices=CROSSOVER_POINTS, default=ops.crossover_points)
     p.add_argument("--evaluation", choices=("class", "team"), default=EvolveConfig.evaluation)
     p.add_argument("--episodes-per-generation", type=_I(1, bounds.MAX_EPISODES),
-                   default=EvolveConfig.episodes_per_generation)
+                   help=f"episodes per evaluated genome in the run's own game, selection on "
+                        f"their mean (default {DEFAULT_RECIPE['episodes_per_generation']}, "
+                        f"{EvolveConfig.episodes_per_generation} with --paper; a curriculum "
+                        f"stage may set its own: 'encircle' plays 10)")
     p.add_argument("--different-episodes", action="store_true",
                    help="each genome meets its own episodes (default: a generation shares them)")
-    p.add_argument("--population", type=_I(2, bounds.MAX_POPULATION), default=EvolveConfig.population)
+    p.add_argument("--population", type=_I(2, bounds.MAX_POPULATION),
+                   help=f"genomes per run (default {EvolveConfig.population}; "
+                        f"{2 * EvolveConfig.population} with --method islands)")
     p.add_argument("--capture-bonus", type=float, default=EvolveConfig.capture_bonus,
                    help="fitness bonus per step with the prey encircled (0: the paper's f1 + f2)")
     p.add_argument("--seed", type=_I(0, bounds.MAX_EVOLVE_SEED), default=0)
@@ -63,11 +83,14 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="constant-1 input node 58")
     p.add_argument("--paper", action="store_true",
                    help="the paper's literal settings: cp 0.6, mp 0.03 per bit, lowest-index "
-                        "ties, ignore mapping, no bias")
+                        "ties, ignore mapping, no bias, one episode per evaluation, no "
+                        "curriculum, 5000 generations")
     p.add_argument("--checkpoint-every", type=_I(0, bounds.MAX_GENERATIONS),
                    default=EvolveConfig.checkpoint_every)
-    p.add_argument("--final-episodes", type=_I(1, bounds.MAX_EPISODES), default=EvolveConfig.final_episodes,
-                   help="held-out episodes per genome to pick the best team")
+    p.add_argument("--final-episodes", type=_I(1, bounds.MAX_EPISODES),
+                   help=f"held-out episodes per genome to pick the best team (default "
+                        f"{DEFAULT_RECIPE['final_episodes']}, {EvolveConfig.final_episodes} "
+                        f"with --paper)")
     p.add_argument("--eval-episodes", type=_I(1, bounds.MAX_EPISODES), default=200,
                    help="held-out episodes for the best team's summary")
     p.add_argument("--out", type=Path, default=Path("runs/evolve"), help="output folder")
@@ -91,18 +114,29 @@ def config_from_args(a: argparse.Namespace) -> EvolveConfig:
     """Build the :class:`EvolveConfig` from ``pursuit evolve`` arguments."""
     cp, mp, unit, ties = a.crossover_rate, a.mutation_rate, a.mutation_unit, a.ties
     mapping, bias = a.mapping, a.bias
+    recipe = {"generations": EvolveConfig.generations, "curriculum": "none",
+              "episodes_per_generation": EvolveConfig.episodes_per_generation} if a.paper else {
+        **DEFAULT_RECIPE, "curriculum": "encircle"}
+    generations = a.generations if a.generations is not None else recipe["generations"]
+    episodes = (a.episodes_per_generation if a.episodes_per_generation is not None
+                else recipe["episodes_per_generation"])
+    stages = CURRICULA[a.curriculum or recipe["curriculum"]]
+    final = a.final_episodes if a.final_episodes is not None else (
+        EvolveConfig.final_episodes if a.paper else DEFAULT_RECIPE["final_episodes"])
+    population = a.population if a.population is not None else (
+        2 * EvolveConfig.population if a.method == "islands" else EvolveConfig.population)
     if a.paper:
         cp, mp, unit, ties = (PAPER_PRESET["crossover_rate"], PAPER_PRESET["mutation_rate"],
                               PAPER_PRESET["mutation_unit"], PAPER_PRESET["ties"])
         mapping, bias = PAPER_PRESET["mapping"], PAPER_PRESET["bias"]
     return EvolveConfig(
-        method=a.method, generations=a.generations, population=a.population,
-        evaluation=a.evaluation, episodes_per_generation=a.episodes_per_generation,
+        method=a.method, generations=generations, population=population,
+        evaluation=a.evaluation, episodes_per_generation=episodes, stages=stages,
         same_episodes=not a.different_episodes, seed=a.seed,
         operators=Operators(cp, mp, unit, a.crossover_points),
         network=NetworkSpec(a.descriptors, mapping, a.activation, a.weight_scale, ties, bias),
         env=game_options(a), capture_bonus=a.capture_bonus, checkpoint_every=a.checkpoint_every,
-        final_episodes=a.final_episodes,
+        final_episodes=final,
     )
 
 
