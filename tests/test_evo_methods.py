@@ -4,9 +4,9 @@ import json
 
 import numpy as np
 import pytest
+from evolution.cli import build_parser, main
 
 from evolution import curriculum
-from evolution.cli import build_parser, main
 from evolution.commands import config_from_args
 from evolution.network import NetworkSpec
 from evolution.run import evolve

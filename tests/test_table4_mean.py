@@ -3,6 +3,7 @@
 import json
 
 from evolution.cli import main as pursuit
+
 from evolution.experiments.configs import EXPERIMENTS, MEAN_EPISODES
 from evolution.trainer import EvolveConfig
 
