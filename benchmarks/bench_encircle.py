@@ -30,7 +30,7 @@ def pursuit(args: list[str], env: dict[str, str]) -> tuple[str, float, float]:
     """Run ``pursuit ARGS`` in a child; return (stdout, wall s, child CPU s)."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    res = subprocess.run([sys.executable, "-m", "evolution.cli", *args], env=env, check=True,
+    res = subprocess.run([sys.executable, "-m", "pursuit.cli", *args], env=env, check=True,
                          capture_output=True, text=True)
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)

@@ -10,7 +10,6 @@ import pytest
 pytest.importorskip("stable_baselines3")
 
 import torch  # noqa: E402
-from evolution.cli import main as pursuit  # noqa: E402
 from stable_baselines3 import PPO  # noqa: E402
 
 from baselines import sb3_agents  # noqa: E402
@@ -19,6 +18,7 @@ from baselines.policies import SensorBits, policy_kwargs  # noqa: E402
 from baselines.schedules import LinearSchedules, linear  # noqa: E402
 from baselines.vec_env import PursuitVecEnv  # noqa: E402
 from baselines.warmstart import demonstrations, warm_start  # noqa: E402
+from pursuit.cli import main as pursuit  # noqa: E402
 from pursuit_env.config import PursuitConfig  # noqa: E402
 from pursuit_env.core import BatchedPursuit  # noqa: E402
 

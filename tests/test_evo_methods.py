@@ -4,7 +4,6 @@ import json
 
 import numpy as np
 import pytest
-from evolution.cli import build_parser, main
 
 from evolution import curriculum
 from evolution.commands import config_from_args
@@ -14,6 +13,7 @@ from evolution.selection import GAState, Operators, make
 from evolution.selection.islands import ISLAND, migrate
 from evolution.selection.novelty import novelty
 from evolution.trainer import Evolution, EvolveConfig
+from pursuit.cli import build_parser, main
 
 SMALL = dict(generations=30, checkpoint_every=10, final_episodes=2,
              network=NetworkSpec(n_descriptors=30))

@@ -202,7 +202,7 @@ def test_kill_9_then_resume_is_byte_identical(tmp_path):
     out = tmp_path / "run"
     env = {**os.environ, "NUMBA_NUM_THREADS": "1", "PYTHONPATH": os.getcwd()}
     gens = ["--generations", "3000", "--checkpoint-every", "7"]
-    p = subprocess.Popen([sys.executable, "-m", "evolution.cli", "evolve", "--out", str(out),
+    p = subprocess.Popen([sys.executable, "-m", "pursuit.cli", "evolve", "--out", str(out),
                           *gens, *TINY], env=env, stderr=subprocess.DEVNULL)
     try:
         deadline = time.time() + 120

@@ -2,10 +2,9 @@
 
 import json
 
-from evolution.cli import main as pursuit
-
 from evolution.experiments.configs import EXPERIMENTS, MEAN_EPISODES
 from evolution.trainer import EvolveConfig
+from pursuit.cli import main as pursuit
 
 
 def test_table4_mean_is_table4_with_mean_fitness(tmp_path):

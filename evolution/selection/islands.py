@@ -33,6 +33,11 @@ class Islands(Selection):
         self.n_islands = population // ISLAND
         self.shape = torus_shape(ISLAND)
 
+    @classmethod
+    def evaluated_per_generation(cls, population: int) -> int:
+        """One tournament (16 genomes) on every island."""
+        return 16 * (population // ISLAND)
+
     def ask(self, state: GAState) -> np.ndarray:
         """(R, 16 * islands): the four groups of every island's tournament, island-major."""
         n_runs = state.population.shape[0]
