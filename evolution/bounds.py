@@ -19,6 +19,8 @@ MAX_EVAL_SEED = 2**63 - 1
 MAX_POPULATION = 100_000
 MAX_GENERATIONS = 100_000_000
 MAX_EPISODES = 10_000_000
+#: Most restarts of one ``pursuit evolve`` (R runs in lockstep).
+MAX_RESTARTS = 1000
 #: Memory the per-generation episode tables may take.
 MEMORY_BUDGET = 4 * 2**30
 
@@ -44,17 +46,20 @@ def check_evolve(config: Any, eval_episodes: int = 1) -> None:
     check_int("episodes_per_generation", config.episodes_per_generation, 1, MAX_EPISODES)
     check_int("final_episodes", config.final_episodes, 1, MAX_EPISODES)
     check_int("eval_episodes", eval_episodes, 1, MAX_EPISODES)
+    n_runs = check_int("restarts", getattr(config, "restarts", 1), 1, MAX_RESTARTS)
     env = config.env_config()
     per_world = episode_bytes(env)
     for name, episodes in (("episodes_per_generation", config.episodes_per_generation),
                            ("final_episodes", config.final_episodes)):
-        need = config.population * episodes * per_world
+        need = n_runs * config.population * episodes * per_world
         if need > MEMORY_BUDGET:
-            most = max(1, MEMORY_BUDGET // (config.population * per_world))
-            raise ValueError(f"{name} {episodes} x population {config.population} needs about "
+            most = max(1, MEMORY_BUDGET // (n_runs * config.population * per_world))
+            raise ValueError(f"{name} {episodes} x population {config.population} x restarts "
+                             f"{n_runs} needs about "
                              f"{need / 2**30:.0f} GiB of episode tables; at most {most} episodes "
                              f"fit in {MEMORY_BUDGET // 2**30} GiB at this population and game")
-    genome_bytes = config.population * config.network.genome_bits
+    genome_bytes = n_runs * config.population * config.network.genome_bits
     if genome_bytes > MEMORY_BUDGET:
-        raise ValueError(f"population {config.population} x {config.network.genome_bits}-bit genomes "
+        raise ValueError(f"population {config.population} x restarts {n_runs} x "
+                         f"{config.network.genome_bits}-bit genomes "
                          f"needs {genome_bytes / 2**30:.0f} GiB; use fewer genomes or descriptors")

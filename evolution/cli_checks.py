@@ -20,7 +20,7 @@ _OPERATORS = ("crossover_rate", "mutation_rate", "mutation_unit", "crossover_poi
 _NETWORK = {"descriptors": "n_descriptors", "mapping": "mapping", "activation": "activation",
             "weight_scale": "weight_scale", "ties": "ties", "bias": "bias"}
 _TOP = ("method", "population", "evaluation", "episodes_per_generation", "seed", "capture_bonus",
-        "final_episodes")
+        "final_episodes", "restarts")
 
 
 def given_dests(parser: argparse.ArgumentParser, argv: list[str]) -> set[str]:

@@ -84,13 +84,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--paper", action="store_true",
                    help="the paper's literal settings: cp 0.6, mp 0.03 per bit, lowest-index "
                         "ties, ignore mapping, no bias, one episode per evaluation, no "
-                        "curriculum, 5000 generations")
+                        "curriculum, one restart, 5000 generations")
     p.add_argument("--checkpoint-every", type=_I(0, bounds.MAX_GENERATIONS),
                    default=EvolveConfig.checkpoint_every)
     p.add_argument("--final-episodes", type=_I(1, bounds.MAX_EPISODES),
                    help=f"held-out episodes per genome to pick the best team (default "
                         f"{DEFAULT_RECIPE['final_episodes']}, {EvolveConfig.final_episodes} "
                         f"with --paper)")
+    p.add_argument("--restarts", type=_I(1, bounds.MAX_RESTARTS),
+                   help=f"independent runs evolved in lockstep; the best team over them by "
+                        f"held-out fitness is the result (default {DEFAULT_RECIPE['restarts']}, "
+                        f"{EvolveConfig.restarts} with --paper)")
     p.add_argument("--eval-episodes", type=_I(1, bounds.MAX_EPISODES), default=200,
                    help="held-out episodes for the best team's summary")
     p.add_argument("--out", type=Path, default=Path("runs/evolve"), help="output folder")
@@ -123,6 +127,8 @@ def config_from_args(a: argparse.Namespace) -> EvolveConfig:
     stages = CURRICULA[a.curriculum or recipe["curriculum"]]
     final = a.final_episodes if a.final_episodes is not None else (
         EvolveConfig.final_episodes if a.paper else DEFAULT_RECIPE["final_episodes"])
+    restarts = a.restarts if a.restarts is not None else (
+        EvolveConfig.restarts if a.paper else DEFAULT_RECIPE["restarts"])
     population = a.population if a.population is not None else (
         2 * EvolveConfig.population if a.method == "islands" else EvolveConfig.population)
     if a.paper:
@@ -136,7 +142,7 @@ def config_from_args(a: argparse.Namespace) -> EvolveConfig:
         operators=Operators(cp, mp, unit, a.crossover_points),
         network=NetworkSpec(a.descriptors, mapping, a.activation, a.weight_scale, ties, bias),
         env=game_options(a), capture_bonus=a.capture_bonus, checkpoint_every=a.checkpoint_every,
-        final_episodes=final,
+        final_episodes=final, restarts=restarts,
     )
 
 

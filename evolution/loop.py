@@ -63,7 +63,7 @@ def run_generations(evo: Evolution, generations: int, reporters: Sequence[Report
 
 
 class ProgressBar(Reporter):
-    """A tqdm bar with the live team reward and capture rate (last 200 generations)."""
+    """A tqdm bar with the live team reward and capture rate (last 200 generations, mean over the runs)."""
 
     def __init__(self, total: int, desc: str) -> None:
         self.total, self.desc, self.bar = total, desc, None
@@ -78,7 +78,7 @@ class ProgressBar(Reporter):
         self.bar.update(1)
         g = evo.generation
         if g % 20 == 0:
-            window = evo.metrics[0, max(0, g - 200): g]
+            window = evo.metrics[:, max(0, g - 200): g].mean(axis=0)  # over the runs
             self.bar.set_postfix(team_reward=f"{window[:, 0].mean():.1f}",
                                  capture=f"{window[:, 5].mean():.0%}")
 

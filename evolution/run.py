@@ -3,7 +3,11 @@
 The folder holds ``config.json`` (enough to rerun), ``metrics.csv`` (one row a
 generation), ``checkpoint.npz`` (written atomically every ``checkpoint_every``
 generations), and at the end ``population.npz``, ``team.npz`` (the best team),
-``summary.json``, ``reward.png`` and ``best_episode.gif``. ``resume=True``
+``summary.json``, ``reward.png`` and ``best_episode.gif``. With
+``config.restarts`` R > 1 the folder holds R runs evolved in lockstep
+(:mod:`evolution.restarts`): ``metrics.csv`` logs the mean over the restarts
+of each column, and the team, ``population.npz`` and the GIF are those of the
+restart picked by held-out fitness. ``resume=True``
 continues from the checkpoint; the result is identical to an uninterrupted run.
 The folder's safety rules (one writer, results never overwritten, checkpoint
 on SIGINT / SIGTERM) are in :mod:`evolution.runfolder`.
@@ -18,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from evolution import artifacts, bounds, runfolder
+from evolution import artifacts, bounds, restarts, runfolder
 from evolution.loop import ProgressBar, Reporter, run_generations
 from evolution.teams import TEAM_FILE, EvolvedTeam
 from evolution.trainer import METRIC_COLUMNS, Evolution, EvolveConfig
@@ -33,7 +37,8 @@ class EvolveResult:
     """What :func:`evolve` returns.
 
     Attributes:
-        metrics: (G, 6) per-generation metrics (``trainer.METRIC_COLUMNS``).
+        metrics: (G, 6) per-generation metrics (``trainer.METRIC_COLUMNS``), the
+            mean over the restarts.
         team: the best team as a policy.
         summary: held-out evaluation of the best team (mean and 95% CI).
         out: the output folder, if any.
@@ -53,8 +58,15 @@ class RunFolder(Reporter):
 
     def checkpoint(self, evo: Evolution) -> None:  # noqa: D102
         evo.save_checkpoint(self.out / CHECKPOINT_FILE)
-        atomic_write_text(self.out / METRICS_FILE, metrics_csv(evo.metrics[0, : evo.generation],
+        atomic_write_text(self.out / METRICS_FILE, metrics_csv(mean_metrics(evo)[: evo.generation],
                                                                     evo.cost[: evo.generation]))
+
+
+def mean_metrics(evo: Evolution) -> np.ndarray:
+    """(G, 6) metrics: the mean over the runs of ``evo`` (one run: its own, exactly)."""
+    if evo.metrics.shape[0] == 1:
+        return evo.metrics[0]
+    return evo.metrics.mean(axis=0, dtype=np.float64).astype(np.float32)
 
 
 def metrics_csv(metrics: np.ndarray, cost: np.ndarray | None = None) -> str:
@@ -139,7 +151,8 @@ def _evolve(config: EvolveConfig, out: Path | None, resume: bool, progress: bool
         if resume:
             saved = load_config(out)
             config = EvolveConfig.from_dict({**saved.to_dict(), "generations": config.generations})
-    evo = Evolution(config)
+    seeds = restarts.restart_seeds(config.seed, config.restarts)
+    evo = Evolution(config, seeds)
     if resume and out is not None and (out / CHECKPOINT_FILE).exists():
         evo.load_checkpoint(out / CHECKPOINT_FILE)  # rejects a corrupt or foreign checkpoint
         if evo.generation >= config.generations and (out / "summary.json").exists():
@@ -160,9 +173,11 @@ def _evolve(config: EvolveConfig, out: Path | None, resume: bool, progress: bool
     if stop.requested:
         raise stop.interrupted(out, evo.generation)
     if evo.generation < config.generations:  # stopped early by stop_after
-        return EvolveResult(evo.metrics[0, : evo.generation], None, {}, out)
+        return EvolveResult(mean_metrics(evo)[: evo.generation].copy(), None, {}, out)
     fitness = evo.final_fitness()
-    team = EvolvedTeam(evo.best_team(0, fitness), config.network, evo.env, seed=config.seed)
+    teams, scores = evo.best_teams(fitness)
+    picked = restarts.pick(scores)
+    team = EvolvedTeam(teams[picked], config.network, evo.env, seed=config.seed)
     held_out = run_episodes(team, evo.env, eval_episodes, seed=config.seed + 1_000_003)
     # The cost: episodes (and env steps) played per generation, summed over the
     # run and given per curriculum stage (the last entry is the run's own game).
@@ -182,14 +197,15 @@ def _evolve(config: EvolveConfig, out: Path | None, resume: bool, progress: bool
     summary = {"held_out": summarize(held_out), "generations": evo.generation,
                "episodes": int(cost[:, 0].sum()), "stages": stages,
                "env_steps": env_steps, "agent_steps": env_steps * evo.env.n_predators,
-               "wall_seconds": time.time() - t0}
+               "wall_seconds": time.time() - t0,
+               "restarts": restarts.summary(seeds, scores, picked)}
     if out is not None:
         # summary.json is written last: its presence marks a finished run.
-        atomic_savez(out / "population.npz", population=evo.state.population[0],
-                     fitness=fitness[0])
+        atomic_savez(out / "population.npz", population=evo.state.population[picked],
+                     fitness=fitness[picked])
         team.save(out / TEAM_FILE, method=config.method, evaluation=config.evaluation,
                   generations=evo.generation)
-        artifacts.plot_reward(evo.metrics[0], out / "reward.png",
+        artifacts.plot_reward(mean_metrics(evo), out / "reward.png",
                               title=f"{config.method}, cp={config.operators.crossover_rate}, "
                                     f"mp={config.operators.mutation_rate}/"
                                     f"{config.operators.mutation_unit}")
@@ -199,4 +215,4 @@ def _evolve(config: EvolveConfig, out: Path | None, resume: bool, progress: bool
         if stop.requested:
             raise stop.interrupted(out, evo.generation)
         atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
-    return EvolveResult(evo.metrics[0].copy(), team, summary, out)
+    return EvolveResult(mean_metrics(evo).copy(), team, summary, out)

@@ -54,6 +54,11 @@ class EvolveConfig:
         final_episodes: held-out episodes per genome to pick the best team at the end.
         stages: a curriculum played before the run's own game, a tuple of stage
             dicts (``evolution.curriculum``); empty: the run's game throughout.
+        restarts: independent runs of this configuration that :func:`evolution.run.evolve`
+            evolves in lockstep; the best team over all of them (by held-out
+            ``final_fitness``) is the result (``evolution.restarts``). Restart 0
+            uses ``seed`` itself, so ``restarts=1`` is the single run. Lockstep
+            sweeps that pass their own run seeds to :class:`Evolution` ignore it.
     """
 
     method: str = "tournament-2d"
@@ -70,6 +75,7 @@ class EvolveConfig:
     checkpoint_every: int = 500
     final_episodes: int = 50
     stages: tuple = ()
+    restarts: int = 1
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "stages", curriculum.check_stages(self.stages))
@@ -78,7 +84,8 @@ class EvolveConfig:
         if self.evaluation not in EVALUATIONS:
             raise ValueError(f"evaluation must be one of {EVALUATIONS}, got {self.evaluation!r}")
         for name, low in (("generations", 0), ("population", 2), ("episodes_per_generation", 1),
-                          ("checkpoint_every", 0), ("final_episodes", 1), ("seed", 0)):
+                          ("checkpoint_every", 0), ("final_episodes", 1), ("seed", 0),
+                          ("restarts", 1)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < low:
                 raise ValueError(f"{name} must be an integer >= {low}, got {v!r}")
