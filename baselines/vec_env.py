@@ -125,7 +125,7 @@ class PursuitVecEnv(VecEnv):
         self._reset_seeds()
         self._reset_options()
         self.reset_infos = [{} for _ in range(self.num_envs)]
-        return self.core.observe(self.world, self._obs).reshape(self.num_envs, -1).copy()
+        return self.core.observe(self.world, self._obs, validate=False).reshape(self.num_envs, -1).copy()
 
     # -- stepping ----------------------------------------------------------------
     def step_async(self, actions: np.ndarray) -> None:
@@ -142,7 +142,7 @@ class PursuitVecEnv(VecEnv):
         state, out = self.core.step(self.world, self._actions, inplace=True)
         self._actions = None
         n = self.n_predators
-        obs = self.core.observe(state, self._obs)
+        obs = self.core.observe(state, self._obs, validate=False)
         if self.reward_mode == "team":
             rewards = np.repeat(out.rewards.mean(axis=1), n).astype(np.float32)
         else:
@@ -165,7 +165,7 @@ class PursuitVecEnv(VecEnv):
                     if self.bootstrap_truncated:
                         info["TimeLimit.truncated"] = bool(out.truncated[b])
             self.core.reset_done(state, done_w)
-            obs = self.core.observe(state, self._obs)
+            obs = self.core.observe(state, self._obs, validate=False)
         return obs.reshape(self.num_envs, -1).copy(), rewards, dones, infos
 
     # -- the rest of the VecEnv API ----------------------------------------------

@@ -51,9 +51,13 @@ if what == "env":
     state = core.reset(seed=0, n_worlds=1024)
     acts = np.random.default_rng(0).integers(0, 5, (64, 1024, 20))
     k = [0]
+    import inspect
+    # The envs' loop: checked actions once, then the trusted paths on the core's own state
+    # (step(validate=False); observe(validate=False) where the revision has it).
+    fast = {"validate": False} if "validate" in inspect.signature(core.observe).parameters else {}
     def call():
-        core.observe(state)
-        core.step(state, acts[k[0] % 64], inplace=True)
+        core.observe(state, **fast)
+        core.step(state, acts[k[0] % 64], inplace=True, validate=False)
         core.reset_done(state, state.t >= 20)
         k[0] += 1
     rate = timed(call) * 1024 * 20
@@ -78,7 +82,8 @@ print(json.dumps({"rate": rate}))
 '''
 
 MEASUREMENTS = (
-    ("env", "BatchedPursuit step + observe, 1,024 worlds", "agent-steps/s"),
+    ("env", "BatchedPursuit step + observe + reset_done (the envs' trusted path), 1,024 worlds",
+     "agent-steps/s"),
     ("inner", "GA inner loop, 1,600 class-evaluation episodes a call", "agent-steps/s"),
     ("chunk-tournament-2d", "10-run chunk, tournament-2d", "run-gen/s"),
     ("chunk-total", "10-run chunk, total competition", "run-gen/s"),

@@ -234,7 +234,11 @@ class BatchedPursuit:
 
         Each world continues its own generator, so this is deterministic.
         """
-        self._check(state)
+        if getattr(state, "_owner", None) is self._token:
+            # Re-placing rewrites the done worlds' cells and reads no others: shapes suffice.
+            V.check_fields(state, self.config)
+        else:
+            self._check(state)
         done = np.asarray(done)
         if done.shape != (state.n_worlds,) or done.dtype.kind not in "biu":
             raise ValueError(f"done must be a ({state.n_worlds},) boolean array, got {done.dtype} "
@@ -242,14 +246,21 @@ class BatchedPursuit:
         K.start_worlds(done.astype(np.bool_), K.world(state), self.rules)
 
     # -- observe ---------------------------------------------------------------
-    def observe(self, state: WorldState, out: np.ndarray | None = None) -> np.ndarray:
-        """Every predator's observation: (B, N, obs_dim) float32 of 0/1."""
+    def observe(self, state: WorldState, out: np.ndarray | None = None, validate: bool = True
+                ) -> np.ndarray:
+        """Every predator's observation: (B, N, obs_dim) float32 of 0/1.
+
+        ``validate=False`` skips the checks of ``state`` and ``out`` (only for a
+        state and buffer the caller made with this core and never edited, as
+        the envs do in their loops: a bad array then reaches the kernel unchecked).
+        """
         cfg = self.config
-        self._check(state)
         shape = (state.n_worlds, cfg.n_predators, cfg.obs_dim)
+        if validate:
+            self._check(state)
         if out is None:
             out = np.empty(shape, np.float32)
-        else:
+        elif validate:
             V.check_out(out, shape)
         kernel = K.observe_batch if state.n_worlds >= self.parallel_min_worlds else K.observe_batch_serial
         kernel(K.world(state), self.rules, out)

@@ -76,7 +76,7 @@ class PursuitGymEnv(gym.Env):
         world_seed = int(self.np_random.integers(0, 2**62))
         self.world = self.core.reset(seed=world_seed, predators=options.get("predators"),
                                      prey=options.get("prey"))
-        self._obs = self.core.observe(self.world)[0]
+        self._obs = self.core.observe(self.world, validate=False)[0]
         info = self._info(bool(adjacent_to_prey(self.world)[self.learner]))
         if self.render_mode == "human":
             self.render()
@@ -101,7 +101,7 @@ class PursuitGymEnv(gym.Env):
             joint = np.asarray(self.teammates(self._obs), dtype=np.int64).reshape(n)
         joint[self.learner] = int(action)
         self.world, out = self.core.step(self.world, joint[None, :], inplace=True)
-        self._obs = self.core.observe(self.world)[0]
+        self._obs = self.core.observe(self.world, validate=False)[0]
         info = self._info(bool(out.adjacent[0, self.learner]))
         if self.render_mode == "human":
             self.render()

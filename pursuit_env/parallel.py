@@ -246,7 +246,7 @@ class PursuitParallelEnv(ParallelEnv):
         return joint
 
     def _observations(self) -> dict[str, np.ndarray]:
-        o = self.core.observe(self.world)[0]
+        o = self.core.observe(self.world, validate=False)[0]  # the env's own world
         if len(self.agents) == len(self.possible_agents):
             return dict(zip(self.agents, o))
         return {a: o[self._index[a]] for a in self.agents}  # pragma: no cover

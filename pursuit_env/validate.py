@@ -63,15 +63,9 @@ def check_out(out: Any, shape: tuple[int, ...]) -> None:
     check_array("out", out, np.float32, shape)
 
 
-def check_state(state: Any, config: PursuitConfig, consistent: bool = False) -> None:
-    """``state`` must be a world state of ``config``'s game.
-
-    Always checked (cheap): every array's dtype, shape (same B everywhere, the
-    game's N, M, H, W) and layout, every robot's cell on the grid, the clocks
-    and the prey memory in range -- what the kernels need to stay in bounds.
-    Unless ``consistent`` (the caller made the state itself), also that the
-    grid marks exactly the robots' cells, one robot a cell.
-    """
+def check_fields(state: Any, config: PursuitConfig) -> int:
+    """Every array of ``state`` of the dtype, shape and layout ``config``'s game needs;
+    returns the number of worlds B."""
     fields = [f for f in _FIELDS if not hasattr(state, f)]
     if fields:
         raise ValueError(f"state must be a WorldState, missing {fields}")
@@ -82,8 +76,27 @@ def check_state(state: Any, config: PursuitConfig, consistent: bool = False) -> 
     h, w = config.shape
     for name, (dtype, shape) in _FIELDS.items():
         check_array(f"state.{name}", getattr(state, name), dtype, shape(b, n, m, h, w))
-    code, wb, i = _check_cells(state.predators, state.prey, state.grid,
-                               state.grid.reshape(b, -1).view(np.uint8), state.t, not consistent)
+    return b
+
+
+def check_state(state: Any, config: PursuitConfig, consistent: bool = False) -> None:
+    """``state`` must be a world state of ``config``'s game.
+
+    Always checked (cheap): every array's dtype, shape (same B everywhere, the
+    game's N, M, H, W) and layout, every robot's cell on the grid, the clocks
+    and the prey memory in range -- what the kernels need to stay in bounds.
+    Unless ``consistent`` (the caller made the state itself), also that the
+    grid marks exactly the robots' cells, one robot a cell.
+    """
+    b = check_fields(state, config)
+    h, w = config.shape
+    if consistent and _cells_in_range(state.predators.reshape(-1, 2), state.prey.reshape(-1, 2),
+                                      state.t, h, w):
+        code = 0  # the common case, checked branch-free; the loop below names an offender
+    else:
+        code, wb, i = _check_cells(state.predators, state.prey, state.grid,
+                                   state.grid.reshape(b, -1).view(np.uint8), state.t,
+                                   not consistent)
     if code == 1 or code == 2:
         name = "predators" if code == 1 else "prey"
         cell = getattr(state, name)[wb, i].tolist()
@@ -103,6 +116,22 @@ def check_state(state: Any, config: PursuitConfig, consistent: bool = False) -> 
     if config.prey_policy == "linear" and mem.size and mem.min() < 0:
         raise ValueError("state.prey_memory must hold each prey's heading 0..3 under "
                          "prey_policy='linear' (a state started by another prey policy)")
+
+
+@njit(cache=True)
+def _cells_in_range(pred, prey, t, h, w):  # noqa: ANN001, ANN202 - numba arrays
+    """Every (row, col) of the (K, 2) position arrays on the grid, every clock >= 0: min / max
+    reductions that LLVM vectorises, the fast path for states whose grid matches them."""
+    lo, rmax, cmax = 0, 0, 0
+    for x in (pred, prey):
+        for j in range(x.shape[0]):
+            r, c = x[j, 0], x[j, 1]
+            lo = min(lo, min(r, c))
+            rmax = max(rmax, r)
+            cmax = max(cmax, c)
+    for k in range(t.shape[0]):
+        lo = min(lo, t[k])
+    return lo >= 0 and rmax < h and cmax < w
 
 
 @njit(cache=True)
