@@ -70,9 +70,15 @@ def rebuilt_objects(algo: str, meta: dict[str, Any]) -> dict[str, Any]:
         raise ValueError(f"sidecar net_arch must be a list of positive integers, got {arch!r}")
     lr = hp.get("learning_rate", 3e-4)
     lr = float(lr) if isinstance(lr, int | float) and not isinstance(lr, bool) else 3e-4
+    from baselines.policies import POLICY_INPUTS, policy_kwargs
+
+    inputs = hp.get("policy_inputs", "all")
+    if inputs not in POLICY_INPUTS:
+        raise ValueError(f"sidecar policy_inputs must be one of {POLICY_INPUTS}, got {inputs!r}")
     return {
         "policy_class": cls.policy_aliases["MlpPolicy"],
-        "policy_kwargs": {"net_arch": list(arch)},
+        # The toolkit's own policy classes only (baselines.policies), never one named by the file.
+        "policy_kwargs": policy_kwargs(list(arch), inputs, cfg.n_sensor_bits),
         "observation_space": spaces.Box(0.0, 1.0, (cfg.obs_dim,), np.float32),
         "action_space": spaces.Discrete(5),
         "learning_rate": lr,

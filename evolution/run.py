@@ -37,12 +37,15 @@ class EvolveResult:
         team: the best team as a policy.
         summary: held-out evaluation of the best team (mean and 95% CI).
         out: the output folder, if any.
+        cost: (G, 2) each generation's episodes and env steps (``metrics.csv``'s
+            last two columns).
     """
 
     metrics: np.ndarray
     team: EvolvedTeam
     summary: dict
     out: Path | None
+    cost: np.ndarray | None = None
 
 
 class RunFolder(Reporter):
@@ -160,7 +163,8 @@ def _evolve(config: EvolveConfig, out: Path | None, resume: bool, progress: bool
     if stop.requested:
         raise stop.interrupted(out, evo.generation)
     if evo.generation < config.generations:  # stopped early by stop_after
-        return EvolveResult(evo.metrics[0, : evo.generation], None, {}, out)
+        return EvolveResult(evo.metrics[0, : evo.generation], None, {}, out,
+                            evo.cost[: evo.generation].copy())
     fitness = evo.final_fitness()
     team = EvolvedTeam(evo.best_team(0, fitness), config.network, evo.env, seed=config.seed)
     held_out = run_episodes(team, evo.env, eval_episodes, seed=config.seed + 1_000_003)
@@ -199,4 +203,4 @@ def _evolve(config: EvolveConfig, out: Path | None, resume: bool, progress: bool
         if stop.requested:
             raise stop.interrupted(out, evo.generation)
         atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
-    return EvolveResult(evo.metrics[0].copy(), team, summary, out)
+    return EvolveResult(evo.metrics[0].copy(), team, summary, out, evo.cost.copy())

@@ -123,7 +123,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         if isinstance(meta, dict) and meta.get("seed") == args.seed:
             print(f"pursuit compare: warning: {label} was trained with seed {args.seed}, the "
                   "evaluation seed; its episodes are not held out", file=sys.stderr)
-        if isinstance(meta, dict) and "config" in meta and meta["config"] != cfg.to_dict():
+        if isinstance(meta, dict) and "config" in meta and _game_of(meta["config"]) != cfg:
             print(f"pursuit compare: warning: {label} was trained on another game config "
                   f"({meta['config']})", file=sys.stderr)
     rows = cmp.compare(teams, cfg, args.episodes, args.seed, out, costs, batch=args.batch)
@@ -131,6 +131,17 @@ def cmd_compare(args: argparse.Namespace) -> int:
     print(f"wrote {out / 'compare.md'}, {out / 'compare.csv'}, {out / 'compare.png'} "
           f"({len(rows)} teams)")
     return 0
+
+
+def _game_of(saved: object) -> object:
+    """A saved game config as a ``PursuitConfig`` (older files name the prey by ``prey_ties``);
+    the raw value if it is not one."""
+    from pursuit_env.config import PursuitConfig
+
+    try:
+        return PursuitConfig.from_dict(dict(saved))  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        return saved
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -200,7 +200,9 @@ def test_statistics_match_scipy():
 
 
 def test_bad_arguments_are_user_errors(tmp_path):
-    assert pursuit(["experiment", "fig9", "--out", str(tmp_path / "x"), "--runs", "0"]) == 2
+    with pytest.raises(SystemExit) as exc:  # argparse: one line, exit code 2
+        pursuit(["experiment", "fig9", "--out", str(tmp_path / "x"), "--runs", "0"])
+    assert exc.value.code == 2
     assert pursuit(["experiment", "fig9", "--out", str(tmp_path / "x"), "--configs", "nope"]) == 2
     assert pursuit(["experiment", "fig9", "--out", str(tmp_path / "x"), "--ray-address",
                     "auto", "--runs", "1", "--generations", "1", "--no-progress"]) == 2

@@ -151,7 +151,7 @@ def test_sigterm_checkpoints_and_resumes_identically(tmp_path, monkeypatch):
     text = (out / "metrics.csv").read_text()
     assert len(text.splitlines()) == g + 1
     alone = evolve(config, None, progress=False, gif=False, eval_episodes=1, stop_after=g)
-    assert text == metrics_csv(alone.metrics)
+    assert text == metrics_csv(alone.metrics, alone.cost)
     assert signal.getsignal(signal.SIGTERM) == before  # handlers put back
 
 
@@ -193,7 +193,7 @@ def test_lost_config_is_recovered_from_the_checkpoint(tmp_path, damage):
                  "--eval-episodes", "1"]) == 0
     assert json.loads((out / "config.json").read_text()) == json.loads(good)
     whole = evolve(cfg(), None, progress=False, gif=False, eval_episodes=1, stop_after=6)
-    assert (out / "metrics.csv").read_text() == metrics_csv(whole.metrics)
+    assert (out / "metrics.csv").read_text() == metrics_csv(whole.metrics, whole.cost)
 
 
 def test_kill_9_then_resume_is_byte_identical(tmp_path):
@@ -217,5 +217,5 @@ def test_kill_9_then_resume_is_byte_identical(tmp_path):
                  "--eval-episodes", "1"]) == 0
     config = EvolveConfig.from_dict(json.loads((out / "config.json").read_text()))
     whole = evolve(config, None, progress=False, gif=False, eval_episodes=1, stop_after=3000)
-    assert (out / "metrics.csv").read_text() == metrics_csv(whole.metrics)
+    assert (out / "metrics.csv").read_text() == metrics_csv(whole.metrics, whole.cost)
     assert not [n for n in os.listdir(out) if n.endswith(".tmp")]
