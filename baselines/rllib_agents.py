@@ -212,7 +212,7 @@ def load_policy(path: str | os.PathLike, config: PursuitConfig | None = None,
     from ray.rllib.core.columns import Columns
     from ray.rllib.core.rl_module.rl_module import RLModule
 
-    from baselines.sb3_agents import _uniforms, limit_threads
+    from baselines.sb3_agents import _uniforms, limit_threads, sample_actions
 
     p = Path(path)
     p = p.parent if p.name == SIDECAR else p
@@ -241,9 +241,7 @@ def load_policy(path: str | os.PathLike, config: PursuitConfig | None = None,
             act = logits.argmax(dim=1).numpy()
         else:
             probs = torch.softmax(logits.double(), dim=1).numpy()
-            u = _uniforms(state, b, n, seed, fallback).reshape(-1, 1)
-            cdf = np.cumsum(probs, axis=1)
-            act = np.minimum((cdf < u * cdf[:, -1:]).sum(axis=1), probs.shape[1] - 1)
+            act = sample_actions(probs, _uniforms(state, b, n, seed, fallback))
         return act.reshape(b, n).astype(np.int64)
 
     rllib_team.meta = meta  # type: ignore[attr-defined]

@@ -344,6 +344,17 @@ def _uniforms(state: WorldState | None, n_worlds: int, n: int, seed: int,
     return (z >> np.uint64(11)).astype(np.float64) / float(2**53)
 
 
+def sample_actions(probs: np.ndarray, uniforms: np.ndarray) -> np.ndarray:
+    """One action per row of ``probs`` (K, A) by inverse CDF on ``uniforms`` (K or (B, N)).
+
+    The shared sampler of the RL teams: with the batch-independent uniforms of
+    ``_uniforms`` a world's actions do not depend on the batch it is played in.
+    """
+    u = np.asarray(uniforms, np.float64).reshape(-1, 1)
+    cdf = np.cumsum(probs, axis=1)
+    return np.minimum((cdf < u * cdf[:, -1:]).sum(axis=1), probs.shape[1] - 1)
+
+
 def load_policy(path: str, config: PursuitConfig, deterministic: bool = False,
                 seed: int = 0, trust: bool = False) -> TeamPolicy:
     """A saved SB3 model as a team policy: the shared network drives every predator.
@@ -380,9 +391,7 @@ def load_policy(path: str, config: PursuitConfig, deterministic: bool = False,
                 act = policy.get_distribution(x).distribution.probs.argmax(dim=1).numpy()
             else:
                 probs = policy.get_distribution(x).distribution.probs.numpy().astype(np.float64)
-                u = _uniforms(state, b, n, seed, fallback).reshape(-1, 1)
-                cdf = np.cumsum(probs, axis=1)
-                act = np.minimum((cdf < u * cdf[:, -1:]).sum(axis=1), probs.shape[1] - 1)
+                act = sample_actions(probs, _uniforms(state, b, n, seed, fallback))
         return act.reshape(b, n).astype(np.int64)
 
     sb3_team.meta = meta  # type: ignore[attr-defined]
