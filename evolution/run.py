@@ -42,12 +42,15 @@ class EvolveResult:
         team: the best team as a policy.
         summary: held-out evaluation of the best team (mean and 95% CI).
         out: the output folder, if any.
+        cost: (G, 2) each generation's episodes and env steps (``metrics.csv``'s
+            last two columns).
     """
 
     metrics: np.ndarray
     team: EvolvedTeam
     summary: dict
     out: Path | None
+    cost: np.ndarray | None = None
 
 
 class RunFolder(Reporter):
@@ -173,7 +176,8 @@ def _evolve(config: EvolveConfig, out: Path | None, resume: bool, progress: bool
     if stop.requested:
         raise stop.interrupted(out, evo.generation)
     if evo.generation < config.generations:  # stopped early by stop_after
-        return EvolveResult(mean_metrics(evo)[: evo.generation].copy(), None, {}, out)
+        return EvolveResult(mean_metrics(evo)[: evo.generation].copy(), None, {}, out,
+                            evo.cost[: evo.generation].copy())
     fitness = evo.final_fitness()
     teams, scores = evo.best_teams(fitness)
     picked = restarts.pick(scores)
@@ -215,4 +219,4 @@ def _evolve(config: EvolveConfig, out: Path | None, resume: bool, progress: bool
         if stop.requested:
             raise stop.interrupted(out, evo.generation)
         atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
-    return EvolveResult(mean_metrics(evo).copy(), team, summary, out)
+    return EvolveResult(mean_metrics(evo).copy(), team, summary, out, evo.cost.copy())
