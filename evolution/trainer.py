@@ -30,6 +30,8 @@ METRIC_COLUMNS = ("team_reward", "captured_steps", "capture_events", "best_fitne
 CHECKPOINT_VERSION = 1
 # Offsets that keep the derived seed streams of a run apart.
 _GA_STREAM, _FINAL_STREAM = 1 << 40, 1 << 41
+# Checkpoint keys of the selection method's own state (``GAState.extra``).
+EXTRA_PREFIX = "method_"
 
 
 @dataclass(frozen=True)
@@ -249,7 +251,8 @@ class Evolution:
                      run_seeds=np.array(self.run_seeds, np.int64),
                      population=self.state.population, fitness=self.state.fitness,
                      rng=self.state.rng, generation=np.int64(g), metrics=self.metrics[:, :g],
-                     cost=self.cost[:g])
+                     cost=self.cost[:g],
+                     **{EXTRA_PREFIX + k: v for k, v in self.state.extra.items()})
 
     def load_checkpoint(self, path: str | Path) -> None:
         """Restore a checkpoint written by :meth:`save_checkpoint` for this config."""
@@ -274,8 +277,10 @@ class Evolution:
         if g > self.config.generations:
             raise ValueError(f"checkpoint {path} is at generation {g}, beyond the "
                              f"{self.config.generations} asked for")
+        extra = {k[len(EXTRA_PREFIX):]: v.copy() for k, v in data.items()
+                 if k.startswith(EXTRA_PREFIX)}
         self.state = GAState(data["population"].copy(), data["fitness"].copy(),
-                             data["rng"].copy(), g)
+                             data["rng"].copy(), g, extra)
         self.metrics[:, :g] = data["metrics"]
         if "cost" in data:
             self.cost[:g] = data["cost"]

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import ClassVar
 
 import numpy as np
@@ -69,12 +69,17 @@ class GAState:
         fitness: (R, P) each genome's fitness when last evaluated (NaN: never).
         rng: (R,) uint64 per-run SplitMix64 generator states.
         generation: generations (tournaments) completed.
+        extra: a method's own state between generations (an archive, a search
+            distribution), name -> array with the runs on axis 0; checkpoints
+            save and restore it, so a method that keeps all its state here
+            resumes bit-exactly.
     """
 
     population: np.ndarray
     fitness: np.ndarray
     rng: np.ndarray
     generation: int = 0
+    extra: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 class Selection:
