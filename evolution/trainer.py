@@ -99,9 +99,11 @@ class EvolveConfig:
         if self.evaluation == "team" and self.population != env.n_predators:
             raise ValueError(f"team evaluation needs population size == n_predators "
                              f"({env.n_predators}), got population {self.population}")
-        selection.make(self.method, self.population, self.operators)
-        if self.method == "novelty" and self.evaluation != "class":
-            raise ValueError("method 'novelty' needs evaluation 'class', got 'team'")
+        selection.make(self.method, self.population, self.operators, self.network)
+        allowed = selection.registry[self.method].evaluations
+        if self.evaluation not in allowed:
+            raise ValueError(f"method {self.method!r} needs evaluation "
+                             f"{' or '.join(map(repr, allowed))}, got {self.evaluation!r}")
 
     def episodes_per_generation_played(self) -> int:
         """Episodes one generation of one run plays: every genome the method asks
@@ -171,7 +173,8 @@ class Evolution:
             raise ValueError("run seeds must be a non-empty list of non-negative integers")
         self._seed_array = np.array(self.run_seeds, np.int64)
         self.env = config.env_config()
-        self.selection = selection.make(config.method, config.population, config.operators)
+        self.selection = selection.make(config.method, config.population, config.operators,
+                                        config.network)
         self.stages = config.resolved_stages()
         self.evaluators = [
             Evaluator(PursuitConfig.from_dict(dict(s.env)), config.network, config.evaluation,

@@ -26,6 +26,7 @@ from __future__ import annotations
 import importlib
 import pkgutil
 
+from evolution.network import NetworkSpec
 from evolution.selection.base import GAState, Operators, Selection, register, registry
 
 __all__ = ["GAState", "Operators", "Selection", "make", "methods", "register"]
@@ -40,8 +41,9 @@ def methods() -> tuple[str, ...]:
     return tuple(sorted(registry))
 
 
-def make(name: str, population: int, operators: Operators) -> Selection:
-    """The selection method ``name`` for populations of ``population`` genomes."""
+def make(name: str, population: int, operators: Operators,
+         network: NetworkSpec | None = None) -> Selection:
+    """The selection method ``name`` for populations of ``population`` genomes of ``network``."""
     if name not in registry:
         raise ValueError(f"method must be one of {methods()}, got {name!r}")
-    return registry[name](population, operators)
+    return registry[name](population, operators, network)

@@ -7,6 +7,8 @@ from typing import ClassVar
 
 import numpy as np
 
+from evolution.network import NetworkSpec
+
 MUTATION_UNITS = ("bit", "descriptor")
 CROSSOVER_POINTS = ("bit", "descriptor")
 
@@ -83,13 +85,24 @@ class GAState:
 
 
 class Selection:
-    """A selection method: ``ask`` which slots to evaluate, ``tell`` their fitness."""
+    """A selection method: ``ask`` which slots to evaluate, ``tell`` their fitness.
+
+    Args:
+        population: genomes per run.
+        operators: crossover / mutation settings (the GA methods' breeding).
+        network: the genome-to-network rules, for methods that write genomes
+            themselves (default: ``NetworkSpec()``).
+    """
 
     name: ClassVar[str] = ""
+    #: The evaluation modes the method works with (``EvolveConfig.evaluation``).
+    evaluations: ClassVar[tuple[str, ...]] = ("class", "team")
 
-    def __init__(self, population: int, operators: Operators) -> None:
+    def __init__(self, population: int, operators: Operators,
+                 network: NetworkSpec | None = None) -> None:
         self.population = population
         self.operators = operators
+        self.network = network if network is not None else NetworkSpec()
 
     @classmethod
     def evaluated_per_generation(cls, population: int) -> int:

@@ -25,11 +25,11 @@ MIGRATE_EVERY = 250
 class Islands(Selection):
     """``population // 20`` islands of ``tournament-2d``, ring migration every 250 generations."""
 
-    def __init__(self, population: int, operators) -> None:  # noqa: ANN001
+    def __init__(self, population: int, operators, network=None) -> None:  # noqa: ANN001
         if population % ISLAND or population < 2 * ISLAND:
             raise ValueError(f"islands needs a population that is a multiple of {ISLAND} and at "
                              f"least {2 * ISLAND} (e.g. 40, 60, 80), got {population}")
-        super().__init__(population, operators)
+        super().__init__(population, operators, network)
         self.n_islands = population // ISLAND
         self.shape = torus_shape(ISLAND)
 

@@ -33,6 +33,8 @@ def novelty(behaviour: np.ndarray, k: int = NEIGHBOURS) -> np.ndarray:
 class NoveltyTournament(AreaTournament):
     """``tournament-2d`` selecting on fitness plus behavioural novelty (class evaluation)."""
 
+    evaluations = ("class",)  # behaviour is per genome: class evaluation only
+
     def score(self, state: GAState, asked: np.ndarray, evaluation) -> np.ndarray:  # noqa: ANN001
         """``fitness + NOVELTY_WEIGHT * novelty`` of the asked genomes, (R, 16)."""
         if evaluation.behaviour is None:

@@ -14,10 +14,10 @@ from evolution.selection.base import GAState, Selection, register
 class TotalCompetition(Selection):
     """Generational GA with roulette wheel and elitism (slot 0 holds the elite)."""
 
-    def __init__(self, population: int, operators) -> None:  # noqa: ANN001
+    def __init__(self, population: int, operators, network=None) -> None:  # noqa: ANN001
         if population < 2:
             raise ValueError(f"population must be >= 2 for total competition, got {population}")
-        super().__init__(population, operators)
+        super().__init__(population, operators, network)
 
     def ask(self, state: GAState) -> np.ndarray:
         """All P slots."""

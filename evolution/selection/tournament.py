@@ -16,11 +16,11 @@ from evolution.selection.base import GAState, Selection
 class Tournament(Selection):
     """Base of the tournament methods; subclasses implement :meth:`groups`."""
 
-    def __init__(self, population: int, operators) -> None:  # noqa: ANN001
+    def __init__(self, population: int, operators, network=None) -> None:  # noqa: ANN001
         if population < 16:
             raise ValueError(f"population must be >= 16 for tournaments (four groups of four), "
                              f"got {population}")
-        super().__init__(population, operators)
+        super().__init__(population, operators, network)
 
     @classmethod
     def evaluated_per_generation(cls, population: int) -> int:

@@ -55,13 +55,13 @@ def _draw(rng, rows, cols, out):  # noqa: ANN001, ANN202
 class AreaTournament(Tournament):
     """Groups are the four 2 x 2 blocks of a 4 x 4 window on the population torus."""
 
-    def __init__(self, population: int, operators) -> None:  # noqa: ANN001
+    def __init__(self, population: int, operators, network=None) -> None:  # noqa: ANN001
         rows, cols = torus_shape(population)
         if rows < 4 or cols < 4:
             raise ValueError(
                 f"tournament-2d needs a population that forms a torus of at least 4 x 4 "
                 f"(e.g. 16, 20, 24, 25), got {population} = {rows} x {cols}")
-        super().__init__(population, operators)
+        super().__init__(population, operators, network)
         self.shape = (rows, cols)
 
     def groups(self, state: GAState) -> np.ndarray:
