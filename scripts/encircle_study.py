@@ -56,6 +56,14 @@ SETTINGS: dict[str, dict] = {
     "islands 3x20 + curriculum": {
         **BASE, "method": "islands", "population": 60, "generations": 2000,
         "episodes_per_generation": 20, "stages": [{**STAGE1, "generations": 667}]},
+    # CMA-ES over the 85 direct weights with the first curriculum, at its episode budget:
+    # it evaluates all 20 candidates a generation (a tournament 16), so 1,600 + 3,200.
+    "cmaes + curriculum, same episode budget": {
+        **BASE, "method": "cmaes", "generations": 4800, "episodes_per_generation": 20,
+        "stages": [{**STAGE1, "generations": 1600}]},
+    # CMA-ES without the curriculum at the episode budget of "no curriculum, 10 eps".
+    "cmaes, 10 eps": {**BASE, "method": "cmaes", "generations": 4800,
+                      "episodes_per_generation": 10},
 }
 
 

@@ -14,6 +14,9 @@ R runs in lockstep, each run drawing from its own generator ``state.rng[r]``.
                        every 250 generations (population 40, 60, 80, ...)
 ``novelty``            ``tournament-2d`` selecting on fitness plus the novelty of
                        the team's behaviour (reward, capture rate)
+``cmaes``              CMA-ES over the 85 weights of a fixed linear topology
+                       (sensor bits and bias -> outputs) written in the genome;
+                       all P candidates evaluated every generation
 =====================  ==========================================================
 
 Incremental evolution (a curriculum of games and fitness) is not a selection
