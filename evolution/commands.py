@@ -23,6 +23,14 @@ _I = bounds.int_in
 PAPER_PRESET = {"mutation_rate": 0.03, "mutation_unit": "bit", "ties": "lowest",
                 "crossover_rate": 0.6, "mapping": "ignore", "bias": False}
 
+# ``--method cmaes`` evaluates every candidate each generation and needs many of
+# them (20 settle early on a local optimum: docs/study.md, section 4), so by
+# default it samples 80 and keeps the default's episode budget: its generations
+# and the curriculum's stages are scaled by 16 / population (a tournament, the
+# unit the default's generations count, evaluates 16 genomes).
+CMAES_POPULATION = 80
+TOURNAMENT_EVALUATIONS = 16
+
 
 class _Help(argparse.ArgumentDefaultsHelpFormatter):
     """Show defaults, except for options whose default depends on other flags (None)."""
@@ -55,7 +63,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                         f"{EvolveConfig.generations} with --paper)")
     p.add_argument("--curriculum", choices=tuple(CURRICULA),
                    help="stages played before the run's own game (evolution.curriculum; "
-                        "default 'encircle', 'none' with --paper)")
+                        "default 'encircle', 'none' with --paper; with --method cmaes the "
+                        "stages' generations, like the default --generations, are scaled "
+                        "by 16 / population to the same episode budget)")
     p.add_argument("--crossover-rate", type=_rate, default=ops.crossover_rate, help="cp")
     p.add_argument("--mutation-rate", type=_rate, default=ops.mutation_rate, help="mp per unit")
     p.add_argument("--mutation-unit", choices=MUTATION_UNITS, default=ops.mutation_unit)
@@ -70,7 +80,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="each genome meets its own episodes (default: a generation shares them)")
     p.add_argument("--population", type=_I(2, bounds.MAX_POPULATION),
                    help=f"genomes per run (default {EvolveConfig.population}; "
-                        f"{2 * EvolveConfig.population} with --method islands)")
+                        f"{2 * EvolveConfig.population} with --method islands, "
+                        f"{CMAES_POPULATION} with --method cmaes)")
     p.add_argument("--capture-bonus", type=float, default=EvolveConfig.capture_bonus,
                    help="fitness bonus per step with the prey encircled (0: the paper's f1 + f2)")
     p.add_argument("--seed", type=_I(0, bounds.MAX_EVOLVE_SEED), default=0)
@@ -129,8 +140,15 @@ def config_from_args(a: argparse.Namespace) -> EvolveConfig:
         EvolveConfig.final_episodes if a.paper else DEFAULT_RECIPE["final_episodes"])
     restarts = a.restarts if a.restarts is not None else (
         EvolveConfig.restarts if a.paper else DEFAULT_RECIPE["restarts"])
-    population = a.population if a.population is not None else (
-        2 * EvolveConfig.population if a.method == "islands" else EvolveConfig.population)
+    population = a.population if a.population is not None else {
+        "islands": 2 * EvolveConfig.population, "cmaes": CMAES_POPULATION}.get(
+        a.method, EvolveConfig.population)
+    if a.method == "cmaes":
+        scale = TOURNAMENT_EVALUATIONS / population
+        if a.generations is None:
+            generations = max(1, round(generations * scale))
+        stages = tuple({**st, "generations": max(1, round(st["generations"] * scale))}
+                       for st in stages)
     if a.paper:
         cp, mp, unit, ties = (PAPER_PRESET["crossover_rate"], PAPER_PRESET["mutation_rate"],
                               PAPER_PRESET["mutation_unit"], PAPER_PRESET["ties"])

@@ -61,9 +61,21 @@ SETTINGS: dict[str, dict] = {
     "cmaes + curriculum, same episode budget": {
         **BASE, "method": "cmaes", "generations": 4800, "episodes_per_generation": 20,
         "stages": [{**STAGE1, "generations": 1600}]},
+    # The same with lambda = 40 and 80 candidates a generation (fewer generations, same budget).
+    "cmaes (population 40) + curriculum, same episode budget": {
+        **BASE, "method": "cmaes", "population": 40, "generations": 2400,
+        "episodes_per_generation": 20, "stages": [{**STAGE1, "generations": 800}]},
+    "cmaes (population 80) + curriculum, same episode budget": {
+        **BASE, "method": "cmaes", "population": 80, "generations": 1200,
+        "episodes_per_generation": 20, "stages": [{**STAGE1, "generations": 400}]},
+    "cmaes (population 160) + curriculum, same episode budget": {
+        **BASE, "method": "cmaes", "population": 160, "generations": 600,
+        "episodes_per_generation": 20, "stages": [{**STAGE1, "generations": 200}]},
     # CMA-ES without the curriculum at the episode budget of "no curriculum, 10 eps".
     "cmaes, 10 eps": {**BASE, "method": "cmaes", "generations": 4800,
                       "episodes_per_generation": 10},
+    "cmaes (population 80), 10 eps": {**BASE, "method": "cmaes", "population": 80,
+                                      "generations": 1200, "episodes_per_generation": 10},
 }
 
 

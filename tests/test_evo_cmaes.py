@@ -6,12 +6,13 @@ import numpy as np
 import pytest
 
 from evolution import _kernels as K
+from evolution.commands import CMAES_POPULATION, config_from_args
 from evolution.network import NetworkSpec, decode
 from evolution.run import evolve
 from evolution.selection import GAState, Operators, make
 from evolution.selection.cmaes import FIELD_MAX, SIGMA0, Params, genomes_from_weights, topology
 from evolution.trainer import Evolution, EvolveConfig
-from pursuit.cli import main
+from pursuit.cli import build_parser, main
 
 TINY = dict(method="cmaes", generations=6, episodes_per_generation=2, final_episodes=2,
             checkpoint_every=3)
@@ -179,15 +180,39 @@ def test_interrupted_run_folder_resumes_bit_exactly(tmp_path):
 
 
 # -- the command line and bad input -------------------------------------------------
+def _episodes(c):
+    stages = c.resolved_stages()
+    left, total = c.generations, 0
+    for st in stages:
+        g = left if st is stages[-1] else min(st.generations, left)
+        total += g * c.population * st.episodes_per_generation
+        left -= g
+    return total
+
+
+def test_cli_defaults_sample_80_at_the_default_episode_budget():
+    p = build_parser()
+    default = config_from_args(p.parse_args(["evolve"]))
+    c = config_from_args(p.parse_args(["evolve", "--method", "cmaes"]))
+    assert c.population == CMAES_POPULATION == 80 and c.generations == 1200
+    assert [st["generations"] for st in c.stages] == [400]
+    assert _episodes(c) == 2000 * 16 * 10 + 4000 * 16 * 20 == 1_600_000
+    assert default.episodes_per_generation_played() == 16 * 20
+    own = config_from_args(p.parse_args(["evolve", "--method", "cmaes", "--population", "40",
+                                         "--generations", "100"]))
+    assert own.population == 40 and own.generations == 100 and own.stages[0]["generations"] == 800
+
+
 def test_cli_evolve_cmaes_end_to_end(tmp_path):
     out = tmp_path / "run"
-    assert main(["evolve", "--method", "cmaes", "--generations", "4", "--out", str(out),
-                 "--no-progress", "--no-gif", "--final-episodes", "2", "--eval-episodes", "5",
-                 "--restarts", "1"]) == 0
+    assert main(["evolve", "--method", "cmaes", "--generations", "3", "--out", str(out),
+                 "--population", "12", "--no-progress", "--no-gif", "--final-episodes", "2",
+                 "--eval-episodes", "5", "--restarts", "1"]) == 0
     saved = json.loads((out / "config.json").read_text())
-    assert saved["method"] == "cmaes" and saved["population"] == 20
-    # all four generations fall in the curriculum's first stage: 10 episodes per candidate
-    assert json.loads((out / "summary.json").read_text())["episodes"] == 4 * 20 * 10
+    assert saved["method"] == "cmaes" and saved["population"] == 12
+    assert saved["stages"][0]["generations"] == round(2000 * 16 / 12)
+    # all three generations fall in the curriculum's first stage: 10 episodes per candidate
+    assert json.loads((out / "summary.json").read_text())["episodes"] == 3 * 12 * 10
     team = np.load(out / "team.npz")["genomes"]
     assert team.shape == (1, NetworkSpec().genome_bits)
 
