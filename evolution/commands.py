@@ -24,11 +24,12 @@ PAPER_PRESET = {"mutation_rate": 0.03, "mutation_unit": "bit", "ties": "lowest",
                 "crossover_rate": 0.6, "mapping": "ignore", "bias": False}
 
 # ``--method cmaes`` evaluates every candidate each generation and needs many of
-# them (20 settle early on a local optimum: docs/study.md, section 4), so by
-# default it samples 80 and keeps the default's episode budget: its generations
-# and the curriculum's stages are scaled by 16 / population (a tournament, the
-# unit the default's generations count, evaluates 16 genomes).
-CMAES_POPULATION = 80
+# them (20 settle early on a local optimum; 160 reached the targets on every seed:
+# docs/study.md, section 4), so by default it samples 160 and keeps the default's
+# episode budget: its generations and the curriculum's stages are scaled by
+# 16 / population (a tournament, the unit the default's generations count,
+# evaluates 16 genomes).
+CMAES_POPULATION = 160
 TOURNAMENT_EVALUATIONS = 16
 
 

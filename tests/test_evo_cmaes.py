@@ -190,12 +190,12 @@ def _episodes(c):
     return total
 
 
-def test_cli_defaults_sample_80_at_the_default_episode_budget():
+def test_cli_defaults_sample_160_at_the_default_episode_budget():
     p = build_parser()
     default = config_from_args(p.parse_args(["evolve"]))
     c = config_from_args(p.parse_args(["evolve", "--method", "cmaes"]))
-    assert c.population == CMAES_POPULATION == 80 and c.generations == 1200
-    assert [st["generations"] for st in c.stages] == [400]
+    assert c.population == CMAES_POPULATION == 160 and c.generations == 600
+    assert [st["generations"] for st in c.stages] == [200]
     assert _episodes(c) == 2000 * 16 * 10 + 4000 * 16 * 20 == 1_600_000
     assert default.episodes_per_generation_played() == 16 * 20
     own = config_from_args(p.parse_args(["evolve", "--method", "cmaes", "--population", "40",
