@@ -23,8 +23,10 @@ The strategy is Hansen's full-covariance CMA-ES (``The CMA Evolution Strategy: A
 Tutorial``, as in ``purecma``): lambda = ``EvolveConfig.population`` candidates a
 generation, weighted recombination of the best mu = lambda // 2, cumulative
 step-size adaptation, rank-one and rank-mu covariance updates, the flat-fitness
-escape, and an eigendecomposition of C after every update (with lambda = 20 and
-n = 85 the tutorial's lazy-update rule asks for one every generation anyway).
+escape, and an eigendecomposition of C after every update (for n = 85 and
+lambda >= 20 the tutorial's lazy-update rule asks for one every generation
+anyway). ``pursuit evolve --method cmaes`` samples 160 candidates by default
+(``evolution.commands.CMAES_POPULATION``).
 Start: mean 0 (all weights zero: a team that wanders at random), step size
 :data:`SIGMA0`, C = I. The crossover and mutation operators are not used.
 
@@ -72,6 +74,8 @@ MIN_POPULATION = 4
 #: Bounds on the step size, against under- and overflow only.
 SIGMA_RANGE = (1e-8, 1e4)
 _FILLER = (127, 127)  # from, to of an unused descriptor (weight 0)
+
+
 # The strategy's linear algebra (85 x 85) runs on one BLAS thread: OpenBLAS's
 # threads cost far more than they save at this size (an eigendecomposition took
 # 80 times longer with two threads on a busy 2-core machine), and one thread
