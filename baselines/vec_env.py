@@ -164,7 +164,7 @@ class PursuitVecEnv(VecEnv):
                     info["terminal_observation"] = obs[b, i].copy()
                     if self.bootstrap_truncated:
                         info["TimeLimit.truncated"] = bool(out.truncated[b])
-            self.core.reset_done(state, done_w)
+            self.core.reset_done(state, done_w, validate=False)
             obs = self.core.observe(state, self._obs, validate=False)
         return obs.reshape(self.num_envs, -1).copy(), rewards, dones, infos
 

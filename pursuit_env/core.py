@@ -229,15 +229,17 @@ class BatchedPursuit:
         (its own states stay consistent under its kernels)."""
         V.check_state(state, self.config, consistent=getattr(state, "_owner", None) is self._token)
 
-    def reset_done(self, state: WorldState, done: np.ndarray) -> None:
+    def reset_done(self, state: WorldState, done: np.ndarray, validate: bool = True) -> None:
         """Re-place, in place, the worlds where ``done`` is True (auto-reset).
 
         Each world continues its own generator, so this is deterministic.
+        ``validate=False`` skips the checks of ``state`` (as :meth:`observe`;
+        ``done`` is always checked).
         """
-        if getattr(state, "_owner", None) is self._token:
+        if validate and getattr(state, "_owner", None) is self._token:
             # Re-placing rewrites the done worlds' cells and reads no others: shapes suffice.
             V.check_fields(state, self.config)
-        else:
+        elif validate:
             self._check(state)
         done = np.asarray(done)
         if done.shape != (state.n_worlds,) or done.dtype.kind not in "biu":

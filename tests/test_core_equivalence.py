@@ -219,3 +219,19 @@ def test_threaded_and_single_thread_kernels_agree():
     for min_worlds, threads in ((10**9, 1), (1, 1)):
         for x, y in zip(ref, run(min_worlds, threads)):
             np.testing.assert_array_equal(x, y)
+
+
+def test_trusted_paths_match_the_checked_ones():
+    """observe / step / reset_done with ``validate=False`` (the envs' loop on their own
+    state) give exactly what the checked calls give."""
+    core = BatchedPursuit(PursuitConfig())
+    a, b = core.reset(seed=5, n_worlds=8), core.reset(seed=5, n_worlds=8)
+    acts = np.random.default_rng(1).integers(0, 5, (45, 8, 20))
+    for k in range(45):
+        np.testing.assert_array_equal(core.observe(a), core.observe(b, validate=False))
+        core.step(a, acts[k], inplace=True)
+        core.step(b, acts[k], inplace=True, validate=False)
+        core.reset_done(a, a.t >= 20)
+        core.reset_done(b, b.t >= 20, validate=False)
+        for f in ("grid", "predators", "prey", "rng", "t", "team_reward", "prey_memory"):
+            np.testing.assert_array_equal(getattr(a, f), getattr(b, f))
