@@ -525,12 +525,17 @@ def run_class_episodes(n_ep, net_of, world_rng, frozen, nets, brain, rules, out,
     network is unchanged). One thread plays all episodes of a genome, so no
     cache row is shared between threads; distinct genomes must use distinct
     networks. Results equal :func:`run_episodes` (the cache only saves passes).
+
+    One prange iteration per genome: called under a parallel chunk size of 1
+    (``evolution.evaluate``), threads take genomes one at a time as they
+    finish. Genomes differ in cost (network size, cache misses) and a
+    generation asks only a few dozen, so equal contiguous shares leave a
+    thread idle; a genome's result does not depend on the thread that plays it.
     """
     n_genomes = net_of.shape[0] // n_ep
-    for j in prange((n_genomes + BLOCK - 1) // BLOCK):
+    for k in prange(n_genomes):
         s = new_scratch(net_of.shape[1], rules)
-        _class_block(j * BLOCK, min(n_genomes, (j + 1) * BLOCK), n_ep, net_of, world_rng, frozen,
-                     nets, brain, rules, out, cache, s)
+        _class_block(k, k + 1, n_ep, net_of, world_rng, frozen, nets, brain, rules, out, cache, s)
 
 
 @njit(cache=True)

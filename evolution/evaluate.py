@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from evolution import _kernels as K
@@ -142,9 +143,13 @@ class NetworkStore:
         frozen = np.zeros((n_worlds, n), np.bool_)
         kernel = (K.run_class_episodes if n_worlds >= K.PARALLEL_MIN
                   else K.run_class_episodes_serial)
-        kernel(episodes, net_of, np.ascontiguousarray(world_rng, np.uint64), frozen,
-               K.Nets(self.soff, self.dst.reshape(-1), self.w.reshape(-1)), brain(self.spec),
-               PK.rules(env), _episodes_view(out), self.cache)
+        previous = numba.set_parallel_chunksize(1)  # genomes one at a time (see the kernel)
+        try:
+            kernel(episodes, net_of, np.ascontiguousarray(world_rng, np.uint64), frozen,
+                   K.Nets(self.soff, self.dst.reshape(-1), self.w.reshape(-1)), brain(self.spec),
+                   PK.rules(env), _episodes_view(out), self.cache)
+        finally:
+            numba.set_parallel_chunksize(previous)
         return out
 
 
