@@ -526,16 +526,19 @@ def run_class_episodes(n_ep, net_of, world_rng, frozen, nets, brain, rules, out,
     cache row is shared between threads; distinct genomes must use distinct
     networks. Results equal :func:`run_episodes` (the cache only saves passes).
 
-    One prange iteration per genome: called under a parallel chunk size of 1
-    (``evolution.evaluate``), threads take genomes one at a time as they
-    finish. Genomes differ in cost (network size, cache misses) and a
-    generation asks only a few dozen, so equal contiguous shares leave a
-    thread idle; a genome's result does not depend on the thread that plays it.
+    One prange iteration per block of genomes holding at least ``BLOCK``
+    episodes (one genome at 16 or more episodes each): called under a parallel
+    chunk size of 1 (``evolution.evaluate``), threads take blocks one at a time
+    as they finish. Genomes differ in cost (network size, cache misses) and a
+    generation asks only a few dozen, so equal contiguous shares leave a thread
+    idle; a genome's result does not depend on the thread that plays it.
     """
     n_genomes = net_of.shape[0] // n_ep
-    for k in prange(n_genomes):
+    per = max(1, BLOCK // n_ep)
+    for j in prange((n_genomes + per - 1) // per):
         s = new_scratch(net_of.shape[1], rules)
-        _class_block(k, k + 1, n_ep, net_of, world_rng, frozen, nets, brain, rules, out, cache, s)
+        _class_block(j * per, min(n_genomes, (j + 1) * per), n_ep, net_of, world_rng, frozen,
+                     nets, brain, rules, out, cache, s)
 
 
 @njit(cache=True)
