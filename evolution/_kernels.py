@@ -345,6 +345,8 @@ class Episodes(NamedTuple):
         robot_reward: (B, N) each robot's summed reward.
         team_reward: (B,) float64; captured_steps, capture_events,
         first_capture: (B,) int64.
+        adjacent_steps: (B,) int64 robot-steps spent adjacent to a prey (summed
+            over the robots and the steps: a behaviour descriptor).
     """
 
     robot_reward: np.ndarray
@@ -352,6 +354,7 @@ class Episodes(NamedTuple):
     captured_steps: np.ndarray
     capture_events: np.ndarray
     first_capture: np.ndarray
+    adjacent_steps: np.ndarray
 
 
 @njit(cache=True, inline="always")
@@ -426,6 +429,7 @@ def episode_world(b, net_of, world_rng, frozen, nets, brain, rules, out, cache, 
             shared = False
     G.start_world(0, w, rules, s.game.cells)
     codes, entries = s.codes, s.entries
+    adjacent = 0
     for _ in range(rules.max_cycles):
         # All robots decide on the same grid: sense all, then look all their
         # codes up (independent loads that overlap), then decide in robot order
@@ -455,12 +459,14 @@ def episode_world(b, net_of, world_rng, frozen, nets, brain, rules, out, cache, 
         n_enc = G.step_world(0, actions, w, rules, s.game, s.rew, s.adj)
         for i in range(n):
             out.robot_reward[b, i] += s.rew[0, i]
+            adjacent += s.adj[0, i]
         if rules.end_on_capture and n_enc > 0:
             break
     out.team_reward[b] = w.team_reward[0]
     out.captured_steps[b] = w.captured_steps[0]
     out.capture_events[b] = w.capture_events[0]
     out.first_capture[b] = w.first_capture[0]
+    out.adjacent_steps[b] = adjacent
 
 
 # Worlds are handed to threads in fixed blocks, each with its own scratch (and,

@@ -23,6 +23,8 @@ from pursuit_env import rng as R
 from pursuit_env.config import PursuitConfig
 
 EVALUATIONS = ("class", "team")
+#: The columns of :attr:`Evaluation.behaviour`.
+BEHAVIOUR_COLUMNS = ("team_reward", "capture_rate", "adjacent")
 
 
 @dataclass
@@ -32,6 +34,7 @@ class EpisodeBatch:
     Attributes:
         robot_reward: (W, N) each robot's summed reward.
         team_reward, captured_steps, capture_events, first_capture: (W,).
+        adjacent_steps: (W,) robot-steps spent adjacent to a prey.
     """
 
     robot_reward: np.ndarray
@@ -39,6 +42,7 @@ class EpisodeBatch:
     captured_steps: np.ndarray
     capture_events: np.ndarray
     first_capture: np.ndarray
+    adjacent_steps: np.ndarray
 
 
 def play(
@@ -69,7 +73,7 @@ def play(
 
 def _episodes_view(out: EpisodeBatch) -> K.Episodes:
     return K.Episodes(out.robot_reward, out.team_reward, out.captured_steps, out.capture_events,
-                      out.first_capture)
+                      out.first_capture, out.adjacent_steps)
 
 
 def _empty_batch(n_worlds: int, n: int) -> EpisodeBatch:
@@ -79,6 +83,7 @@ def _empty_batch(n_worlds: int, n: int) -> EpisodeBatch:
         captured_steps=np.zeros(n_worlds, np.int64),
         capture_events=np.zeros(n_worlds, np.int64),
         first_capture=np.zeros(n_worlds, np.int64),
+        adjacent_steps=np.zeros(n_worlds, np.int64),
     )
 
 
@@ -165,8 +170,11 @@ class Evaluation:
         fitness: (R, K) mean fitness of each asked genome over its episodes.
         team_reward, captured_steps, capture_events, captured: (R,) means over
             the generation's episodes (under ``team``, the shared episodes).
-        behaviour: (R, K, 2) each asked genome's mean team reward and capture
-            rate over its episodes (``class`` evaluation; ``None`` under ``team``).
+        behaviour: (R, K, 3) each asked genome's behaviour over its episodes
+            (``class`` evaluation; ``None`` under ``team``): columns
+            :data:`BEHAVIOUR_COLUMNS`, the mean team reward, the capture rate
+            (share of episodes with a capture) and the mean number of robots
+            adjacent to a prey per step played.
     """
 
     fitness: np.ndarray
@@ -249,9 +257,14 @@ class Evaluator:
             team = res.team_reward.reshape(n_runs, k, e)
             bonus = self.capture_bonus * res.captured_steps.reshape(n_runs, k, e)
             fitness = (team + bonus).mean(axis=2)
+            # An episode that ends at its first capture played that many steps.
+            steps = np.full(res.first_capture.shape, self.env.max_cycles, np.int64)
+            if self.env.end_on_capture:
+                steps = np.where(res.first_capture > 0, res.first_capture, steps)
+            adjacent = res.adjacent_steps / steps
             behaviour = np.stack([team.mean(axis=2),
-                                  (res.captured_steps.reshape(n_runs, k, e) > 0).mean(axis=2)],
-                                 axis=2)
+                                  (res.captured_steps.reshape(n_runs, k, e) > 0).mean(axis=2),
+                                  adjacent.reshape(n_runs, k, e).mean(axis=2)], axis=2)
             cs = res.captured_steps.reshape(n_runs, k * e)
             ce = res.capture_events.reshape(n_runs, k * e)
             team = team.reshape(n_runs, k * e)

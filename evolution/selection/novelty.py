@@ -33,9 +33,11 @@ def novelty(behaviour: np.ndarray, k: int = NEIGHBOURS) -> np.ndarray:
 class NoveltyTournament(AreaTournament):
     """``tournament-2d`` selecting on fitness plus behavioural novelty (class evaluation)."""
 
+    needs_class_evaluation = True
+
     def score(self, state: GAState, asked: np.ndarray, evaluation) -> np.ndarray:  # noqa: ANN001
         """``fitness + NOVELTY_WEIGHT * novelty`` of the asked genomes, (R, 16)."""
         if evaluation.behaviour is None:
             raise ValueError("method 'novelty' needs evaluation 'class' (per-genome behaviour)")
-        b = evaluation.behaviour * np.array([1.0, 100.0])
+        b = evaluation.behaviour[:, :, :2] * np.array([1.0, 100.0])  # reward, capture %
         return evaluation.fitness + NOVELTY_WEIGHT * novelty(b)
