@@ -203,6 +203,9 @@ def _evolve(config: EvolveConfig, out: Path | None, resume: bool, progress: bool
                "env_steps": env_steps, "agent_steps": env_steps * evo.env.n_predators,
                "wall_seconds": time.time() - t0,
                "restarts": restarts.summary(seeds, scores, picked)}
+    method = evo.selection.summary(evo.state)  # per restart: e.g. an archive's coverage
+    if method:
+        summary["method"] = method
     if out is not None:
         # summary.json is written last: its presence marks a finished run.
         atomic_savez(out / "population.npz", population=evo.state.population[picked],

@@ -100,8 +100,9 @@ class EvolveConfig:
             raise ValueError(f"team evaluation needs population size == n_predators "
                              f"({env.n_predators}), got population {self.population}")
         selection.make(self.method, self.population, self.operators)
-        if self.method == "novelty" and self.evaluation != "class":
-            raise ValueError("method 'novelty' needs evaluation 'class', got 'team'")
+        if selection.registry[self.method].needs_class_evaluation and self.evaluation != "class":
+            raise ValueError(f"method {self.method!r} needs evaluation 'class' (per-genome "
+                             f"behaviour), got evaluation {self.evaluation!r}")
 
     def episodes_per_generation_played(self) -> int:
         """Episodes one generation of one run plays: every genome the method asks
@@ -196,9 +197,12 @@ class Evolution:
     def step(self) -> np.ndarray:
         """One generation for every run; returns its metrics row (R, 6)."""
         g = self.state.generation
+        stage = curriculum.stage_at(self.stages, g)
+        if g > 0 and stage.index != curriculum.stage_at(self.stages, g - 1).index:
+            # A pure function of g, so a resumed run makes the same call.
+            self.selection.fitness_changed(self.state)
         asked = self.selection.ask(self.state)
         seeds = derived_seeds(self._seed_array, g)
-        stage = curriculum.stage_at(self.stages, g)
         evaluator = self.evaluators[stage.index]
         ev = evaluator(self.state.population, asked, seeds)
         self.selection.tell(self.state, asked, self.selection.score(self.state, asked, ev))

@@ -86,6 +86,8 @@ class Selection:
     """A selection method: ``ask`` which slots to evaluate, ``tell`` their fitness."""
 
     name: ClassVar[str] = ""
+    #: The method reads per-genome behaviour, which only ``class`` evaluation gives.
+    needs_class_evaluation: ClassVar[bool] = False
 
     def __init__(self, population: int, operators: Operators) -> None:
         self.population = population
@@ -103,6 +105,15 @@ class Selection:
     def tell(self, state: GAState, asked: np.ndarray, fitness: np.ndarray) -> None:
         """Record ``fitness`` (R, K) of the asked slots and breed, in place."""
         raise NotImplementedError
+
+    def fitness_changed(self, state: GAState) -> None:
+        """Called before :meth:`ask` when the fitness changes from this generation
+        on (a new curriculum stage). Methods that keep fitness values beyond one
+        generation (an archive) may re-score them; the default does nothing."""
+
+    def summary(self, state: GAState) -> dict:
+        """The method's own figures for ``summary.json`` (an archive's coverage); default none."""
+        return {}
 
     def score(self, state: GAState, asked: np.ndarray, evaluation) -> np.ndarray:  # noqa: ANN001
         """What :meth:`tell` selects on, from an ``evaluate.Evaluation``: its fitness.
