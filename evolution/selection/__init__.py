@@ -14,6 +14,9 @@ R runs in lockstep, each run drawing from its own generator ``state.rng[r]``.
                        every 250 generations (population 40, 60, 80, ...)
 ``novelty``            ``tournament-2d`` selecting on fitness plus the novelty of
                        the team's behaviour (reward, capture rate)
+``map-elites``         quality diversity: a 10 x 10 archive of elites over (capture
+                       rate, robots adjacent to the prey), P children of elites a
+                       generation (the ``ribs`` library, the ``qd`` extra)
 =====================  ==========================================================
 
 Incremental evolution (a curriculum of games and fitness) is not a selection
