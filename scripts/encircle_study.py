@@ -56,6 +56,15 @@ SETTINGS: dict[str, dict] = {
     "islands 3x20 + curriculum": {
         **BASE, "method": "islands", "population": 60, "generations": 2000,
         "episodes_per_generation": 20, "stages": [{**STAGE1, "generations": 667}]},
+    # MAP-Elites (20 children a generation against a tournament's 16) with the first
+    # curriculum at its episode budget: 1,600 generations at 10 episodes, 3,200 at 20,
+    # the pick on 50 held-out episodes like the other single-run rows.
+    "map-elites + curriculum, same episode budget": {
+        **RECIPE, "method": "map-elites", "generations": 4800, "final_episodes": 50,
+        "stages": [{**STAGE1, "generations": 1600}]},
+    # MAP-Elites without the curriculum at the episode budget of "novelty, 10 eps".
+    "map-elites, 10 eps": {**BASE, "method": "map-elites", "generations": 4800,
+                           "episodes_per_generation": 10},
 }
 
 
@@ -84,11 +93,15 @@ def run_setting(name: str, d: dict, seeds: list[int], generations: int | None) -
     win = max(1, cfg.generations // 60)
     curve = evo.metrics[:, : cfg.generations // win * win, [0, 5]]
     curve = curve.reshape(len(seeds), -1, win, 2).mean(axis=2)
-    return {"setting": name, "config": cfg.to_dict(), "seeds": seeds, "per_seed": per_seed,
+    row = {"setting": name, "config": cfg.to_dict(), "seeds": seeds, "per_seed": per_seed,
             "episodes_per_run": int(evo.cost[:, 0].sum()),
             "env_steps_per_run": int(evo.cost[:, 1].sum()),
             "wall_s_all_seeds": wall, "cpu_s_all_seeds": cpu, "curve_window": win,
             "curve": np.round(curve, 3).tolist()}
+    method = evo.selection.summary(evo.state)  # e.g. an archive's coverage per seed
+    if method:
+        row["method"] = method
+    return row
 
 
 def plot(path: Path) -> None:
