@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from evolution import selection
 from pursuit_env.cli_args import int_in  # noqa: F401 - the flags' integer type
 from pursuit_env.config import PursuitConfig
 
@@ -58,8 +59,11 @@ def check_evolve(config: Any, eval_episodes: int = 1) -> None:
                              f"{n_runs} needs about "
                              f"{need / 2**30:.0f} GiB of episode tables; at most {most} episodes "
                              f"fit in {MEMORY_BUDGET // 2**30} GiB at this population and game")
-    genome_bytes = n_runs * config.population * config.network.genome_bits
+    genome_bytes = n_runs * (config.population * config.network.genome_bits
+                             + selection.registry[config.method].state_bytes(
+                                 config.population, config.network.genome_bits))
     if genome_bytes > MEMORY_BUDGET:
         raise ValueError(f"population {config.population} x restarts {n_runs} x "
-                         f"{config.network.genome_bits}-bit genomes "
+                         f"{config.network.genome_bits}-bit genomes (and the state of method "
+                         f"{config.method!r}) "
                          f"needs {genome_bytes / 2**30:.0f} GiB; use fewer genomes or descriptors")

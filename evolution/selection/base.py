@@ -98,6 +98,11 @@ class Selection:
         """Genomes evaluated per generation (a steady-state tournament: its 16)."""
         return population
 
+    @classmethod
+    def state_bytes(cls, population: int, genome_bits: int) -> int:
+        """Bytes of one run's own state beyond the population (an archive); default none."""
+        return 0
+
     def ask(self, state: GAState) -> np.ndarray:
         """(R, K) population slots to evaluate this generation."""
         raise NotImplementedError

@@ -107,6 +107,11 @@ class MapElites(Selection):
         self._generation = -1
         self._measures: np.ndarray | None = None
 
+    @classmethod
+    def state_bytes(cls, population: int, genome_bits: int) -> int:
+        """A run's elites: the mirror, the queue, ribs' own copy and a read of it."""
+        return 4 * int(np.prod(DIMS)) * genome_bits
+
     # -- the ribs archives and their mirror in state.extra ----------------------
     def new_archive(self, length: int):  # noqa: ANN201 - a ribs GridArchive
         """An empty ``ribs`` grid archive for genomes of ``length`` bits."""
