@@ -151,6 +151,31 @@ def test_a_new_stage_rescores_the_elites_best_first():
     assert set(state.population[0, :, 0].tolist()) <= {1, 4}
 
 
+@needs_ribs
+def test_a_reevaluated_elite_becomes_the_mean_of_its_evaluations_and_may_move():
+    sel = make("map-elites", 4, Operators(crossover_rate=0.0, mutation_rate=0.0))
+    assert sel.reevaluations() == 1
+    state = state_of(genomes(0, 0, 0, 0))
+    tell(sel, state, [1, 2, 3, 4], [40.0, 10.0, 20.0, 5.0],
+         [[0.0, 1.8], [0.5, 0.1], [0.3, 2.5], [0.9, 0.1]])
+    sel.ask(state)  # slot 0: the fittest of the elites evaluated once; then children
+    assert state.population[0, 0, 0] == 1
+    # its second evaluation is poorer and less adjacent: the mean (30; 0, 1.0) moves it
+    # from cell (0, 4) to (0, 2); the children (copies, scored 1) replace nobody
+    sel.tell(state, np.arange(4)[None], np.array([[20.0, 1.0, 1.0, 1.0]]),
+             np.array([[[0.0, 0.2], [0.9, 0.1], [0.9, 0.1], [0.9, 0.1]]]))
+    x = state.extra
+    assert np.isnan(x["archive_objective"][0, cell(0, 4)])
+    assert x["archive_objective"][0, cell(0, 2)] == 30.0
+    assert x["archive_evaluations"][0, cell(0, 2)] == 2
+    np.testing.assert_allclose(x["archive_measures"][0, cell(0, 2)], [0.0, 1.0])
+    assert (x["archive_solution"][0, cell(0, 2)] == 1).all()
+    assert x["archive_evaluations"][0, cell(9, 0)] == 1  # genome 4 kept its cell
+    assert sel.summary(state)["mean_evaluations"] == [1.25]
+    sel.ask(state)  # next: the fittest of those evaluated once, genome 3
+    assert state.population[0, 0, 0] == 3
+
+
 def test_the_behaviour_holds_the_mean_number_of_robots_adjacent():
     """With no EAT reward a team's reward is its robot-steps adjacent to the prey."""
     spec = NetworkSpec(n_descriptors=20)
@@ -186,9 +211,9 @@ def test_lockstep_equals_alone_and_the_population_is_the_archive_best():
 
 @needs_ribs
 def test_checkpoint_resume_is_bit_exact_also_in_the_middle_of_rescoring(tmp_path):
-    c = cfg(population=2, generations=26, stages=({**STAGE, "generations": 20},))
+    c = cfg(population=2, generations=36, stages=({**STAGE, "generations": 30},))
     part = Evolution(c, [0])
-    while part.generation < 21:  # generation 20 re-scores the best 2 elites of stage 0
+    while part.generation < 31:  # generation 30 re-scores the best 2 elites of stage 0
         part.step()
     x = part.state.extra
     assert 0 < x["queue_next"][0] < x["queue_size"][0]  # stopped half way through the queue

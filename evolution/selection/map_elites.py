@@ -9,14 +9,25 @@ places it in one cell of a :data:`DIMS` grid over two descriptors:
   prey, counts in the top column).
 
 Each cell keeps its *elite*, the best genome by fitness that has landed in
-it (a child replaces an elite only with a strictly higher fitness). A
+it (a newcomer replaces an elite only with a strictly higher fitness). A
 generation evaluates P genomes (the population size): the first generation
-the initial random population; from then on children of elites, each pair
-bred from two cells drawn uniformly among the occupied ones by the GA's
-crossover and mutation. A team that rides (two robots flanking the fleeing
-prey: about 1.75 robots adjacent, no capture) and one that captures in a
-tenth of its episodes fall in different cells, so the stepping stones toward
-encircling that score below riding keep their own elites.
+the initial random population; from then on a quarter of the slots
+re-evaluate elites and the rest are children of elites, each pair bred from
+two cells drawn uniformly among the occupied ones by the GA's crossover and
+mutation.
+
+Fitness and descriptors are noisy (an encircler's reward per episode is
+bimodal), so a single evaluation makes each cell keep its luckiest
+newcomer, whose fitness and cell are both too high. So an elite's fitness
+and descriptors are the means over all its evaluations: each generation the
+elites evaluated the fewest times (up to :data:`MAX_EVALUATIONS`; ties: the
+fittest first) are evaluated again, leave their cell and come back as the
+new mean, competing in the cell of their mean descriptors.
+
+A team that rides (two robots flanking the fleeing prey: about 1.75 robots
+adjacent, no capture) and one that captures in a tenth of its episodes fall
+in different cells, so the stepping stones toward encircling that score
+below riding keep their own elites.
 
 After each generation ``state.population`` holds the archive's P best elites
 by fitness (repeated in order while fewer than P cells are occupied), so the
@@ -31,8 +42,9 @@ When the fitness changes (a new curriculum stage), an elite's fitness and
 behaviour from the old game say little about the new one: the archive is
 emptied and its elites are re-scored, P at a time in order of their old
 fitness, in the first generations of the new stage (the rest of those
-generations are children of the new archive, or of the old elites while the
-new archive is empty); each lands in the cell of its new behaviour.
+generations are re-evaluations and children of the new archive, or children
+of the old elites while the new archive is empty); each lands in the cell of
+its new behaviour with one evaluation.
 """
 
 from __future__ import annotations
@@ -52,6 +64,9 @@ DIMS = (10, 10)
 RANGES = ((0.0, 1.0), (0.0, 4.0))
 #: The descriptors' columns in ``Evaluation.behaviour`` (``evaluate.BEHAVIOUR_COLUMNS``).
 BEHAVIOUR = (1, 2)
+#: Evaluations after which an elite is no longer re-evaluated (its fitness and
+#: descriptors are then means over this many evaluations).
+MAX_EVALUATIONS = 4
 INSTALL = "pip install -e '.[qd]'"
 
 
@@ -87,8 +102,9 @@ class MapElites(Selection):
     """MAP-Elites: a grid archive of elites over (capture rate, robots adjacent), P children a generation.
 
     ``state.extra`` holds, per run: ``archive_solution`` (C, L) uint8 elites
-    by cell, ``archive_objective`` (C,) their fitness (NaN: empty cell),
-    ``archive_measures`` (C, 2) their behaviour, and the re-scoring queue of a
+    by cell, ``archive_objective`` (C,) their mean fitness (NaN: empty cell),
+    ``archive_measures`` (C, 2) their mean behaviour, ``archive_evaluations``
+    (C,) how many evaluations the means hold, and the re-scoring queue of a
     stage change, ``queue_solution`` (C, L), ``queue_size`` and ``queue_next``.
     """
 
@@ -106,6 +122,12 @@ class MapElites(Selection):
         self._owner: GAState | None = None
         self._generation = -1
         self._measures: np.ndarray | None = None
+        # Slots of this generation that re-evaluate elites: run -> (slots, cells).
+        self._reevaluated: list[tuple[np.ndarray, np.ndarray]] | None = None
+
+    def reevaluations(self) -> int:
+        """Elites re-evaluated per generation: a quarter of the slots (at least one)."""
+        return max(1, self.population // 4)
 
     @classmethod
     def state_bytes(cls, population: int, genome_bits: int) -> int:
@@ -120,7 +142,8 @@ class MapElites(Selection):
         # seed only feeds ribs' own sampling, which is never used (emission is ours).
         return GridArchive(solution_dim=length, dims=DIMS, ranges=RANGES, seed=0,
                            solution_dtype=np.uint8, objective_dtype=np.float64,
-                           measures_dtype=np.float64)
+                           measures_dtype=np.float64,
+                           extra_fields={"evaluations": ((), np.int64)})
 
     def _init_extra(self, state: GAState) -> None:
         n_runs, _, length = state.population.shape
@@ -129,6 +152,7 @@ class MapElites(Selection):
             archive_solution=np.zeros((n_runs, c, length), np.uint8),
             archive_objective=np.full((n_runs, c), np.nan),
             archive_measures=np.full((n_runs, c, 2), np.nan),
+            archive_evaluations=np.zeros((n_runs, c), np.int64),
             queue_solution=np.zeros((n_runs, c, length), np.uint8),
             queue_size=np.zeros(n_runs, np.int64),
             queue_next=np.zeros(n_runs, np.int64))
@@ -141,17 +165,21 @@ class MapElites(Selection):
         if (self._archives is not None and self._owner is state
                 and self._generation == state.generation):
             return self._archives
-        x = state.extra
         self._archives = []
         for r in range(state.population.shape[0]):
-            a = self.new_archive(state.population.shape[2])
-            full = ~np.isnan(x["archive_objective"][r])
-            if full.any():
-                a.add(x["archive_solution"][r, full], x["archive_objective"][r, full],
-                      x["archive_measures"][r, full])
-            self._archives.append(a)
+            self._archives.append(self.new_archive(state.population.shape[2]))
+            self._restore(state, r)
         self._owner, self._generation = state, state.generation
         return self._archives
+
+    def _restore(self, state: GAState, r: int) -> None:
+        """Make run ``r``'s archive hold exactly the elites of its mirror."""
+        x, a = state.extra, self._archives[r]
+        a.clear()
+        full = ~np.isnan(x["archive_objective"][r])
+        if full.any():  # one elite per cell, each in the cell of its own descriptors
+            a.add(x["archive_solution"][r, full], x["archive_objective"][r, full],
+                  x["archive_measures"][r, full], evaluations=x["archive_evaluations"][r, full])
 
     def _mirror(self, state: GAState, r: int) -> None:
         """Copy run ``r``'s archive into ``state.extra``."""
@@ -159,10 +187,12 @@ class MapElites(Selection):
         x = state.extra
         x["archive_objective"][r] = np.nan
         x["archive_measures"][r] = np.nan
+        x["archive_evaluations"][r] = 0
         idx = d["index"]
         x["archive_solution"][r, idx] = d["solution"]
         x["archive_objective"][r, idx] = d["objective"]
         x["archive_measures"][r, idx] = d["measures"]
+        x["archive_evaluations"][r, idx] = d["evaluations"]
 
     # -- ask / tell -----------------------------------------------------------------
     def ask(self, state: GAState) -> np.ndarray:
@@ -173,8 +203,10 @@ class MapElites(Selection):
         slots = np.broadcast_to(np.arange(p), (n_runs, p)).copy()
         full = ~np.isnan(x["archive_objective"])
         n_queued = np.minimum(x["queue_size"] - x["queue_next"], p)
+        self._reevaluated = None
         if not full.any() and not n_queued.any():
             return slots  # the first generation: the initial population as it is
+        self._reevaluated = []
         first = np.zeros(n_runs, np.int64)
         cells = np.zeros((n_runs, self.cells), np.int64)
         n_cells = np.zeros(n_runs, np.int64)
@@ -184,6 +216,14 @@ class MapElites(Selection):
             if q:  # re-score the old elites first, best first
                 nxt = int(x["queue_next"][r])
                 state.population[r, :q] = x["queue_solution"][r, nxt : nxt + q]
+            # Re-evaluate the least evaluated elites (ties: the fittest, then the lower cell).
+            obj, n_ev = x["archive_objective"][r], x["archive_evaluations"][r]
+            due = np.flatnonzero(full[r] & (n_ev < MAX_EVALUATIONS))
+            due = due[np.lexsort((-obj[due], n_ev[due]))][: max(0, min(self.reevaluations(),
+                                                                        p - q))]
+            state.population[r, q : q + len(due)] = x["archive_solution"][r, due]
+            self._reevaluated.append((np.arange(q, q + len(due)), due))
+            q += len(due)
             # Parents: the archive's elites, or the old ones while the new archive is empty.
             parents = np.arange(int(x["queue_size"][r])) if empty[r] else np.flatnonzero(full[r])
             first[r] = q if len(parents) else p
@@ -226,8 +266,21 @@ class MapElites(Selection):
         archives = self.archives(state)
         x = state.extra
         p = state.fitness.shape[1]
+        reevaluated, self._reevaluated = self._reevaluated, None
         for r, a in enumerate(archives):
-            a.add(state.population[r, asked[r]], fitness[r], measures[r])
+            fit, meas = fitness[r].copy(), measures[r].copy()
+            counts = np.ones(len(fit), np.int64)
+            if reevaluated is not None and len(reevaluated[r][1]):
+                # A re-evaluated elite leaves its cell and comes back as the mean of all
+                # its evaluations, competing in the cell of its mean descriptors.
+                j, c = reevaluated[r]
+                n = x["archive_evaluations"][r, c]
+                fit[j] = (n * x["archive_objective"][r, c] + fit[j]) / (n + 1)
+                meas[j] = (n[:, None] * x["archive_measures"][r, c] + meas[j]) / (n[:, None] + 1)
+                counts[j] = n + 1
+                x["archive_objective"][r, c] = np.nan
+                self._restore(state, r)
+            a.add(state.population[r, asked[r]], fit, meas, evaluations=counts)
             self._mirror(state, r)
             self._fill_population(state, r)
         x["queue_next"] += np.minimum(x["queue_size"] - x["queue_next"], p)
@@ -256,6 +309,7 @@ class MapElites(Selection):
             a.clear()
             x["archive_objective"][r] = np.nan
             x["archive_measures"][r] = np.nan
+            x["archive_evaluations"][r] = 0
 
     def summary(self, state: GAState) -> dict:
         """Per run: cells occupied, coverage, QD score (sum of elite fitness) and best fitness."""
@@ -265,4 +319,8 @@ class MapElites(Selection):
                 "elites": [int(s.num_elites) for s in stats],
                 "coverage": [float(s.coverage) for s in stats],
                 "qd_score": [float(s.qd_score) for s in stats],
+                "mean_evaluations": [
+                    float(x[~np.isnan(o)].mean()) if (~np.isnan(o)).any() else 0.0
+                    for x, o in zip(state.extra["archive_evaluations"],
+                                    state.extra["archive_objective"])],
                 "best": [float(s.obj_max) if s.num_elites else None for s in stats]}
