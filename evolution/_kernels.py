@@ -345,6 +345,8 @@ class Episodes(NamedTuple):
         robot_reward: (B, N) each robot's summed reward.
         team_reward: (B,) float64; captured_steps, capture_events,
         first_capture: (B,) int64.
+        adjacent_steps: (B,) int64 robot-steps spent adjacent to a prey (summed
+            over the robots and the steps: a behaviour descriptor).
     """
 
     robot_reward: np.ndarray
@@ -352,6 +354,7 @@ class Episodes(NamedTuple):
     captured_steps: np.ndarray
     capture_events: np.ndarray
     first_capture: np.ndarray
+    adjacent_steps: np.ndarray
 
 
 @njit(cache=True, inline="always")
@@ -426,6 +429,7 @@ def episode_world(b, net_of, world_rng, frozen, nets, brain, rules, out, cache, 
             shared = False
     G.start_world(0, w, rules, s.game.cells)
     codes, entries = s.codes, s.entries
+    adjacent = 0
     for _ in range(rules.max_cycles):
         # All robots decide on the same grid: sense all, then look all their
         # codes up (independent loads that overlap), then decide in robot order
@@ -455,12 +459,14 @@ def episode_world(b, net_of, world_rng, frozen, nets, brain, rules, out, cache, 
         n_enc = G.step_world(0, actions, w, rules, s.game, s.rew, s.adj)
         for i in range(n):
             out.robot_reward[b, i] += s.rew[0, i]
+            adjacent += s.adj[0, i]
         if rules.end_on_capture and n_enc > 0:
             break
     out.team_reward[b] = w.team_reward[0]
     out.captured_steps[b] = w.captured_steps[0]
     out.capture_events[b] = w.capture_events[0]
     out.first_capture[b] = w.first_capture[0]
+    out.adjacent_steps[b] = adjacent
 
 
 # Worlds are handed to threads in fixed blocks, each with its own scratch (and,
@@ -525,11 +531,19 @@ def run_class_episodes(n_ep, net_of, world_rng, frozen, nets, brain, rules, out,
     network is unchanged). One thread plays all episodes of a genome, so no
     cache row is shared between threads; distinct genomes must use distinct
     networks. Results equal :func:`run_episodes` (the cache only saves passes).
+
+    One prange iteration per block of genomes holding at least ``BLOCK``
+    episodes (one genome at 16 or more episodes each): called under a parallel
+    chunk size of 1 (``evolution.evaluate``), threads take blocks one at a time
+    as they finish. Genomes differ in cost (network size, cache misses) and a
+    generation asks only a few dozen, so equal contiguous shares leave a thread
+    idle; a genome's result does not depend on the thread that plays it.
     """
     n_genomes = net_of.shape[0] // n_ep
-    for j in prange((n_genomes + BLOCK - 1) // BLOCK):
+    per = max(1, BLOCK // n_ep)
+    for j in prange((n_genomes + per - 1) // per):
         s = new_scratch(net_of.shape[1], rules)
-        _class_block(j * BLOCK, min(n_genomes, (j + 1) * BLOCK), n_ep, net_of, world_rng, frozen,
+        _class_block(j * per, min(n_genomes, (j + 1) * per), n_ep, net_of, world_rng, frozen,
                      nets, brain, rules, out, cache, s)
 
 

@@ -220,7 +220,7 @@ def test_cli_evolve_cmaes_end_to_end(tmp_path):
 @pytest.mark.parametrize("options, message", [
     (dict(population=3), "population must be >= 4 for cmaes"),
     (dict(network=NetworkSpec(n_descriptors=30)), "n_descriptors must be >= 85"),
-    (dict(evaluation="team"), "method 'cmaes' needs evaluation 'class', got 'team'"),
+    (dict(evaluation="team"), "method 'cmaes' needs evaluation 'class'"),
 ])
 def test_bad_input_names_the_field(options, message):
     with pytest.raises(ValueError, match=message):

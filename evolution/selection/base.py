@@ -95,8 +95,8 @@ class Selection:
     """
 
     name: ClassVar[str] = ""
-    #: The evaluation modes the method works with (``EvolveConfig.evaluation``).
-    evaluations: ClassVar[tuple[str, ...]] = ("class", "team")
+    #: The method reads per-genome behaviour, which only ``class`` evaluation gives.
+    needs_class_evaluation: ClassVar[bool] = False
 
     def __init__(self, population: int, operators: Operators,
                  network: NetworkSpec | None = None) -> None:
@@ -109,6 +109,11 @@ class Selection:
         """Genomes evaluated per generation (a steady-state tournament: its 16)."""
         return population
 
+    @classmethod
+    def state_bytes(cls, population: int, genome_bits: int) -> int:
+        """Bytes of one run's own state beyond the population (an archive); default none."""
+        return 0
+
     def ask(self, state: GAState) -> np.ndarray:
         """(R, K) population slots to evaluate this generation."""
         raise NotImplementedError
@@ -116,6 +121,15 @@ class Selection:
     def tell(self, state: GAState, asked: np.ndarray, fitness: np.ndarray) -> None:
         """Record ``fitness`` (R, K) of the asked slots and breed, in place."""
         raise NotImplementedError
+
+    def fitness_changed(self, state: GAState) -> None:
+        """Called before :meth:`ask` when the fitness changes from this generation
+        on (a new curriculum stage). Methods that keep fitness values beyond one
+        generation (an archive) may re-score them; the default does nothing."""
+
+    def summary(self, state: GAState) -> dict:
+        """The method's own figures for ``summary.json`` (an archive's coverage); default none."""
+        return {}
 
     def score(self, state: GAState, asked: np.ndarray, evaluation) -> np.ndarray:  # noqa: ANN001
         """What :meth:`tell` selects on, from an ``evaluate.Evaluation``: its fitness.

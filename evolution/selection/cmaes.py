@@ -175,7 +175,7 @@ class Params:
 class CMAES(Selection):
     """Full-covariance CMA-ES over the weights of :func:`topology`; lambda = population."""
 
-    evaluations = ("class",)  # one candidate drives the whole team
+    needs_class_evaluation = True  # one candidate drives the whole team
 
     def __init__(self, population: int, operators, network=None) -> None:  # noqa: ANN001
         if isinstance(population, bool) or not isinstance(population, int | np.integer) \
