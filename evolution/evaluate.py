@@ -28,22 +28,10 @@ EVALUATIONS = ("class", "team")
 BEHAVIOUR_COLUMNS = ("team_reward", "capture_rate", "adjacent")
 
 
-@dataclass
-class EpisodeBatch:
-    """Results of a batch of episodes, one entry per world.
-
-    Attributes:
-        robot_reward: (W, N) each robot's summed reward.
-        team_reward, captured_steps, capture_events, first_capture: (W,).
-        adjacent_steps: (W,) robot-steps spent adjacent to a prey.
-    """
-
-    robot_reward: np.ndarray
-    team_reward: np.ndarray
-    captured_steps: np.ndarray
-    capture_events: np.ndarray
-    first_capture: np.ndarray
-    adjacent_steps: np.ndarray
+#: Results of a batch of episodes, one entry per world: the kernels' own
+#: :class:`evolution._kernels.Episodes` (robot_reward (W, N); team_reward,
+#: captured_steps, capture_events, first_capture, adjacent_steps (W,)).
+EpisodeBatch = K.Episodes
 
 
 def play(
@@ -68,13 +56,8 @@ def play(
     kernel = K.run_episodes if n_worlds >= K.PARALLEL_MIN else K.run_episodes_serial
     kernel(np.ascontiguousarray(net_of, np.int64), np.ascontiguousarray(world_rng, np.uint64),
            np.ascontiguousarray(frozen, np.bool_), nets.kernel_view(), brain(spec),
-           PK.rules(env), _episodes_view(out))
+           PK.rules(env), out)
     return out
-
-
-def _episodes_view(out: EpisodeBatch) -> K.Episodes:
-    return K.Episodes(out.robot_reward, out.team_reward, out.captured_steps, out.capture_events,
-                      out.first_capture, out.adjacent_steps)
 
 
 def _empty_batch(n_worlds: int, n: int) -> EpisodeBatch:
@@ -152,7 +135,7 @@ class NetworkStore:
         try:
             kernel(episodes, net_of, np.ascontiguousarray(world_rng, np.uint64), frozen,
                    K.Nets(self.soff, self.dst.reshape(-1), self.w.reshape(-1)), brain(self.spec),
-                   PK.rules(env), _episodes_view(out), self.cache)
+                   PK.rules(env), out, self.cache)
         finally:
             numba.set_parallel_chunksize(previous)
         return out
