@@ -92,15 +92,18 @@ def prepare_output(out: Path, resume: bool) -> None:
 
 
 def load_config(out: Path) -> EvolveConfig:
-    """The configuration saved in a run folder (from the checkpoint if ``config.json`` is lost)."""
+    """The configuration saved in a run folder (from the checkpoint if ``config.json`` is
+    lost or damaged); validated field by field (``evolution.files``)."""
+    from evolution import files
+
     try:
-        return EvolveConfig.from_dict(json.loads((out / CONFIG_FILE).read_text()))
-    except (OSError, ValueError, TypeError, AttributeError) as exc:
+        return files.read_config(out / CONFIG_FILE)
+    except ValueError as exc:
         saved = runfolder.config_from_checkpoint(out)
         if saved is not None:
             return EvolveConfig.from_dict(saved)
-        raise ValueError(f"{out / CONFIG_FILE} is unreadable: {exc}; start a new --out (the "
-                         f"folder's other files are left as they are)") from None
+        raise ValueError(f"{exc}; start a new --out (the folder's other files are left as "
+                         "they are)") from None
 
 
 def evolve(
@@ -132,18 +135,13 @@ def evolve(
     out = Path(out) if out is not None else None
     if out is not None and resume and not out.is_dir():
         raise ValueError(f"--resume {out}: no such folder")
-    created = out is not None and not out.exists()
     with runfolder.StopSignals() as stop:
         if out is None:
             return _evolve(config, None, False, progress, eval_episodes, gif, stop_after, stop)
-        try:
-            with runfolder.locked(out):
-                return _evolve(config, out, resume, progress, eval_episodes, gif, stop_after, stop)
-        except Exception:
-            if created and out.is_dir() and [p.name for p in out.iterdir()] == [runfolder.LOCK_FILE]:
-                (out / runfolder.LOCK_FILE).unlink()  # a refused run leaves nothing behind
-                out.rmdir()
-            raise
+        # The folder is claimed (created, locked, checked empty for a fresh run) before
+        # anything in it is read, written or deleted.
+        with runfolder.locked(out, fresh=not resume):
+            return _evolve(config, out, resume, progress, eval_episodes, gif, stop_after, stop)
 
 
 def _evolve(config: EvolveConfig, out: Path | None, resume: bool, progress: bool,

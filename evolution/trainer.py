@@ -91,6 +91,13 @@ class EvolveConfig:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < low:
                 raise ValueError(f"{name} must be an integer >= {low}, got {v!r}")
+        if not isinstance(self.same_episodes, bool):
+            raise ValueError(f"same_episodes must be true or false, got {self.same_episodes!r}")
+        if not isinstance(self.env, dict):
+            raise ValueError(f"env must be a dict of PursuitConfig fields, got {self.env!r}")
+        for name, cls in (("operators", Operators), ("network", NetworkSpec)):
+            if not isinstance(getattr(self, name), cls):
+                raise ValueError(f"{name} must be a {cls.__name__}, got {getattr(self, name)!r}")
         cb = self.capture_bonus
         if isinstance(cb, bool) or not isinstance(cb, int | float) or not 0 <= cb < 1e6:
             raise ValueError(f"capture_bonus must be a number >= 0, got {cb!r}")
@@ -133,15 +140,25 @@ class EvolveConfig:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> EvolveConfig:
         """Inverse of :meth:`to_dict`; unknown keys are rejected by name."""
+        if not isinstance(d, dict):
+            raise ValueError(f"an evolve config must be an object of EvolveConfig fields, "
+                             f"got {type(d).__name__}")
         d = dict(d)
         known = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(d) - known)
         if unknown:
             raise ValueError(f"unknown evolve option(s) {unknown}; allowed: {sorted(known)}")
-        if "operators" in d:
-            d["operators"] = Operators(**d["operators"])
-        if "network" in d:
-            d["network"] = NetworkSpec(**d["network"])
+        for name, part in (("operators", Operators), ("network", NetworkSpec)):
+            if name in d:
+                if not isinstance(d[name], dict):
+                    raise ValueError(f"{name} must be an object of {part.__name__} fields, "
+                                     f"got {d[name]!r}")
+                allowed = {f.name for f in dataclasses.fields(part)}
+                bad = sorted(set(d[name]) - allowed)
+                if bad:
+                    raise ValueError(f"{name} has unknown key(s) {bad}; allowed: "
+                                     f"{sorted(allowed)}")
+                d[name] = part(**d[name])
         return cls(**d)
 
 
@@ -260,28 +277,33 @@ class Evolution:
                      **{EXTRA_PREFIX + k: v for k, v in self.state.extra.items()})
 
     def load_checkpoint(self, path: str | Path) -> None:
-        """Restore a checkpoint written by :meth:`save_checkpoint` for this config."""
-        try:
-            with np.load(path, allow_pickle=False) as z:
-                data = {k: z[k] for k in z.files}
-        except Exception as exc:
-            raise ValueError(f"checkpoint {path} is unreadable or corrupt: {exc}") from None
-        if int(data.get("version", -1)) != CHECKPOINT_VERSION:
-            raise ValueError(f"checkpoint {path} has an unknown version")
-        saved = EvolveConfig.from_dict(json.loads(str(data["config"])))
+        """Restore a checkpoint written by :meth:`save_checkpoint` for this config.
+
+        Every entry is validated first (``evolution.files``): a checkpoint of
+        another run, or one with a missing, misshapen, mistyped or non-finite
+        entry (the method's own state included) is refused with one line
+        naming the entry, and nothing is restored.
+        """
+        from evolution import files
+
+        where = f"checkpoint {path}"
+        data = files.read_npz(Path(path))
+        if "version" not in data:
+            raise ValueError(f"{where} is missing 'version'")
+        if data["version"].shape != () or data["version"].dtype.kind not in "iu" \
+                or int(data["version"]) != CHECKPOINT_VERSION:
+            raise ValueError(f"{where} has an unknown version")
+        saved = files.checkpoint_config(data, where)
         mine = self.config.to_dict()
         theirs = saved.to_dict()
         diff = sorted(k for k in mine if k not in ("generations", "checkpoint_every",
                                                    "final_episodes") and mine[k] != theirs[k])
-        if diff or list(data["run_seeds"]) != self.run_seeds:
-            raise ValueError(f"checkpoint {path} does not match this run (differs in: "
-                             f"{diff or ['run seeds']})")
-        if data["population"].shape != self.state.population.shape:
-            raise ValueError(f"checkpoint {path} has a population of the wrong shape")
-        g = int(data["generation"])
-        if g > self.config.generations:
-            raise ValueError(f"checkpoint {path} is at generation {g}, beyond the "
-                             f"{self.config.generations} asked for")
+        if diff:
+            raise ValueError(f"{where} does not match this run (differs in: {diff})")
+        if "run_seeds" in data and (data["run_seeds"].shape != self._seed_array.shape
+                                    or list(data["run_seeds"]) != self.run_seeds):
+            raise ValueError(f"{where} does not match this run (differs in: ['run seeds'])")
+        g = files.check_checkpoint(data, self, where, EXTRA_PREFIX)
         extra = {k[len(EXTRA_PREFIX):]: v.copy() for k, v in data.items()
                  if k.startswith(EXTRA_PREFIX)}
         self.state = GAState(data["population"].copy(), data["fitness"].copy(),

@@ -138,6 +138,9 @@ class BatchedPursuit:
     def __init__(self, config: PursuitConfig | None = None, **options: Any) -> None:
         if config is None:
             config = PursuitConfig(**options)
+        elif not isinstance(config, PursuitConfig):
+            raise TypeError(f"config must be a PursuitConfig or None, got "
+                            f"{type(config).__name__} {config!r:.40}")
         elif options:
             config = dataclasses.replace(config, **options)
         self.config = config

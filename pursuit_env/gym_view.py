@@ -72,6 +72,9 @@ class PursuitGymEnv(gym.Env):
               ) -> tuple[np.ndarray, dict]:
         """Start an episode; ``options`` may place agents as in the ParallelEnv."""
         super().reset(seed=seed)
+        if options is not None and not isinstance(options, dict):
+            raise TypeError(f"reset options must be a dict or None, got "
+                            f"{type(options).__name__} {options!r:.40}")
         options = dict(options or {})
         world_seed = int(self.np_random.integers(0, 2**62))
         self.world = self.core.reset(seed=world_seed, predators=options.get("predators"),

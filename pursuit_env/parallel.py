@@ -134,6 +134,9 @@ class PursuitParallelEnv(ParallelEnv):
         the agents exactly. Without a seed, the previous world's generator
         continues, as Gymnasium's ``np_random`` does.
         """
+        if options is not None and not isinstance(options, dict):
+            raise TypeError(f"reset options must be a dict or None, got "
+                            f"{type(options).__name__} {options!r:.40}")
         options = dict(options or {})
         unknown = sorted(set(options) - {"predators", "prey"})
         if unknown:

@@ -114,6 +114,19 @@ class Selection:
         """Bytes of one run's own state beyond the population (an archive); default none."""
         return 0
 
+    def state_schema(self, n_runs: int) -> dict:
+        """The arrays of this method's own state in ``GAState.extra`` (name ->
+        ``pursuit_env.schema.Array``), checked on resume; default none."""
+        return {}
+
+    def check_state(self, extra: dict[str, np.ndarray], generation: int) -> None:
+        """Cross-field checks of a resumed ``extra`` (ValueError naming the field); default none."""
+
+    def finite_fitness_slots(self, generation: int) -> slice | None:
+        """Population slots whose fitness is never NaN after ``generation`` generations
+        (NaN marks a genome not yet evaluated); default: any slot may be NaN."""
+        return None
+
     def ask(self, state: GAState) -> np.ndarray:
         """(R, K) population slots to evaluate this generation."""
         raise NotImplementedError

@@ -73,6 +73,8 @@ BOUND_PENALTY = 1.0
 MIN_POPULATION = 4
 #: Bounds on the step size, against under- and overflow only.
 SIGMA_RANGE = (1e-8, 1e4)
+#: Largest magnitude of any value of the search distribution a checkpoint may hold.
+CMA_STATE_MAX = 1e12
 _FILLER = (127, 127)  # from, to of an unused descriptor (weight 0)
 
 
@@ -188,6 +190,26 @@ class CMAES(Selection):
         self.params = Params(self.n, population)
 
     # -- state -----------------------------------------------------------------
+    def state_schema(self, n_runs: int) -> dict:
+        """The search distribution of every run, as :meth:`init_state` lays it out; every
+        value finite and bounded (a checkpoint with NaN or 1e300 in it is refused)."""
+        from pursuit_env.schema import Array
+
+        n, lam, big = self.n, self.population, CMA_STATE_MAX
+        return {"cma_mean": Array("float64", (n_runs, n), low=-big, high=big),
+                "cma_sigma": Array("float64", (n_runs,), low=SIGMA_RANGE[0], high=SIGMA_RANGE[1]),
+                "cma_C": Array("float64", (n_runs, n, n), low=-big, high=big),
+                "cma_B": Array("float64", (n_runs, n, n), low=-1.0 - 1e-6, high=1.0 + 1e-6),
+                "cma_D": Array("float64", (n_runs, n), low=0.0, high=big),
+                "cma_pc": Array("float64", (n_runs, n), low=-big, high=big),
+                "cma_ps": Array("float64", (n_runs, n), low=-big, high=big),
+                "cma_updates": Array("int64", (n_runs,), low=0, high=2**62),
+                "cma_z": Array("float64", (n_runs, lam, n), low=-big, high=big)}
+
+    def finite_fitness_slots(self, generation: int) -> slice | None:
+        """After a generation, slots 1.. hold the best candidates with their fitness."""
+        return slice(1, None) if generation > 0 else None
+
     def init_state(self, state: GAState) -> None:
         """Put a fresh search distribution for every run into ``state.extra``."""
         n_runs, n = state.population.shape[0], self.n

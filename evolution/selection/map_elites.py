@@ -134,6 +134,40 @@ class MapElites(Selection):
         """A run's elites: the mirror, the queue, ribs' own copy and a read of it."""
         return 4 * int(np.prod(DIMS)) * genome_bits
 
+    def state_schema(self, n_runs: int) -> dict:
+        """The archive mirror and the re-scoring queue, as :meth:`_init_extra` lays them out."""
+        from pursuit_env.schema import Array
+
+        c, length = self.cells, self.network.genome_bits
+        return {"archive_solution": Array("uint8", (n_runs, c, length), low=0, high=1),
+                "archive_objective": Array("float64", (n_runs, c), nan_ok=True),
+                "archive_measures": Array("float64", (n_runs, c, 2), nan_ok=True),
+                "archive_evaluations": Array("int64", (n_runs, c), low=0, high=2**62),
+                "queue_solution": Array("uint8", (n_runs, c, length), low=0, high=1),
+                "queue_size": Array("int64", (n_runs,), low=0, high=c),
+                "queue_next": Array("int64", (n_runs,), low=0, high=c)}
+
+    def check_state(self, extra: dict[str, np.ndarray], generation: int) -> None:
+        """An elite has all of objective, descriptors and evaluations, an empty cell none;
+        the queue's read position is within it."""
+        if not extra:
+            return
+        empty = np.isnan(extra["archive_objective"])
+        if (np.isnan(extra["archive_measures"]).any(axis=2) != empty).any():
+            raise ValueError("method_archive_measures must be NaN exactly in the empty cells")
+        if (extra["archive_evaluations"][~empty] < 1).any() or \
+                (extra["archive_evaluations"][empty] != 0).any():
+            raise ValueError("method_archive_evaluations must be >= 1 in a full cell, 0 in an "
+                             "empty one")
+        if (extra["queue_next"] > extra["queue_size"]).any():
+            raise ValueError("method_queue_next must not pass method_queue_size")
+        if generation > 0 and (empty.all(axis=1) & (extra["queue_size"] == 0)).any():
+            raise ValueError("method_archive_objective: a run's archive and queue are both empty")
+
+    def finite_fitness_slots(self, generation: int) -> slice | None:
+        """After a generation the population is the archive's elites, with their fitness."""
+        return slice(None) if generation > 0 else None
+
     # -- the ribs archives and their mirror in state.extra ----------------------
     def new_archive(self, length: int):  # noqa: ANN201 - a ribs GridArchive
         """An empty ``ribs`` grid archive for genomes of ``length`` bits."""

@@ -19,6 +19,10 @@ class TotalCompetition(Selection):
             raise ValueError(f"population must be >= 2 for total competition, got {population}")
         super().__init__(population, operators, network)
 
+    def finite_fitness_slots(self, generation: int) -> slice | None:
+        """The elite's fitness (slot 0) is known after the first generation."""
+        return slice(0, 1) if generation > 0 else None
+
     def ask(self, state: GAState) -> np.ndarray:
         """All P slots."""
         n_runs = state.population.shape[0]

@@ -1,0 +1,178 @@
+"""The schemas of the files an evolution reads back: ``config.json``, ``checkpoint.npz``,
+``summary.json`` and a sweep's ``sweep.json``.
+
+Each reader here validates the whole file field by field (:mod:`pursuit_env.schema`)
+before any of it is used, and raises one ``ValueError`` naming the file and the
+first bad field. Value ranges of the configuration stay in the dataclasses that
+own them (``EvolveConfig``, ``Operators``, ``NetworkSpec``, ``PursuitConfig``);
+the schema adds the structure and the types (an object where an object
+belongs, ``true``/``false`` for a flag). A checkpoint is checked against the
+run it is resumed into: every key present with the dtype and shape that run
+implies, finite values, the generator states of the right length, and each
+selection method's own state (``Selection.state_schema`` / ``check_state``).
+"""
+
+from __future__ import annotations
+
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pursuit_env import schema as S
+
+#: Largest entry of a ``.npz`` the toolkit reads back (bytes, uncompressed).
+MAX_NPZ_ENTRY = 8 * 2**30
+
+_STAGE = S.Obj({"generations": S.Any_(), "env": S.Obj({}, extra=S.Any_()),
+                "capture_bonus": S.Any_(), "episodes_per_generation": S.Any_()})
+#: ``config.json`` (and the copy inside a checkpoint): structure and types; the
+#: ranges are the dataclasses' own checks, run by :func:`evolve_config`.
+CONFIG = S.Obj({
+    "method": S.Str(), "generations": S.Any_(), "population": S.Any_(),
+    "evaluation": S.Str(), "episodes_per_generation": S.Any_(), "same_episodes": S.Bool(),
+    "seed": S.Any_(), "operators": S.Obj({"crossover_rate": S.Any_(), "mutation_rate": S.Any_(),
+                                          "mutation_unit": S.Any_(),
+                                          "crossover_points": S.Any_()}),
+    "network": S.Obj({"n_descriptors": S.Any_(), "mapping": S.Any_(), "activation": S.Any_(),
+                      "weight_scale": S.Any_(), "ties": S.Any_(), "bias": S.Any_()}),
+    "env": S.Obj({}, extra=S.Any_()), "capture_bonus": S.Any_(), "checkpoint_every": S.Any_(),
+    "final_episodes": S.Any_(), "stages": S.List(_STAGE, 0, 1000), "restarts": S.Any_(),
+})
+
+_STAT = S.Obj({"mean": S.Num(), "ci_low": S.Num(), "ci_high": S.Num()}, ("mean",),
+              extra=S.Any_())
+#: ``summary.json`` of a finished run: the fields other commands read back.
+SUMMARY = S.Obj({
+    "held_out": S.Obj({"episodes": S.Int(0), "team_reward": _STAT, "captured": _STAT},
+                      extra=S.Any_()),
+    "generations": S.Int(0), "episodes": S.Int(0), "env_steps": S.Int(0),
+    "agent_steps": S.Int(0), "wall_seconds": S.Num(0), "wall_seconds_this_session": S.Num(0),
+    "stages": S.List(S.Obj({}, extra=S.Any_())), "restarts": S.Obj({}, extra=S.Any_()),
+    "method": S.Obj({}, extra=S.Any_()),
+}, extra=S.Any_())
+
+
+def evolve_config(d: Any, what: str) -> Any:
+    """An ``EvolveConfig`` from the dict ``d`` read from ``what``, validated (one-line errors)."""
+    from evolution.trainer import EvolveConfig
+
+    d = S.check(d, CONFIG, what)
+    try:
+        return EvolveConfig.from_dict(d)
+    except (ValueError, TypeError) as exc:
+        raise ValueError(f"{what}: {exc}") from None
+
+
+def read_config(path: Path) -> Any:
+    """The ``EvolveConfig`` in ``config.json`` at ``path``."""
+    return evolve_config(S.read_json(path, kind=dict), str(path))
+
+
+def read_summary(path: Path) -> dict[str, Any]:
+    """``summary.json`` at ``path``, validated."""
+    return S.check(S.read_json(path, kind=dict), SUMMARY, str(path))
+
+
+def check_npz_sizes(path: Path, cap: int = MAX_NPZ_ENTRY) -> None:
+    """Refuse a ``.npz`` with an entry above ``cap`` bytes before reading any of it."""
+    try:
+        with zipfile.ZipFile(path) as z:
+            for info in z.infolist():
+                if info.file_size > cap:
+                    raise ValueError(f"{path}: entry {info.filename} is {info.file_size} bytes, "
+                                     f"above the {cap}-byte limit")
+    except (OSError, zipfile.BadZipFile, EOFError) as exc:
+        raise ValueError(f"{path} is unreadable or corrupt: {exc}") from None
+
+
+def read_npz(path: Path) -> dict[str, np.ndarray]:
+    """Every array of the ``.npz`` at ``path`` (no pickles, entry sizes capped)."""
+    check_npz_sizes(path)
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return {k: z[k] for k in z.files}
+    except Exception as exc:  # noqa: BLE001 - truncated, foreign, not a zip: one error
+        raise ValueError(f"{path} is unreadable or corrupt: {exc or type(exc).__name__}") from None
+
+
+def checkpoint_config(data: dict[str, np.ndarray], where: str) -> Any:
+    """The ``EvolveConfig`` stored in a checkpoint's ``config`` entry."""
+    if "config" not in data:
+        raise ValueError(f"{where} is missing 'config'")
+    raw = data["config"]
+    if not isinstance(raw, np.ndarray) or raw.shape != () or raw.dtype.kind != "U":
+        raise ValueError(f"{where}: config must be a text scalar, got {S._kind(raw)}")
+    return evolve_config(S.loads(str(raw), f"{where}: config", dict), f"{where}: config")
+
+
+def checkpoint_schema(evo: Any, generation: int) -> dict[str, S.Spec]:
+    """The arrays a checkpoint of ``evo`` (an ``Evolution``) at ``generation`` holds."""
+    from evolution import bounds
+    from evolution.trainer import METRIC_COLUMNS
+
+    r, p, length = evo.state.population.shape
+    return {
+        "version": S.Array("int64", ()),
+        "run_seeds": S.Array("int64", (r,), low=0, high=bounds.MAX_EVOLVE_SEED),
+        "population": S.Array("uint8", (r, p, length), low=0, high=1),
+        "fitness": S.Array("float64", (r, p), nan_ok=True),
+        "rng": S.Array("uint64", (r,)),
+        "generation": S.Array("int64", ()),
+        "metrics": S.Array("float32", (r, generation, len(METRIC_COLUMNS))),
+        "cost": S.Array("int64", (generation, 2), low=0, high=2**62),
+    }
+
+
+def check_checkpoint(data: dict[str, np.ndarray], evo: Any, where: str, prefix: str) -> int:
+    """Validate every entry of checkpoint ``data`` for ``evo``; returns its generation.
+
+    ``prefix``: the key prefix of the method's own state (``GAState.extra``).
+    """
+    gen = data.get("generation")
+    if gen is None:
+        raise ValueError(f"{where} is missing 'generation'")
+    S.check(gen, S.Array("int64", ()), f"{where}: generation")
+    g = int(gen)
+    if not 0 <= g <= evo.config.generations:
+        raise ValueError(f"{where} is at generation {g}, outside 0..{evo.config.generations} "
+                         "(the generations asked for)")
+    schema = checkpoint_schema(evo, g)
+    for key, spec in schema.items():
+        if key not in data:
+            if key == "cost":  # checkpoints written before costs were recorded
+                continue
+            raise ValueError(f"{where} is missing {key!r}")
+        S.check(data[key], spec, f"{where}: {key}")
+    own = {k[len(prefix):]: v for k, v in data.items() if k.startswith(prefix)}
+    unknown = sorted(set(data) - set(schema) - {"config"} - {prefix + k for k in own})
+    if unknown:
+        raise ValueError(f"{where} has unknown entries {unknown}")
+    method_schema = evo.selection.state_schema(evo.state.population.shape[0])
+    if own or g > 0 and method_schema:
+        for key, spec in method_schema.items():
+            if key not in own:
+                raise ValueError(f"{where} is missing {prefix + key!r} (method "
+                                 f"{evo.config.method!r}'s state)")
+            S.check(own[key], spec, f"{where}: {prefix + key}")
+        extra = sorted(set(own) - set(method_schema))
+        if extra:
+            raise ValueError(f"{where} has entries {[prefix + k for k in extra]} that method "
+                             f"{evo.config.method!r} does not keep")
+    finite = evo.selection.finite_fitness_slots(g)
+    if finite is not None and not np.isfinite(data["fitness"][:, finite]).all():
+        raise ValueError(f"{where}: fitness holds NaN where method {evo.config.method!r} "
+                         "always has a value")
+    try:
+        evo.selection.check_state(own, g)
+    except ValueError as exc:
+        raise ValueError(f"{where}: {exc}") from None
+    return g
+
+
+def read_sweep_manifest(path: Path) -> dict[str, Any]:
+    """A sweep's ``sweep.json``: a JSON object of its settings (``base``: an evolve config)."""
+    d = S.read_json(path, kind=dict)
+    S.check(d, S.Obj({"base": S.Obj({}, extra=S.Any_())}, extra=S.Any_()), str(path))
+    return d
