@@ -34,23 +34,24 @@ def load_config(path: str | None) -> PursuitConfig:
     """A :class:`PursuitConfig` from a JSON file of its fields (default config if None)."""
     if path is None:
         return PursuitConfig()
-    p = Path(path)
-    try:
-        d = json.loads(p.read_text())
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"--config {path}: not valid JSON: {exc}") from None
-    if not isinstance(d, dict):
-        raise ValueError(f"--config {path}: expected a JSON object of game options")
+    from pursuit_env.schema import read_json
+
+    d = read_json(Path(path), f"--config {path}", kind=dict)
     d = d.get("config", d) if isinstance(d.get("config"), dict) else d
     return PursuitConfig.from_dict(d)
 
 
 def _parse_sets(items: list[str] | None) -> dict[str, Any]:
+    from pursuit_env.schema import MAX_JSON_DEPTH, json_depth
+
     out: dict[str, Any] = {}
     for item in items or []:
         if "=" not in item:
             raise ValueError(f"--set expects KEY=VALUE, got {item!r}")
         k, v = item.split("=", 1)
+        if json_depth(v) > MAX_JSON_DEPTH:
+            raise ValueError(f"--set {k.strip()}: the value nests deeper than {MAX_JSON_DEPTH} "
+                             "levels")
         try:
             out[k.strip()] = json.loads(v)
         except json.JSONDecodeError:

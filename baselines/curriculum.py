@@ -86,11 +86,15 @@ def parse_curriculum(spec: str | Sequence[Any] | None) -> tuple[Stage, ...]:
         text = spec
         if not spec.lstrip().startswith("[") and Path(spec).is_file():
             text = Path(spec).read_text()
+        from pursuit_env.schema import MAX_JSON_DEPTH, json_depth
+
+        if json_depth(text) > MAX_JSON_DEPTH:
+            raise ValueError(f"curriculum nests deeper than {MAX_JSON_DEPTH} levels")
         try:
             spec = json.loads(text)
-        except json.JSONDecodeError:
+        except (json.JSONDecodeError, RecursionError):
             raise ValueError(f"curriculum must be one of {sorted(CURRICULA)}, a JSON list of stages "
-                             f"or a file holding one, got {spec!r}") from None
+                             f"or a file holding one, got {spec!r:.80}") from None
     if not isinstance(spec, list | tuple) or not spec:
         raise ValueError(f"curriculum must be a non-empty list of stages, got {spec!r}")
     stages = []

@@ -16,7 +16,6 @@ SB3's own ``load`` runs, pickles included -- only for files you made yourself.
 
 from __future__ import annotations
 
-import json
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -28,11 +27,33 @@ TRUST_HINT = ("pass --trust-model (trust_model=True) to load it with Stable-Base
               "loader, which runs the file's pickled code; only for files you made yourself")
 
 
-def serialized_keys(path: str | Path) -> list[str]:
-    """The entries of the zip's ``data`` JSON that SB3 would unpickle (``":serialized:"``)."""
+#: Largest entry of a model zip read back (uncompressed bytes): the ``data`` JSON, then
+#: any other (the weights); checked from the zip's directory before anything is read.
+MAX_DATA_ENTRY, MAX_ZIP_ENTRY = 16 * 2**20, 1 * 2**30
+
+
+def check_zip_entries(path: str | Path) -> None:
+    """Refuse a zip with an entry above the size caps before reading any entry."""
     try:
         with zipfile.ZipFile(path) as z:
-            data = json.loads(z.read("data"))
+            infos = z.infolist()
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+        raise ValueError(f"{path} is not a saved Stable-Baselines3 model: {exc}") from None
+    for info in infos:
+        cap = MAX_DATA_ENTRY if info.filename == "data" else MAX_ZIP_ENTRY
+        if info.file_size > cap:
+            raise ValueError(f"{path}: zip entry {info.filename!r} is {info.file_size} bytes "
+                             f"uncompressed, above the {cap}-byte limit")
+
+
+def serialized_keys(path: str | Path) -> list[str]:
+    """The entries of the zip's ``data`` JSON that SB3 would unpickle (``":serialized:"``)."""
+    from pursuit_env.schema import loads
+
+    check_zip_entries(path)
+    try:
+        with zipfile.ZipFile(path) as z:
+            data = loads(z.read("data"), f"{path}: data")
     except (OSError, KeyError, ValueError, zipfile.BadZipFile, EOFError) as exc:
         raise ValueError(f"{path} is not a saved Stable-Baselines3 model: {exc}") from None
     if not isinstance(data, dict):
@@ -111,6 +132,7 @@ def safe_load(path: str | Path, meta: dict[str, Any], trust: bool = False) -> An
     from stable_baselines3 import DQN, PPO
 
     classes = {"ppo": PPO, "dqn": DQN}
+    serialized_keys(path)  # entry sizes capped, data's JSON depth bounded, before SB3 reads it
     if "algo" not in meta:
         if not trust:
             raise ValueError(f"{path} has no model.json sidecar, so it may not be a model this "

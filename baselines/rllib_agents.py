@@ -178,12 +178,11 @@ def read_sidecar(path: str | os.PathLike) -> dict[str, Any]:
     """The ``rllib.json`` of a saved folder."""
     p = Path(path)
     p = p.parent if p.name == SIDECAR else p
-    try:
-        return json.loads((p / SIDECAR).read_text())
-    except FileNotFoundError:
-        raise FileNotFoundError(f"no RLlib model at {p} (expected {p / SIDECAR})") from None
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{p / SIDECAR} is not valid JSON: {exc}") from None
+    from pursuit_env.schema import read_json
+
+    if not (p / SIDECAR).is_file():
+        raise FileNotFoundError(f"no RLlib model at {p} (expected {p / SIDECAR})")
+    return read_json(p / SIDECAR, kind=dict)
 
 
 def training_cost(path: str | os.PathLike) -> dict[str, Any]:

@@ -307,13 +307,26 @@ def resolve_model_path(path: str | os.PathLike) -> Path:
 
 def read_sidecar(path: str | os.PathLike) -> dict[str, Any]:
     """The sidecar of a saved model (``{}`` if there is none)."""
+    from pursuit_env import schema as S
+
     sc = sidecar_path(resolve_model_path(path))
     if not sc.exists():
         return {}
-    try:
-        return json.loads(sc.read_text())
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{sc} is not valid JSON: {exc}") from None
+    return S.check(S.read_json(sc, kind=dict), SIDECAR_SCHEMA, str(sc))
+
+
+def _sidecar_schema():  # noqa: ANN202 - a pursuit_env.schema.Obj
+    from pursuit_env import schema as S
+
+    obj = S.Obj({}, extra=S.Any_())
+    return S.Obj({"algo": S.Str(("ppo", "dqn")), "config": obj, "timesteps": S.Int(0),
+                  "agent_steps": S.Int(0), "env_steps": S.Int(0), "wall_seconds": S.Num(0),
+                  "seed": S.Opt(S.Int(0)), "curriculum": S.List(obj), "hyperparameters": obj,
+                  "stable_baselines3": S.Str()}, extra=S.Any_())
+
+
+#: ``model.json``: the fields the loaders read, typed (other keys are kept as they are).
+SIDECAR_SCHEMA = _sidecar_schema()
 
 
 def load_model(path: str | os.PathLike, trust: bool = False) -> tuple[Any, dict[str, Any]]:

@@ -24,6 +24,9 @@ MAX_EPISODES = 10_000_000
 MAX_RESTARTS = 1000
 #: Memory the per-generation episode tables may take.
 MEMORY_BUDGET = 4 * 2**30
+#: Most agent-steps (robots and prey, every episode of every restart) one generation may
+#: play: about 10 s a generation at the kernels' fastest, hours for a whole run.
+MAX_AGENT_STEPS_PER_GENERATION = 10**9
 
 
 def check_int(name: str, value: Any, low: int, high: int) -> int:
@@ -48,17 +51,39 @@ def check_evolve(config: Any, eval_episodes: int = 1) -> None:
     check_int("final_episodes", config.final_episodes, 1, MAX_EPISODES)
     check_int("eval_episodes", eval_episodes, 1, MAX_EPISODES)
     n_runs = check_int("restarts", getattr(config, "restarts", 1), 1, MAX_RESTARTS)
-    env = config.env_config()
-    per_world = episode_bytes(env)
-    for name, episodes in (("episodes_per_generation", config.episodes_per_generation),
-                           ("final_episodes", config.final_episodes)):
-        need = n_runs * config.population * episodes * per_world
-        if need > MEMORY_BUDGET:
-            most = max(1, MEMORY_BUDGET // (n_runs * config.population * per_world))
-            raise ValueError(f"{name} {episodes} x population {config.population} x restarts "
-                             f"{n_runs} needs about "
-                             f"{need / 2**30:.0f} GiB of episode tables; at most {most} episodes "
-                             f"fit in {MEMORY_BUDGET // 2**30} GiB at this population and game")
+    # The curriculum's stages are held to the same bounds as the run's own game: each
+    # stage has its own game and its own episodes per evaluation.
+    stages = config.resolved_stages()
+    for st in stages:
+        final = st.index == len(stages) - 1
+        where = "" if final else f"stages[{st.index}]."
+        check_int(f"{where}episodes_per_generation", st.episodes_per_generation, 1, MAX_EPISODES)
+        if not final:
+            check_int(f"{where}generations", st.generations, 0, MAX_GENERATIONS)
+        env = PursuitConfig.from_dict(dict(st.env))
+        phases = [("episodes_per_generation", st.episodes_per_generation)]
+        if final:
+            phases.append(("final_episodes", config.final_episodes))
+        per_world = episode_bytes(env)
+        for name, episodes in phases:
+            need = n_runs * config.population * episodes * per_world
+            if need > MEMORY_BUDGET:
+                most = max(1, MEMORY_BUDGET // (n_runs * config.population * per_world))
+                raise ValueError(f"{where}{name} {episodes} x population {config.population} x "
+                                 f"restarts {n_runs} needs about "
+                                 f"{need / 2**30:.0f} GiB of episode tables; at most {most} "
+                                 f"episodes fit in {MEMORY_BUDGET // 2**30} GiB at this "
+                                 f"population and game")
+        played = st.episodes_per_generation * (
+            selection.registry[config.method].evaluated_per_generation(config.population)
+            if config.evaluation == "class" else 1)
+        steps = n_runs * played * env.max_cycles * (env.n_predators + env.n_prey)
+        if steps > MAX_AGENT_STEPS_PER_GENERATION:
+            raise ValueError(f"{where}episodes_per_generation {st.episodes_per_generation} x "
+                             f"max_cycles {env.max_cycles} x {env.n_predators + env.n_prey} "
+                             f"robots and prey x restarts {n_runs} is {steps:.3g} agent-steps a "
+                             f"generation; at most {MAX_AGENT_STEPS_PER_GENERATION:.0e} are "
+                             "allowed (use fewer episodes, cycles or robots)")
     genome_bytes = n_runs * (config.population * config.network.genome_bits
                              + selection.registry[config.method].state_bytes(
                                  config.population, config.network.genome_bits))

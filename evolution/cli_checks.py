@@ -46,6 +46,17 @@ def saved_value(dest: str, saved: dict[str, Any]) -> Any:
     """The value flag ``dest`` stands for in a saved ``config.json`` dict (KeyError if none)."""
     if dest in _TOP:
         return saved[dest]
+    if dest == "curriculum":
+        # The name of the saved run's stages, as ``--curriculum NAME`` would make them.
+        from evolution.commands import named_stages
+        from evolution.curriculum import CURRICULA
+
+        stages = [dict(st) for st in saved.get("stages", [])]
+        for name in CURRICULA:
+            if [dict(st) for st in named_stages(name, saved["method"],
+                                                 saved["population"])] == stages:
+                return name
+        return "custom"
     if dest == "different_episodes":
         return not saved["same_episodes"]
     if dest in _OPERATORS:

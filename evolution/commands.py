@@ -126,6 +126,32 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_show_network)
 
 
+#: Flags of the GA's breeding operators, which ``--method cmaes`` (it samples its own
+#: candidates) does not use.
+OPERATOR_FLAGS = ("crossover_rate", "mutation_rate", "mutation_unit", "crossover_points")
+
+
+def named_stages(name: str, method: str, population: int) -> tuple[dict, ...]:
+    """The stages ``--curriculum name`` gives a run of ``method`` and ``population``
+    (``cmaes``: each stage's generations scaled by 16 / population)."""
+    stages = CURRICULA[name]
+    if method == "cmaes":
+        scale = TOURNAMENT_EVALUATIONS / population
+        stages = tuple({**st, "generations": max(1, round(st["generations"] * scale))}
+                       for st in stages)
+    return stages
+
+
+def check_method_flags(a: argparse.Namespace, given: set[str]) -> None:
+    """Flags the chosen method would ignore are an error (one line naming them)."""
+    if a.method == "cmaes":
+        typed = [f"--{d.replace('_', '-')}" for d in OPERATOR_FLAGS if d in given]
+        if typed:
+            raise ValueError(f"--method cmaes does not use {', '.join(typed)} (it samples its "
+                             "candidates from its own search distribution); drop "
+                             f"{'it' if len(typed) == 1 else 'them'}")
+
+
 def config_from_args(a: argparse.Namespace) -> EvolveConfig:
     """Build the :class:`EvolveConfig` from ``pursuit evolve`` arguments."""
     cp, mp, unit, ties = a.crossover_rate, a.mutation_rate, a.mutation_unit, a.ties
@@ -136,7 +162,6 @@ def config_from_args(a: argparse.Namespace) -> EvolveConfig:
     generations = a.generations if a.generations is not None else recipe["generations"]
     episodes = (a.episodes_per_generation if a.episodes_per_generation is not None
                 else recipe["episodes_per_generation"])
-    stages = CURRICULA[a.curriculum or recipe["curriculum"]]
     final = a.final_episodes if a.final_episodes is not None else (
         EvolveConfig.final_episodes if a.paper else DEFAULT_RECIPE["final_episodes"])
     restarts = a.restarts if a.restarts is not None else (
@@ -144,12 +169,9 @@ def config_from_args(a: argparse.Namespace) -> EvolveConfig:
     population = a.population if a.population is not None else {
         "islands": 2 * EvolveConfig.population, "cmaes": CMAES_POPULATION}.get(
         a.method, EvolveConfig.population)
-    if a.method == "cmaes":
-        scale = TOURNAMENT_EVALUATIONS / population
-        if a.generations is None:
-            generations = max(1, round(generations * scale))
-        stages = tuple({**st, "generations": max(1, round(st["generations"] * scale))}
-                       for st in stages)
+    stages = named_stages(a.curriculum or recipe["curriculum"], a.method, population)
+    if a.method == "cmaes" and a.generations is None:
+        generations = max(1, round(generations * TOURNAMENT_EVALUATIONS / population))
     if a.paper:
         cp, mp, unit, ties = (PAPER_PRESET["crossover_rate"], PAPER_PRESET["mutation_rate"],
                               PAPER_PRESET["mutation_unit"], PAPER_PRESET["ties"])
@@ -179,6 +201,7 @@ def cmd_evolve(a: argparse.Namespace) -> int:
         cli_checks.check_resume_flags(a, given, saved, PAPER_PRESET)
         config = EvolveConfig.from_dict(cli_checks.resumed_config(a, given, saved))
     else:
+        check_method_flags(a, given)
         config = config_from_args(a)
     bounds.check_evolve(config, a.eval_episodes)
     out = a.resume or a.out

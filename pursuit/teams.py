@@ -24,7 +24,6 @@ that ``pursuit eval`` uses, :func:`resolve_teams` the list form of
 
 from __future__ import annotations
 
-import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,7 +31,6 @@ from typing import Any
 
 from baselines import scripted
 from evolution.teams import EvolvedTeam, check_team_fits
-from evolution.trainer import EvolveConfig
 from pursuit_env.config import PursuitConfig
 from pursuit_env.evaluate import TeamPolicy, random_policy
 
@@ -169,16 +167,17 @@ def evolved_cost(path: Path) -> dict[str, Any] | None:
     plus the final pick of the best team (``population x final_episodes``),
     ``max_cycles`` steps each.
     """
+    from evolution import files
+
     folder = path if path.is_dir() else path.parent
-    try:
-        summary = json.loads((folder / "summary.json").read_text())
-    except (OSError, ValueError):
+    if not (folder / "summary.json").is_file():
         return None
+    summary = files.read_summary(folder / "summary.json")  # a damaged one: one-line error
     cost = {"env_steps": summary.get("env_steps"), "agent_steps": summary.get("agent_steps"),
             "wall_seconds": summary.get("wall_seconds", summary.get("wall_seconds_this_session"))}
     if cost["env_steps"] is None:
         try:
-            cfg = EvolveConfig.from_dict(json.loads((folder / "config.json").read_text()))
+            cfg = files.read_config(folder / "config.json")
             env = cfg.env_config()
             if cfg.evaluation == "class":
                 episodes = (int(summary.get("generations", cfg.generations))

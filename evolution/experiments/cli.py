@@ -72,12 +72,9 @@ def _base(path: str | None) -> dict[str, Any]:
 
     if not path:
         return EvolveConfig().to_dict()
-    try:
-        d = json.loads(Path(path).read_text())
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"--base {path}: not JSON ({exc})") from None
-    if not isinstance(d, dict):
-        raise ValueError(f"--base {path}: expected a JSON object of EvolveConfig fields")
+    from pursuit_env.schema import read_json
+
+    d = read_json(Path(path), f"--base {path}", kind=dict)
     if "base" in d and "runs" in d:  # a sweep.json: continue with that sweep's base
         d = d["base"]
     merged = EvolveConfig().to_dict()
@@ -104,25 +101,30 @@ def main(args: argparse.Namespace) -> int:
                      snapshots=args.snapshots, checkpoint_every=args.checkpoint_every,
                      base={**_base(args.base), **EXPERIMENT_BASE.get(args.experiment, {})})
     sweep = Sweep(args.out, spec, settings)
-    t0 = time.time()
-    facts = sweep.run(executor=args.executor, workers=args.workers, address=args.ray_address,
-                      progress=not args.no_progress, threads=args.threads)
-    timing = _record_timing(Path(args.out), args, facts, time.time() - t0)
-    print(f"sweep: {facts['chunks']} chunks ({facts['chunks_run']} run now) in "
-          f"{facts['wall_s_this_call']:.1f} s", file=sys.stderr)
-    if args.no_analysis:
-        return 0
-    from evolution.experiments.analysis import Analysis
+    from evolution.runfolder import locked
 
-    t1 = time.time()
-    an = Analysis(sweep, stage_episodes=args.stage_episodes, robust_episodes=args.robust_episodes)
-    an.write_all(timing, stages=True, robustness=True)
-    timing["analysis_s"] = time.time() - t1
-    _write_timing(Path(args.out), timing)
-    print((Path(args.out) / "table4.md").read_text())
-    print(f"wrote {args.out}: curves.csv, runs.npz, {', '.join(an.summary['figures'])}, "
-          f"table4.md/.csv, stages.csv/.png, robustness.csv/.png, summary.json "
-          f"(analysis {timing['analysis_s']:.1f} s)", file=sys.stderr)
+    # One writer per sweep folder: a second sweep on it stops at once, touching nothing.
+    with locked(Path(args.out), what="sweep"):
+        t0 = time.time()
+        facts = sweep.run(executor=args.executor, workers=args.workers, address=args.ray_address,
+                          progress=not args.no_progress, threads=args.threads)
+        timing = _record_timing(Path(args.out), args, facts, time.time() - t0)
+        print(f"sweep: {facts['chunks']} chunks ({facts['chunks_run']} run now) in "
+              f"{facts['wall_s_this_call']:.1f} s", file=sys.stderr)
+        if args.no_analysis:
+            return 0
+        from evolution.experiments.analysis import Analysis
+
+        t1 = time.time()
+        an = Analysis(sweep, stage_episodes=args.stage_episodes,
+                      robust_episodes=args.robust_episodes)
+        an.write_all(timing, stages=True, robustness=True)
+        timing["analysis_s"] = time.time() - t1
+        _write_timing(Path(args.out), timing)
+        print((Path(args.out) / "table4.md").read_text())
+        print(f"wrote {args.out}: curves.csv, runs.npz, {', '.join(an.summary['figures'])}, "
+              f"table4.md/.csv, stages.csv/.png, robustness.csv/.png, summary.json "
+              f"(analysis {timing['analysis_s']:.1f} s)", file=sys.stderr)
     return 0
 
 
@@ -131,10 +133,13 @@ def _record_timing(out: Path, args: argparse.Namespace, facts: dict[str, Any], w
     path = out / "timing.json"
     calls = []
     if path.exists():
+        from pursuit_env.schema import read_json
+
         try:
-            calls = json.loads(path.read_text()).get("calls", [])
-        except (OSError, json.JSONDecodeError):
+            calls = read_json(path, kind=dict).get("calls", [])
+        except ValueError:
             calls = []
+        calls = calls if isinstance(calls, list) else []
     calls.append({"experiment": args.experiment, "executor": args.executor,
                   "workers": args.workers, "threads": args.threads, "sweep_wall_s": wall,
                   "chunks_run": facts["chunks_run"], "chunks": facts["chunks"],

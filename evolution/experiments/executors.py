@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import queue as queue_mod
 import socket
+import sys
 import time
 from collections.abc import Callable
 from typing import Any
@@ -33,6 +34,38 @@ from evolution.experiments.chunk import ChunkTask, run_chunk
 EXECUTORS = ("local", "ray")
 Done = Callable[[ChunkTask, dict[str, Any]], None]
 Progress = Callable[[int], None]
+
+
+def die_with_parent(parent: int) -> None:
+    """Make this (pool worker) process end when process ``parent`` ends.
+
+    On Linux the kernel sends SIGKILL at the parent's death (``prctl``
+    ``PR_SET_PDEATHSIG``); everywhere a daemon thread also checks every second
+    that the parent is still this process's parent and exits otherwise, so a
+    sweep killed with SIGKILL leaves no worker writing behind it.
+    """
+    import os
+    import signal
+    import threading
+
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)  # PR_SET_PDEATHSIG = 1
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent:  # the parent died before the signal was armed
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            time.sleep(1.0)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="die-with-parent", daemon=True).start()
 
 
 def _queued_chunk(task: ChunkTask, q: Any) -> dict[str, Any]:
@@ -59,12 +92,19 @@ def run_local(tasks: list[ChunkTask], on_done: Done, workers: int = 1,
             on_done(t, run_chunk(t, progress))
         return
     import multiprocessing as mp
+    import os
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from multiprocessing.managers import SyncManager
 
     ctx = mp.get_context("spawn")
-    with ctx.Manager() as manager:
+    # The progress queue's server and the pool's workers end with this process, even
+    # when it is killed with SIGKILL (no cleanup code of ours runs then).
+    manager = SyncManager(ctx=ctx)
+    manager.start(die_with_parent, (os.getpid(),))
+    with manager:
         q = manager.Queue()
-        pool = ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=ctx)
+        pool = ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=ctx,
+                                   initializer=die_with_parent, initargs=(os.getpid(),))
         try:
             futures = {pool.submit(_queued_chunk, t, q): t for t in tasks}
             pending = set(futures)

@@ -134,10 +134,12 @@ class Sweep:
         path = self.out / "sweep.json"
         mine = self.spec.to_dict()
         if path.exists():
+            from evolution import files
+
             try:
-                theirs = json.loads(path.read_text())
-            except (OSError, json.JSONDecodeError) as exc:
-                raise ValueError(f"{path} is unreadable ({exc}); use another --out") from None
+                theirs = files.read_sweep_manifest(path)
+            except ValueError as exc:
+                raise ValueError(f"{exc}; use another --out") from None
             try:  # fields added to EvolveConfig since then take their defaults
                 theirs["base"] = EvolveConfig.from_dict(theirs.get("base", {})).to_dict()
             except (TypeError, ValueError):
@@ -205,6 +207,9 @@ class Sweep:
     # -- reading -----------------------------------------------------------------
     def load(self, setting: Setting) -> dict[str, Any]:
         """All finished runs of ``setting``, concatenated in run order."""
+        from evolution import files
+        from pursuit_env.schema import loads
+
         parts = []
         for t in self.tasks():
             if t.key.split("/")[0] != setting.name:
@@ -212,14 +217,13 @@ class Sweep:
             path = self.chunk_path(t)
             if not path.exists():
                 raise ValueError(f"chunk {t.key} is not finished; run the sweep first")
-            with np.load(path, allow_pickle=False) as z:
-                parts.append({k: z[k] for k in z.files})
+            parts.append(files.read_npz(path))
         cat = {k: np.concatenate([p[k] for p in parts]) for k in
                ("run_index", "run_seeds", "metrics", "best_team", "best_fitness",
                 "snap_teams", "snap_fitness")}
         cat["snap_generations"] = parts[0]["snap_generations"]
         cat["genome_bits"] = int(parts[0]["genome_bits"])
-        cat["config"] = json.loads(str(parts[0]["config"]))
+        cat["config"] = loads(str(parts[0]["config"]), f"chunk {setting.name}: config", dict)
         cat["wall_s"] = float(sum(float(p["wall_s"]) for p in parts))
         return cat
 
