@@ -17,7 +17,7 @@ import numpy as np
 
 from pursuit_env.config import PursuitConfig
 from pursuit_env.core import BatchedPursuit, WorldState
-from pursuit_env.stats import mean_ci
+from pursuit_env.stats import mean_ci, wilson_ci
 
 TeamPolicy = Callable[[np.ndarray, WorldState], np.ndarray]
 
@@ -78,11 +78,14 @@ def summarize(metrics: dict[str, np.ndarray]) -> dict[str, Any]:
     """Mean and 95% CI of each metric in :data:`METRICS`, plus the episode count.
 
     CIs are Student-t intervals (``pursuit_env.stats.mean_ci``); ``captured``
-    is the fraction of episodes with a capture.
+    is the fraction of episodes with a capture, and its CI is the Wilson score
+    interval for a proportion (``pursuit_env.stats.wilson_ci``), which stays
+    inside [0, 1].
     """
     out: dict[str, Any] = {"episodes": int(len(metrics["team_reward"]))}
     for k in METRICS:
-        m, lo, hi = (float(v) for v in mean_ci(metrics[k]))
+        ci = wilson_ci if k == "captured" else mean_ci
+        m, lo, hi = (float(v) for v in ci(metrics[k]))
         out[k] = {"mean": m, "ci_low": lo, "ci_high": hi}
     return out
 

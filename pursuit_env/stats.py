@@ -1,6 +1,6 @@
 """Small, dependency-free statistics for the sweep's tables (no SciPy needed).
 
-Student-t confidence intervals, the Mann-Whitney U rank test (normal
+Student-t confidence intervals, Wilson score intervals for proportions, the Mann-Whitney U rank test (normal
 approximation with tie and continuity corrections, as ``scipy.stats.
 mannwhitneyu(method="asymptotic")``), the Kruskal-Wallis H test and Holm's
 correction. ``tests/test_experiments.py`` checks them against SciPy when it
@@ -123,6 +123,36 @@ def mean_ci(x: np.ndarray, axis: int = 0, level: float = 0.95
         return m, m.copy(), m.copy()
     half = t_quantile(0.5 + level / 2, n - 1) * x.std(axis=axis, ddof=1) / math.sqrt(n)
     return m, m - half, m + half
+
+
+def wilson_ci(x: np.ndarray, level: float = 0.95) -> tuple[float, float, float]:
+    """Fraction of ones in the 0/1 sample ``x`` and its Wilson score ``level`` interval.
+
+    Unlike a Student-t interval on 0/1 values, the Wilson interval stays inside
+    [0, 1] and is not degenerate at 0 or n successes.
+    """
+    x = np.asarray(x, np.float64).ravel()
+    n = len(x)
+    if n == 0:
+        return math.nan, math.nan, math.nan
+    p = float(x.mean())
+    z = math.sqrt(2.0) * _erfinv(level)
+    denom = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return p, max(0.0, centre - half), min(1.0, centre + half)
+
+
+def _erfinv(y: float) -> float:
+    """Inverse error function on (-1, 1) (bisection on ``math.erf``)."""
+    lo, hi = -6.0, 6.0
+    for _ in range(100):
+        mid = 0.5 * (lo + hi)
+        if math.erf(mid) < y:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
 
 
 def rankdata(x: np.ndarray) -> np.ndarray:

@@ -9,12 +9,13 @@ from __future__ import annotations
 
 import contextlib
 import io
+import math
 
 import numpy as np
-from hypothesis import HealthCheck, given, settings
+import pytest
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from evolution import runfolder
 from pursuit.cli import main
 from pursuit_env.config import PursuitConfig
 from pursuit_env.core import BatchedPursuit
@@ -53,18 +54,146 @@ def assert_clean(rc: int, err: str) -> None:
         assert len(lines) == 1, err
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+class Accepted(ValueError):
+    """Raised by the stand-in for the run itself: the command got past every check."""
+
+
+def _whole(text: str) -> int | None:
+    """The integer an integer flag reads from ``text`` (``1e6``-style whole numbers too)."""
+    try:
+        return int(text)
+    except ValueError:
+        try:
+            f = float(text)
+        except (ValueError, OverflowError):
+            return None
+        return int(f) if f.is_integer() else None
+
+
+def _real(text: str) -> float | None:
+    try:
+        return float(text)
+    except ValueError:
+        return None
+
+
+# Each flag's own documented range (the help and docs/evolution.md), written out here
+# rather than read from the code under test: a value outside it must be refused by the
+# flag itself ("argument --flag: ..."), before any configuration is built.
+INT_RANGES = {"--grid-size": (1, 1000), "--population": (2, 100_000),
+              "--episodes-per-generation": (1, 10**7), "--seed": (0, 2**62),
+              "--generations": (0, 10**8), "--eval-episodes": (1, 10**7),
+              "--final-episodes": (1, 10**7), "--n-predators": (1, 10_000),
+              "--n-prey": (0, 10_000), "--sensor-range": (1, 1000), "--max-cycles": (1, 10**6),
+              "--descriptors": (1, 100_000), "--checkpoint-every": (0, 10**8)}
+RATE_FLAGS = ("--mutation-rate", "--crossover-rate")
+REAL_FLAGS = ("--reward-adjacent", "--reward-eat", "--weight-scale", "--capture-bonus")
+
+
+def _torus(p: int) -> bool:
+    """The default method's population forms a torus of at least 4 x 4 (its most square
+    factorisation)."""
+    rows = max(d for d in range(1, math.isqrt(p) + 1) if p % d == 0)
+    return rows >= 4
+
+
+def expected(flag: str, text: str) -> str:
+    """What ``pursuit evolve FLAG=text`` (every other flag at its default) must do:
+    ``"flag"`` (refused by the flag's own check), ``"refuse"`` (refused by a later
+    check: a game that does not fit, work that does not fit the bounds), ``"accept"``."""
+    if flag in INT_RANGES:
+        v = _whole(text)
+        lo, hi = INT_RANGES[flag]
+        if v is None or not lo <= v <= hi:
+            return "flag"
+        # The game must fit on the grid: the default game is 20 predators and a prey
+        # with sensor range 2 on a 10 x 10 grid.
+        if flag == "--grid-size" and (v < 5 or v * v < 21):
+            return "refuse"
+        # The final pick's tables: 2 restarts x 20 genomes x 500 episodes x a world's bytes
+        # (the grid's cells and about 580 bytes of robots) must fit in 4 GiB.
+        if flag == "--grid-size" and 2 * 20 * 500 * (v * v + 580) > 4 * 2**30:
+            return "refuse"
+        if flag == "--population" and (2 * v * 500 * 680 > 4 * 2**30 or not _torus(v)):
+            return "refuse"
+        if flag == "--sensor-range" and 10 < 2 * v + 1:
+            return "refuse"
+        if flag in ("--n-predators", "--n-prey") and v + (1 if flag == "--n-predators" else 20) > 100:
+            return "refuse"
+        if flag == "--descriptors" and v < 2:
+            return "refuse"
+        # Work per generation (2 restarts, a 16-genome tournament, 20 episodes a genome,
+        # 20 cycles, 21 robots and prey; a 10-episode curriculum stage) and the episode
+        # tables (2 restarts x 20 genomes x episodes x about 680 bytes a world) bound.
+        if flag == "--episodes-per-generation" and (2 * 16 * v * 20 * 21 > 10**9
+                                                    or 2 * 20 * v * 680 > 4 * 2**30):
+            return "refuse"
+        if flag == "--max-cycles" and 2 * 16 * 20 * v * 21 > 10**9:
+            return "refuse"
+        if flag == "--final-episodes" and 2 * 20 * v * 680 > 4 * 2**30:
+            return "refuse"
+        return "accept"
+    v = _real(text)
+    if flag in RATE_FLAGS:
+        return "accept" if v is not None and 0.0 <= v <= 1.0 else "flag"
+    if v is None:
+        return "flag"
+    if v != v or abs(v) == float("inf"):
+        return "refuse"
+    if flag == "--weight-scale":
+        return "accept" if 0 < v < 1e6 else "refuse"
+    if flag == "--capture-bonus":
+        return "accept" if 0 <= v < 1e6 else "refuse"
+    return "accept" if abs(v) <= 1e6 else "refuse"
+
+
+MUTANT_CATCHERS = [("--episodes-per-generation", "5000000"), ("--final-episodes", "9000000"),
+                   ("--max-cycles", "1000000"), ("--mutation-rate", "2"),
+                   ("--crossover-rate", "-0.5"), ("--grid-size", "3"), ("--n-predators", "100"),
+                   ("--grid-size", "5000"), ("--seed", "-1"), ("--seed", "0"),
+                   ("--mutation-rate", "1"), ("--grid-size", "1000")]
+
+
+def check_evolve_flag(flag: str, value: str, root) -> None:  # noqa: ANN001
+    out = root / "fresh"
+    rc, err = run_cli(["evolve", "--out", str(out), "--no-gif", "--no-progress",
+                       f"{flag}={value}"])
+    assert "Traceback" not in err, err
+    assert rc == 2, (rc, err)
+    lines = [x for x in err.splitlines() if x.strip()]
+    assert len(lines) == 1, err
+    assert not out.exists(), "nothing may be written before the run itself"
+    want = expected(flag, value)
+    got = "accept" if "ACCEPTED" in err else "refuse"
+    assert got == ("accept" if want == "accept" else "refuse"), (flag, value, want, err)
+    if want == "flag":  # refused by the flag itself, naming it
+        assert f"argument {flag}" in err, (flag, value, err)
+
+
+@pytest.fixture
+def no_run(monkeypatch):
+    """The run itself replaced by a stand-in that raises :class:`Accepted` (no work)."""
+    import evolution.run
+
+    def accepted(*args, **kwargs):
+        raise Accepted("ACCEPTED")
+
+    monkeypatch.setattr(evolution.run, "evolve", accepted)
+    monkeypatch.setattr(evolution.run, "_evolve", accepted)
+
+
+@pytest.mark.parametrize("flag,value", MUTANT_CATCHERS)
+def test_evolve_flags_hand_picked(tmp_path, no_run, flag, value):
+    """Values at the bounds each check enforces (a removed or loosened bound turns one red)."""
+    check_evolve_flag(flag, value, tmp_path)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(flag=st.sampled_from(EVOLVE_FLAGS), value=HOSTILE_NUMBERS)
-def test_evolve_flags_never_crash(tmp_path, flag, value):
-    """Every check runs before the folder's lock is taken: holding the lock here turns an
-    accepted command into a refusal without any work, and nothing may be written."""
-    out = tmp_path / "held"
-    with runfolder.locked(out):
-        rc, err = run_cli(["evolve", "--out", str(out), "--no-gif", "--no-progress",
-                           f"{flag}={value}"])
-        assert_clean(rc, err)
-        assert rc == 2
-        assert [p.name for p in out.iterdir()] == [runfolder.LOCK_FILE]
+def test_evolve_flags_never_crash(tmp_path, no_run, flag, value):
+    """Accepted exactly when the documented ranges and bounds allow it: a refusal is one
+    line with exit code 2 and nothing written; an accepted command reaches the run."""
+    check_evolve_flag(flag, value, tmp_path)
 
 
 @settings(max_examples=25, deadline=None)
@@ -94,11 +223,20 @@ ANY_VALUE = st.one_of(st.integers(min_value=-(2**70), max_value=2**70), st.float
 
 @settings(max_examples=150, deadline=None)
 @given(field=st.sampled_from(FIELDS + ["bogus_option"]), value=ANY_VALUE)
+@example(field="grid_size", value=5000)
+@example(field="grid_size", value=3)
+@example(field="n_predators", value=100)
 def test_config_accepts_or_names_the_field(field, value):
     try:
-        PursuitConfig(**{field: value})
+        cfg = PursuitConfig(**{field: value})
     except ValueError as exc:
         assert field in str(exc), str(exc)
+    else:  # accepted: within the documented bounds, and the game fits its grid
+        h, w = cfg.shape
+        assert 1 <= h <= 1000 and 1 <= w <= 1000, cfg.grid_size
+        assert cfg.n_predators + cfg.n_prey <= h * w
+        assert min(h, w) >= 2 * max(cfg.sensor_range, cfg.prey_sensor_range) + 1
+        assert 1 <= cfg.max_cycles <= 10**6 and 1 <= cfg.n_predators <= 10_000
 
 
 @settings(max_examples=60, deadline=None)
@@ -154,28 +292,52 @@ def test_a_couple_of_subprocess_runs_print_no_traceback(tmp_path):
 
 EVOLVE_FIELDS = ["population", "generations", "seed", "episodes_per_generation", "final_episodes",
                  "checkpoint_every", "capture_bonus", "eval_episodes"]
+FIELD_RANGES = {"population": (2, 100_000), "generations": (0, 10**8), "seed": (0, 2**62),
+                "episodes_per_generation": (1, 10**7), "final_episodes": (1, 10**7),
+                "checkpoint_every": (0, 10**12), "eval_episodes": (1, 10**7)}
+
+
+def api_expected(field: str, value) -> bool:  # noqa: ANN001
+    """Whether ``EvolveConfig(field=value)`` (paper defaults otherwise) must be accepted."""
+    if field == "capture_bonus":
+        return (not isinstance(value, bool) and isinstance(value, int | float)
+                and 0 <= value < 1e6)
+    if isinstance(value, bool) or not isinstance(value, int):
+        return False
+    lo, hi = FIELD_RANGES[field]
+    if not lo <= value <= hi:
+        return False
+    # One run, population 20 (a tournament evaluates 16), 1 episode, 20 cycles, 21 agents.
+    if field == "episodes_per_generation" and (16 * value * 20 * 21 > 10**9
+                                               or 20 * value * 680 > 4 * 2**30):
+        return False
+    if field == "final_episodes" and 20 * value * 680 > 4 * 2**30:
+        return False
+    if field == "population" and (value * 680 * 50 > 4 * 2**30 or not _torus(value)):
+        return False
+    return True
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(field=st.sampled_from(EVOLVE_FIELDS),
        value=st.one_of(st.integers(min_value=-(2**70), max_value=2**70), st.floats(),
                        st.booleans(), st.none()))
-def test_evolve_api_rejects_by_field_before_any_work(tmp_path, field, value):
+def test_evolve_api_rejects_by_field_before_any_work(tmp_path, no_run, field, value):
     """``evolve(EvolveConfig(...))``: a bad size is a ValueError naming it, before the folder
-    is touched (the held lock refuses whatever passes, so nothing runs)."""
-    from evolution.run import evolve
+    is touched; an accepted one reaches the run (the stand-in), and the folder it claimed
+    is gone again."""
+    from evolution import bounds
     from evolution.trainer import EvolveConfig
 
-    out = tmp_path / "held"
-    with runfolder.locked(out):
-        try:
-            kw = {} if field == "eval_episodes" else {field: value}
-            config = EvolveConfig(**kw)
-            evolve(config, out, progress=False, gif=False,
-                   eval_episodes=value if field == "eval_episodes" else 1)
-        except ValueError as exc:
-            msg = str(exc)
-            assert field in msg or "in use" in msg, msg
-        else:
-            raise AssertionError("the held lock must refuse an accepted run")
-        assert [p.name for p in out.iterdir()] == [runfolder.LOCK_FILE]
+    out = tmp_path / "fresh"
+    try:
+        kw = {} if field == "eval_episodes" else {field: value}
+        config = EvolveConfig(**kw)
+        bounds.check_evolve(config, value if field == "eval_episodes" else 1)
+        raise Accepted("ACCEPTED")
+    except Accepted:
+        assert api_expected(field, value), (field, value)
+    except ValueError as exc:
+        assert field in str(exc), str(exc)
+        assert not api_expected(field, value), (field, value, str(exc))
+    assert not out.exists()
