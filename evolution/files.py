@@ -22,6 +22,9 @@ import numpy as np
 
 from pursuit_env import schema as S
 
+#: Largest magnitude of a fitness or metric value (rewards of at most 1e6 a step, 1e6
+#: steps, 10,000 robots give well below it).
+MAX_SCORE = 1e18
 #: Largest entry of a ``.npz`` the toolkit reads back (bytes, uncompressed).
 MAX_NPZ_ENTRY = 8 * 2**30
 
@@ -117,10 +120,11 @@ def checkpoint_schema(evo: Any, generation: int) -> dict[str, S.Spec]:
         "version": S.Array("int64", ()),
         "run_seeds": S.Array("int64", (r,), low=0, high=bounds.MAX_EVOLVE_SEED),
         "population": S.Array("uint8", (r, p, length), low=0, high=1),
-        "fitness": S.Array("float64", (r, p), nan_ok=True),
+        "fitness": S.Array("float64", (r, p), nan_ok=True, low=-MAX_SCORE, high=MAX_SCORE),
         "rng": S.Array("uint64", (r,)),
         "generation": S.Array("int64", ()),
-        "metrics": S.Array("float32", (r, generation, len(METRIC_COLUMNS))),
+        "metrics": S.Array("float32", (r, generation, len(METRIC_COLUMNS)), low=-MAX_SCORE,
+                           high=MAX_SCORE),
         "cost": S.Array("int64", (generation, 2), low=0, high=2**62),
     }
 
@@ -141,8 +145,6 @@ def check_checkpoint(data: dict[str, np.ndarray], evo: Any, where: str, prefix: 
     schema = checkpoint_schema(evo, g)
     for key, spec in schema.items():
         if key not in data:
-            if key == "cost":  # checkpoints written before costs were recorded
-                continue
             raise ValueError(f"{where} is missing {key!r}")
         S.check(data[key], spec, f"{where}: {key}")
     own = {k[len(prefix):]: v for k, v in data.items() if k.startswith(prefix)}

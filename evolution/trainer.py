@@ -302,12 +302,11 @@ class Evolution:
             raise ValueError(f"{where} does not match this run (differs in: {diff})")
         if "run_seeds" in data and (data["run_seeds"].shape != self._seed_array.shape
                                     or list(data["run_seeds"]) != self.run_seeds):
-            raise ValueError(f"{where} does not match this run (differs in: ['run seeds'])")
+            raise ValueError(f"{where} does not match this run (differs in: ['run_seeds'])")
         g = files.check_checkpoint(data, self, where, EXTRA_PREFIX)
         extra = {k[len(EXTRA_PREFIX):]: v.copy() for k, v in data.items()
                  if k.startswith(EXTRA_PREFIX)}
         self.state = GAState(data["population"].copy(), data["fitness"].copy(),
                              data["rng"].copy(), g, extra)
         self.metrics[:, :g] = data["metrics"]
-        if "cost" in data:
-            self.cost[:g] = data["cost"]
+        self.cost[:g] = data["cost"]

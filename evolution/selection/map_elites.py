@@ -140,8 +140,11 @@ class MapElites(Selection):
 
         c, length = self.cells, self.network.genome_bits
         return {"archive_solution": Array("uint8", (n_runs, c, length), low=0, high=1),
-                "archive_objective": Array("float64", (n_runs, c), nan_ok=True),
-                "archive_measures": Array("float64", (n_runs, c, 2), nan_ok=True),
+                "archive_objective": Array("float64", (n_runs, c), nan_ok=True, low=-1e18,
+                                           high=1e18),
+                "archive_measures": Array("float64", (n_runs, c, 2), nan_ok=True,
+                                          low=min(r[0] for r in RANGES),
+                                          high=max(r[1] for r in RANGES)),
                 "archive_evaluations": Array("int64", (n_runs, c), low=0, high=2**62),
                 "queue_solution": Array("uint8", (n_runs, c, length), low=0, high=1),
                 "queue_size": Array("int64", (n_runs,), low=0, high=c),
