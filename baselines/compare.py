@@ -65,7 +65,7 @@ def compare(
         row: dict[str, Any] = {"team": label, "episodes": summary["episodes"]}
         for key, skey, _ in COLUMNS:
             s = summary[skey]
-            # normal-approximation CI, clipped to the metric's range (>= 0; a rate <= 1)
+            # Student-t CI (the capture rate's: Wilson), clipped to the metric's range (>= 0; a rate <= 1)
             row[key] = s["mean"]
             row[f"{key}_ci_low"] = max(0.0, s["ci_low"])
             row[f"{key}_ci_high"] = min(1.0, s["ci_high"]) if key == "capture_rate" else s["ci_high"]

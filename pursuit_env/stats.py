@@ -140,7 +140,8 @@ def wilson_ci(x: np.ndarray, level: float = 0.95) -> tuple[float, float, float]:
     denom = 1.0 + z * z / n
     centre = (p + z * z / (2 * n)) / denom
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    return p, max(0.0, centre - half), min(1.0, centre + half)
+    # The interval holds p exactly (rounding at p = 0 or 1 could put an end a hair past it).
+    return p, max(0.0, min(p, centre - half)), min(1.0, max(p, centre + half))
 
 
 def _erfinv(y: float) -> float:
