@@ -112,13 +112,12 @@ def checkpoint_config(data: dict[str, np.ndarray], where: str) -> Any:
 
 def checkpoint_schema(evo: Any, generation: int) -> dict[str, S.Spec]:
     """The arrays a checkpoint of ``evo`` (an ``Evolution``) at ``generation`` holds."""
-    from evolution import bounds
     from evolution.trainer import METRIC_COLUMNS
 
     r, p, length = evo.state.population.shape
     return {
         "version": S.Array("int64", ()),
-        "run_seeds": S.Array("int64", (r,), low=0, high=bounds.MAX_EVOLVE_SEED),
+        "run_seeds": S.Array("int64", (r,), low=0),  # a sweep's run seeds are 63-bit
         "population": S.Array("uint8", (r, p, length), low=0, high=1),
         "fitness": S.Array("float64", (r, p), nan_ok=True, low=-MAX_SCORE, high=MAX_SCORE),
         "rng": S.Array("uint64", (r,)),
