@@ -2,8 +2,16 @@
 
 Registered as ``pursuit_env/Pursuit-v0``. The learner is predator ``learner``;
 the other predators are driven by ``teammates``, a callable mapping the (N, D)
-observation array of all predators to N actions (default: uniform random, from
-the env's own ``np_random`` so that seeding makes episodes reproducible).
+observation array of all predators (row ``i``: predator ``i``) to N integer
+actions in 0..4, an (N,) array or list; the learner's entry is ignored (default:
+uniform random, from the env's own ``np_random`` so that seeding makes episodes
+reproducible). For example, teammates that always stay and try to catch::
+
+    def teammates(obs):                 # obs: (N, D) float32
+        return np.zeros(len(obs), int)  # actions: (N,)
+
+A callable that returns anything else (a scalar, a wrong length, values
+outside 0..4) raises a ``ValueError`` that says so at the first ``step``.
 
 Make it with ``gymnasium.make("pursuit_env:pursuit_env/Pursuit-v0", ...)``: the
 ``pursuit_env:`` prefix makes Gymnasium import the package (which registers the
@@ -36,7 +44,8 @@ class PursuitGymEnv(gym.Env):
     """One predator learns; the others follow ``teammates`` (see module docstring).
 
     Args:
-        teammates: callable ``obs (N, D) -> actions (N,)``; ``None`` = random.
+        teammates: callable ``obs (N, D) -> actions (N,)`` in 0..4 (see the module
+            docstring); ``None`` = random.
         learner: index of the learning predator.
         render_mode: ``None``, ``"ansi"``, ``"rgb_array"`` or ``"human"``.
         **options: the game's options (:class:`~pursuit_env.PursuitConfig`).
@@ -53,6 +62,9 @@ class PursuitGymEnv(gym.Env):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, "
                              f"got {render_mode!r}")
+        if teammates is not None and not callable(teammates):
+            raise ValueError(f"teammates must be None or a callable obs (N, D) -> actions (N,), "
+                             f"got {type(teammates).__name__}")
         self.teammates = teammates
         self.learner = learner
         self.render_mode = render_mode
@@ -98,7 +110,7 @@ class PursuitGymEnv(gym.Env):
         if self.teammates is None:
             joint = self.np_random.integers(0, 5, size=n)
         else:
-            joint = np.asarray(self.teammates(self._obs), dtype=np.int64).reshape(n)
+            joint = self._teammate_actions(n)
         joint[self.learner] = int(action)
         self.world, out = self.core.step(self.world, joint[None, :], inplace=True)
         self._obs = self.core.observe(self.world, validate=False)[0]
@@ -107,6 +119,23 @@ class PursuitGymEnv(gym.Env):
             self.render()
         return (self._obs[self.learner].copy(), float(out.rewards[0, self.learner]),
                 bool(out.terminated[0]), bool(out.truncated[0]), info)
+
+    def _teammate_actions(self, n: int) -> np.ndarray:
+        """The teammates' (N,) actions, checked against the callable's contract."""
+        obs = self._obs
+        raw = self.teammates(obs.copy())
+        arr = np.asarray(raw)
+        d = obs.shape[1]
+        integral = arr.dtype.kind in "iub" or (
+            arr.dtype.kind == "f" and bool(np.all(np.isfinite(arr) & (arr == np.round(arr)))))
+        if arr.shape != (n,) or not integral:
+            raise ValueError(f"teammates must map the ({n}, {d}) observations to {n} integer "
+                             f"actions in 0..4, shape ({n},); it returned {_describe(raw)}")
+        joint = arr.astype(np.int64)
+        if joint.min() < 0 or joint.max() > 4:
+            raise ValueError(f"teammates must return actions in 0..4; it returned values "
+                             f"{joint.min()}..{joint.max()}")
+        return joint
 
     def render(self) -> str | np.ndarray | None:
         """ansi text, an RGB array of the world, or (``human``) draw it in a window."""
@@ -130,3 +159,13 @@ class PursuitGymEnv(gym.Env):
 
             plt.close(self._window[0])
             self._window = None
+
+
+def _describe(value: Any) -> str:
+    """A short description of what a teammates callable returned."""
+    arr = np.asarray(value) if not isinstance(value, dict) else None
+    if arr is None:
+        return "a dict"
+    if arr.ndim == 0:
+        return f"the scalar {value!r}"
+    return f"shape {arr.shape}, dtype {arr.dtype}"

@@ -113,3 +113,41 @@ def test_render_before_reset_is_a_clear_error(mode):
 def test_bad_render_mode_names_the_allowed_ones():
     with pytest.raises(ValueError, match=r"render_mode must be None or one of .*'human'.*got 'video'"):
         gymnasium.make(ENV_ID, render_mode="video", **SMALL)
+
+
+@pytest.mark.parametrize("teammates, says", [
+    (lambda obs: 0, "the scalar 0"),
+    (lambda obs: np.zeros(3, np.int64), "shape (3,)"),
+    (lambda obs: np.zeros((len(obs), 1), np.int64), "shape (5, 1)"),
+    (lambda obs: [0.5] * len(obs), "shape (5,), dtype float64"),
+    (lambda obs: ["up"] * len(obs), "shape (5,)"),
+])
+def test_a_teammates_callable_off_its_contract_gets_a_clear_error(teammates, says):
+    env = gymnasium.make(ENV_ID, teammates=teammates, **SMALL)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"teammates must map the \(5, 32\) observations to 5 "
+                                         r"integer actions in 0\.\.4") as exc:
+        env.step(0)
+    assert says in str(exc.value)
+
+
+def test_teammates_actions_out_of_range_and_a_non_callable_are_refused():
+    env = gymnasium.make(ENV_ID, teammates=lambda obs: np.full(len(obs), 5), **SMALL)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"actions in 0\.\.4; it returned values 5\.\.5"):
+        env.step(0)
+    with pytest.raises(ValueError, match="teammates must be None or a callable"):
+        gymnasium.make(ENV_ID, teammates=np.zeros(5, np.int64), **SMALL)
+
+
+def test_teammates_may_return_a_list_or_integral_floats():
+    seen = []
+
+    def stay(obs):
+        seen.append(obs.shape)
+        return [0.0] * len(obs)
+
+    env = gymnasium.make(ENV_ID, teammates=stay, **SMALL)
+    env.reset(seed=0)
+    env.step(1)
+    assert seen == [(5, 32)]
