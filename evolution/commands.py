@@ -15,6 +15,7 @@ from evolution.selection.base import CROSSOVER_POINTS, MUTATION_UNITS
 from evolution.trainer import EvolveConfig
 from pursuit_env.cli_args import add_game_args, game_options
 from pursuit_env.config import MAX_ROBOTS
+from pursuit_env.evaluate import HELD_OUT_EPISODES, HELD_OUT_SEED
 
 _I = bounds.int_in
 
@@ -107,8 +108,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help=f"independent runs evolved in lockstep; the best team over them by "
                         f"held-out fitness is the result (default {DEFAULT_RECIPE['restarts']}, "
                         f"{EvolveConfig.restarts} with --paper)")
-    p.add_argument("--eval-episodes", type=_I(1, bounds.MAX_EPISODES), default=200,
-                   help="held-out episodes for the best team's summary")
+    p.add_argument("--eval-episodes", type=_I(1, bounds.MAX_EPISODES), default=HELD_OUT_EPISODES,
+                   help=f"held-out episodes for the best team's score, from seed "
+                        f"{HELD_OUT_SEED} (pursuit eval's defaults)")
     p.add_argument("--out", type=Path, default=Path("runs/evolve"), help="output folder")
     p.add_argument("--resume", type=Path, metavar="DIR",
                    help="continue the run in DIR with its saved configuration and target "
@@ -185,8 +187,9 @@ def cmd_evolve(a: argparse.Namespace) -> int:
     res = evolve(config, out, resume=a.resume is not None, progress=not a.no_progress,
                  eval_episodes=a.eval_episodes, gif=not a.no_gif)
     h = res.summary["held_out"]
-    print(f"best team on {h['episodes']} held-out episodes: team reward "
-          f"{h['team_reward']['mean']:.1f}, capture rate {h['captured']['mean']:.0%}")
+    print(f"best team on {h['episodes']} held-out episodes (seed {h.get('seed', HELD_OUT_SEED)}, "
+          f"as pursuit eval scores it): team reward {h['team_reward']['mean']:.1f}, "
+          f"capture rate {h['captured']['mean']:.0%}")
     print(f"wrote {out}/ (config.json, metrics.csv, team.npz, reward.png"
           f"{'' if a.no_gif else ', best_episode.gif'})")
     return 0

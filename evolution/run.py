@@ -27,7 +27,7 @@ from evolution.loop import ProgressBar, Reporter, run_generations
 from evolution.teams import TEAM_FILE, EvolvedTeam
 from evolution.trainer import METRIC_COLUMNS, Evolution, EvolveConfig
 from pursuit_env.atomic import atomic_savez, atomic_write_text
-from pursuit_env.evaluate import run_episodes, summarize
+from pursuit_env.evaluate import HELD_OUT_EPISODES, HELD_OUT_SEED, run_episodes, summarize
 
 CONFIG_FILE, METRICS_FILE, CHECKPOINT_FILE = "config.json", "metrics.csv", "checkpoint.npz"
 
@@ -108,7 +108,7 @@ def evolve(
     out: str | Path | None = None,
     resume: bool = False,
     progress: bool = True,
-    eval_episodes: int = 200,
+    eval_episodes: int = HELD_OUT_EPISODES,
     gif: bool = True,
     stop_after: int | None = None,
 ) -> EvolveResult:
@@ -120,7 +120,9 @@ def evolve(
         out: output folder (``None``: nothing written).
         resume: continue the run in ``out`` from its checkpoint.
         progress: show a tqdm bar with the live team reward.
-        eval_episodes: held-out episodes for the best team's summary.
+        eval_episodes: held-out episodes for the best team's summary, from seed
+            :data:`~pursuit_env.evaluate.HELD_OUT_SEED` (``pursuit eval``'s
+            protocol, so ``pursuit eval OUT`` reports the same score by default).
         gif: write ``best_episode.gif``.
         stop_after: stop (after a checkpoint) once this generation is reached;
             for tests of interruption.
@@ -182,7 +184,9 @@ def _evolve(config: EvolveConfig, out: Path | None, resume: bool, progress: bool
     teams, scores = evo.best_teams(fitness)
     picked = restarts.pick(scores)
     team = EvolvedTeam(teams[picked], config.network, evo.env, seed=config.seed)
-    held_out = run_episodes(team, evo.env, eval_episodes, seed=config.seed + 1_000_003)
+    # pursuit eval's protocol: the same episodes and the team's ties seeded alike.
+    judge = EvolvedTeam(teams[picked], config.network, evo.env, seed=HELD_OUT_SEED)
+    held_out = run_episodes(judge, evo.env, eval_episodes, seed=HELD_OUT_SEED)
     # The cost: episodes (and env steps) played per generation, summed over the
     # run and given per curriculum stage (the last entry is the run's own game).
     cost = evo.cost[: evo.generation]
@@ -198,7 +202,8 @@ def _evolve(config: EvolveConfig, out: Path | None, resume: bool, progress: bool
                        "episodes": int(part[:, 0].sum()), "env_steps": int(part[:, 1].sum()),
                        "episodes_per_generation_all_genomes": int(part[0, 0]) if n else 0})
         start += n
-    summary = {"held_out": summarize(held_out), "generations": evo.generation,
+    summary = {"held_out": {**summarize(held_out), "seed": HELD_OUT_SEED},
+               "generations": evo.generation,
                "episodes": int(cost[:, 0].sum()), "stages": stages,
                "env_steps": env_steps, "agent_steps": env_steps * evo.env.n_predators,
                "wall_seconds": time.time() - t0,

@@ -43,10 +43,21 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _register_eval(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("eval", help="evaluate a team on fresh seeds (mean and 95%% CI)")
+    from pursuit_env.evaluate import HELD_OUT_EPISODES, HELD_OUT_SEED
+
+    p = sub.add_parser(
+        "eval", help="evaluate a team on held-out episodes (mean and 95%% CI)",
+        description=f"Play a team on held-out episodes and print the mean and 95% CI of each "
+                    f"metric. The defaults ({HELD_OUT_EPISODES} episodes, seed {HELD_OUT_SEED}) "
+                    f"are the protocol of the score pursuit evolve prints at its end and of the "
+                    f"README's tables. A saved model or run plays its own game (its model.json "
+                    f"or config.json); game flags change it.")
     p.add_argument("team", help="run folder / team.npz, SB3 .zip, or random / greedy / distributed")
-    p.add_argument("--episodes", type=int_in(1, MAX_EPISODES), default=1000)
-    p.add_argument("--seed", type=int_in(0, MAX_EVAL_SEED), default=12345)
+    p.add_argument("--episodes", type=int_in(1, MAX_EPISODES), default=HELD_OUT_EPISODES,
+                   help=f"episodes to play (default {HELD_OUT_EPISODES})")
+    p.add_argument("--seed", type=int_in(0, MAX_EVAL_SEED), default=HELD_OUT_SEED,
+                   help=f"seed of the episodes' placements and of the team's own random "
+                        f"choices (default {HELD_OUT_SEED})")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.add_argument("--trust-model", action="store_true", help=TRUST_HELP)
     add_game_args(p)
@@ -56,12 +67,11 @@ def _register_eval(sub: argparse._SubParsersAction) -> None:
 def cmd_eval(a: argparse.Namespace) -> int:
     """``pursuit eval``."""
     from pursuit.teams import load_team
-    from pursuit_env.config import PursuitConfig
     from pursuit_env.evaluate import run_episodes, summarize
 
-    opts = game_options(a)
-    policy, env = load_team(a.team, PursuitConfig(**opts) if opts else None, seed=a.seed,
-                            trust_model=a.trust_model)
+    # The game flags change the team's own game (a saved model's or run's), not the default.
+    policy, env = load_team(a.team, None, seed=a.seed, trust_model=a.trust_model,
+                            options=game_options(a))
     s = summarize(run_episodes(policy, env, a.episodes, seed=a.seed))
     s["team"] = a.team
     s["seed"] = a.seed

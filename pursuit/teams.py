@@ -24,6 +24,7 @@ that ``pursuit eval`` uses, :func:`resolve_teams` the list form of
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 from dataclasses import dataclass
@@ -71,9 +72,37 @@ def _is_sb3_model(spec: str) -> bool:
                                                   or (p / "model.json").exists()))
 
 
+#: Game options that set a network's inputs: a saved team's own values are the only ones it reads.
+INPUT_OPTIONS = ("observation", "sensor_range")
+
+
+def own_game(saved: PursuitConfig, options: dict[str, Any] | None, source: str) -> PursuitConfig:
+    """A saved team's game with ``options`` (game flags) laid over it.
+
+    ``source`` names the file the game was read from. An option that changes
+    the network's inputs (:data:`INPUT_OPTIONS`) away from the saved value is
+    an error naming the flag and the saved value.
+    """
+    options = dict(options or {})
+    for name in INPUT_OPTIONS:
+        if name in options and options[name] != getattr(saved, name):
+            flag = "--" + name.replace("_", "-")
+            raise ValueError(f"{name} {options[name]!r} (given by {flag}) conflicts with {source}: "
+                             f"the team was "
+                             f"trained with {name} {getattr(saved, name)!r} and its network reads "
+                             f"those inputs; drop {flag} (the saved game is used by default)")
+    return dataclasses.replace(saved, **options) if options else saved
+
+
 def resolve(spec: str, config: PursuitConfig | None = None, seed: int = 0,
-            trust_model: bool = False) -> Team:
+            trust_model: bool = False, options: dict[str, Any] | None = None) -> Team:
     """Resolve one team spec (see the module docstring).
+
+    The game: ``config`` if given (``pursuit compare`` plays every team on one
+    game); else a saved team's own game (an SB3 ``model.json``, an
+    ``rllib.json``, an evolved run's config) or the default game for scripted
+    teams, with ``options`` (the game flags given, ``pursuit eval``) laid
+    over it (:func:`own_game`).
 
     ``seed`` seeds the team's own random choices (scripted teams, tie draws).
     ``trust_model`` lets an SB3 zip without its ``model.json`` sidecar load
@@ -84,7 +113,10 @@ def resolve(spec: str, config: PursuitConfig | None = None, seed: int = 0,
     label, body = split_label(spec.strip())
     if not body:
         raise ValueError(f"empty team spec {spec!r}")
-    cfg = config or PursuitConfig()
+    if config is not None and options:
+        raise ValueError("give config or options, not both")
+    # Scripted teams read any observation layout: the default game, flags laid over it.
+    cfg = config or PursuitConfig.from_dict({**PursuitConfig().to_dict(), **(options or {})})
     head = body.split(":", 1)[0]
     if body == "random":
         return Team(label or "random", random_policy(seed), cfg)
@@ -98,7 +130,8 @@ def resolve(spec: str, config: PursuitConfig | None = None, seed: int = 0,
             raise ValueError(f"team {body!r} is an RLlib checkpoint, whose module loads through "
                              "pickle (it can run code stored in the files): pass --trust-model "
                              "(trust_model=True) for a checkpoint you made yourself")
-        game = config or rllib_agents.config_of(path)
+        game = config or own_game(rllib_agents.config_of(path), options,
+                                  str(path / rllib_agents.SIDECAR if path.is_dir() else path))
         try:
             policy = rllib_agents.load_policy(path, game)
         except ImportError as exc:
@@ -111,12 +144,20 @@ def resolve(spec: str, config: PursuitConfig | None = None, seed: int = 0,
         except ImportError as exc:
             raise ValueError(f"team {body!r} is a saved SB3 model, which needs the rl extra "
                              f"(torch, stable-baselines3): {exc}") from None
+        if config is None:
+            # The model's own game from its sidecar (older sidecars without one: the default).
+            saved = sb3_agents.config_of(body)
+            if saved is not None:
+                cfg = own_game(saved, options,
+                               str(sb3_agents.sidecar_path(sb3_agents.resolve_model_path(body))))
         policy = sb3_agents.load_policy(body, cfg, trust=trust_model)
         meta = getattr(policy, "meta", {})
         return Team(label or str(meta.get("algo", "sb3")).upper(), policy, cfg,
                     sb3_agents.training_cost(body) or None)
     if path.is_dir() or path.suffix == ".npz":
         team = EvolvedTeam.load(path, seed)
+        if config is None and options:
+            config = own_game(team.env, options, str(path))
         if config is not None and config != team.env:
             check_team_fits(team.genomes, team.env, config)
             team = EvolvedTeam(team.genomes, team.spec, config, seed)
@@ -128,9 +169,10 @@ def resolve(spec: str, config: PursuitConfig | None = None, seed: int = 0,
 
 
 def load_team(spec: str, config: PursuitConfig | None = None, seed: int = 0,
-              trust_model: bool = False) -> tuple[TeamPolicy, PursuitConfig]:
+              trust_model: bool = False, options: dict[str, Any] | None = None
+              ) -> tuple[TeamPolicy, PursuitConfig]:
     """``(policy, game)`` of a team spec (:func:`resolve` without label and cost)."""
-    team = resolve(spec, config, seed, trust_model)
+    team = resolve(spec, config, seed, trust_model, options)
     return team.policy, team.config
 
 

@@ -23,6 +23,15 @@ TeamPolicy = Callable[[np.ndarray, WorldState], np.ndarray]
 
 METRICS = ("team_reward", "captured_steps", "capture_events", "captured")
 
+#: The held-out protocol of ``pursuit eval``'s defaults and of the score
+#: ``pursuit evolve`` prints at its end: these many episodes from this seed
+#: (the team's own random choices seeded with it too), so both report the same
+#: number for the same team, as do the README's and docs' tables. Training
+#: episodes come from hashed seed streams (``evolution.trainer.derived_seeds``)
+#: and do not meet these.
+HELD_OUT_EPISODES = 1000
+HELD_OUT_SEED = 777
+
 
 def run_episodes(
     policy: TeamPolicy,
