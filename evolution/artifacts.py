@@ -35,10 +35,13 @@ def moving_average(x: np.ndarray, window: int) -> np.ndarray:
     return (c[idx] - c[lo]) / (idx - lo)
 
 
-def plot_reward(metrics: np.ndarray, path: str | Path, title: str = "") -> None:
+def plot_reward(metrics: np.ndarray, path: str | Path, title: str = "",
+                marks: list[tuple[int, str]] | None = None) -> None:
     """``reward.png``: team reward per generation with a moving average, and capture rate.
 
-    ``metrics`` is (G, 6) in ``trainer.METRIC_COLUMNS`` order.
+    ``metrics`` is (G, 6) in ``trainer.METRIC_COLUMNS`` order. ``marks``:
+    ``(generation, label)`` of curriculum stage changes
+    (:func:`evolution.curriculum.stage_marks`), drawn as labelled vertical lines.
     """
     plt = _plt()
     g = np.arange(1, len(metrics) + 1)
@@ -54,6 +57,13 @@ def plot_reward(metrics: np.ndarray, path: str | Path, title: str = "") -> None:
              label="capture rate (moving avg.)")
     ax2.set_ylabel("fraction of episodes with a capture", color="tab:red")
     ax2.set_ylim(0, 1)
+    for gen, label in marks or ():
+        # A stage change moves the game and the fitness, so the curve may jump there.
+        ax.axvline(gen + 0.5, color="0.35", ls="--", lw=1)
+        ax.annotate(f"from gen. {gen + 1}: {label}", xy=(gen + 0.5, 1.0),
+                    xycoords=("data", "axes fraction"), xytext=(3, -3),
+                    textcoords="offset points", ha="left", va="top", fontsize=7, color="0.25",
+                    rotation=90)
     h1, l1 = ax.get_legend_handles_labels()
     h2, l2 = ax2.get_legend_handles_labels()
     ax.legend(h1 + h2, l1 + l2, loc="upper left", fontsize=8)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -185,7 +186,9 @@ def cmd_evolve(a: argparse.Namespace) -> int:
     bounds.check_evolve(config, a.eval_episodes)
     out = a.resume or a.out
     res = evolve(config, out, resume=a.resume is not None, progress=not a.no_progress,
-                 eval_episodes=a.eval_episodes, gif=not a.no_gif)
+                 eval_episodes=a.eval_episodes, gif=not a.no_gif,
+                 warn=lambda msg: print(f"pursuit evolve: warning: {msg}", file=sys.stderr,
+                                        flush=True))
     h = res.summary["held_out"]
     print(f"best team on {h['episodes']} held-out episodes (seed {h.get('seed', HELD_OUT_SEED)}, "
           f"as pursuit eval scores it): team reward {h['team_reward']['mean']:.1f}, "

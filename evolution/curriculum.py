@@ -122,6 +122,38 @@ def stage_at(stages: list[Stage], generation: int) -> Stage:
     return stages[-1]
 
 
+def own_game_warning(stages: tuple[dict[str, Any], ...], generations: int) -> str | None:
+    """One line saying that ``generations`` ends inside the curriculum, or None.
+
+    The run's own game (the final phase) then plays no generation; the final
+    pick of the best team still plays it.
+    """
+    total = sum(int(s["generations"]) for s in stages)
+    if not stages or generations > total:
+        return None
+    return (f"--generations {generations} ends inside the curriculum (its stages take "
+            f"{total} generations), so the run's own game gets no generations; give "
+            f"--generations above {total} or --curriculum none")
+
+
+def stage_marks(stages: list[Stage], generations: int) -> list[tuple[int, str]]:
+    """``(generation, label)`` where each stage after the first begins, within ``generations``.
+
+    The generation is the last one of the stage before (1-based, as in
+    ``metrics.csv``), so a vertical line there separates the two stages.
+    """
+    marks, start = [], 0
+    for prev, nxt in zip(stages[:-1], stages[1:], strict=False):
+        start += prev.generations
+        if start >= generations:
+            break
+        what = (f"prey {PursuitConfig.from_dict(dict(nxt.env)).prey_policy}, "
+                f"bonus {nxt.capture_bonus:g}, {nxt.episodes_per_generation} ep.")
+        name = "the run's own game" if nxt.index == len(stages) - 1 else f"stage {nxt.index + 1}"
+        marks.append((start, f"{name} ({what})"))
+    return marks
+
+
 # What ``pursuit evolve`` runs with no flags (``EvolveConfig`` fields over its
 # defaults, which stay the paper's single-stage setting for ``pursuit experiment``).
 # Two restarts, and 500 held-out episodes per genome for the final pick: with 50

@@ -17,12 +17,14 @@ from __future__ import annotations
 
 import json
 import time
+import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from evolution import artifacts, bounds, restarts, runfolder
+from evolution import artifacts, bounds, curriculum, restarts, runfolder
 from evolution.loop import ProgressBar, Reporter, run_generations
 from evolution.teams import TEAM_FILE, EvolvedTeam
 from evolution.trainer import METRIC_COLUMNS, Evolution, EvolveConfig
@@ -88,7 +90,36 @@ def prepare_output(out: Path, resume: bool) -> None:
     if resume:
         runfolder.check_resume(out)
     else:
+        finished = finished_generations(out)
+        if finished is not None:
+            # check_fresh would suggest a bare --resume, which refuses a finished run.
+            raise ValueError(f"--out {out} holds a finished run ({finished} generations); "
+                             f"{extend_hint(out, finished)}")
+        if not (out / CHECKPOINT_FILE).exists():
+            found = [f for f in runfolder.RESULT_FILES if (out / f).exists()]
+            if found:  # --resume refuses these too (no checkpoint to continue from)
+                raise ValueError(f"--out {out} already holds results ({found[0]}) without a "
+                                 f"{CHECKPOINT_FILE} to continue from; give another --out")
         runfolder.check_fresh(out)
+
+
+def finished_generations(out: Path) -> int | None:
+    """The generations of the finished, resumable run in ``out`` (summary.json and a
+    checkpoint beside it), or None."""
+    if not ((out / "summary.json").is_file() and (out / CHECKPOINT_FILE).is_file()):
+        return None
+    try:
+        g = json.loads((out / "summary.json").read_text()).get("generations")
+    except (OSError, ValueError, AttributeError):
+        return None
+    return g if isinstance(g, int) and not isinstance(g, bool) and g >= 0 else None
+
+
+def extend_hint(out: Path, generations: int) -> str:
+    """What works on a finished run: extend it past ``generations``, or a new folder."""
+    return (f"extend it with: {runfolder.resume_command(out)} --generations "
+            f"{max(2 * generations, generations + 1)} (any number above {generations}), "
+            f"or give another --out for a new run")
 
 
 def load_config(out: Path) -> EvolveConfig:
@@ -111,6 +142,7 @@ def evolve(
     eval_episodes: int = HELD_OUT_EPISODES,
     gif: bool = True,
     stop_after: int | None = None,
+    warn: Callable[[str], None] | None = None,
 ) -> EvolveResult:
     """Run one evolution (see module docstring).
 
@@ -126,6 +158,9 @@ def evolve(
         gif: write ``best_episode.gif``.
         stop_after: stop (after a checkpoint) once this generation is reached;
             for tests of interruption.
+        warn: called with a one-line warning once the run is known to be valid
+            (``generations`` that leave the run's own game no generation); default
+            :func:`warnings.warn`.
 
     SIGINT and SIGTERM stop the run after the current generation with a
     checkpoint and raise :class:`~evolution.runfolder.RunInterrupted`.
@@ -137,10 +172,12 @@ def evolve(
     created = out is not None and not out.exists()
     with runfolder.StopSignals() as stop:
         if out is None:
-            return _evolve(config, None, False, progress, eval_episodes, gif, stop_after, stop)
+            return _evolve(config, None, False, progress, eval_episodes, gif, stop_after, stop,
+                           warn)
         try:
             with runfolder.locked(out):
-                return _evolve(config, out, resume, progress, eval_episodes, gif, stop_after, stop)
+                return _evolve(config, out, resume, progress, eval_episodes, gif, stop_after,
+                               stop, warn)
         except Exception:
             if created and out.is_dir() and [p.name for p in out.iterdir()] == [runfolder.LOCK_FILE]:
                 (out / runfolder.LOCK_FILE).unlink()  # a refused run leaves nothing behind
@@ -150,7 +187,8 @@ def evolve(
 
 def _evolve(config: EvolveConfig, out: Path | None, resume: bool, progress: bool,
             eval_episodes: int, gif: bool, stop_after: int | None,
-            stop: runfolder.StopSignals) -> EvolveResult:
+            stop: runfolder.StopSignals, warn: Callable[[str], None] | None = None
+            ) -> EvolveResult:
     if out is not None:
         prepare_output(out, resume)
         if resume:
@@ -162,10 +200,13 @@ def _evolve(config: EvolveConfig, out: Path | None, resume: bool, progress: bool
         evo.load_checkpoint(out / CHECKPOINT_FILE)  # rejects a corrupt or foreign checkpoint
         if evo.generation >= config.generations and (out / "summary.json").exists():
             raise ValueError(f"--resume {out}: the run is finished at generation "
-                             f"{evo.generation}; give --generations above it to extend the run")
+                             f"{evo.generation}; {extend_hint(out, evo.generation)}")
     if out is not None:
         # Written only once the run is known to be valid: a refused resume changes nothing.
         atomic_write_text(out / CONFIG_FILE, json.dumps(config.to_dict(), indent=2) + "\n")
+    message = curriculum.own_game_warning(config.stages, config.generations)
+    if message:
+        (warn or (lambda m: warnings.warn(m, UserWarning, stacklevel=3)))(message)
 
     reporters: list[Reporter] = []
     if progress:
@@ -218,6 +259,7 @@ def _evolve(config: EvolveConfig, out: Path | None, resume: bool, progress: bool
         team.save(out / TEAM_FILE, method=config.method, evaluation=config.evaluation,
                   generations=evo.generation)
         artifacts.plot_reward(mean_metrics(evo), out / "reward.png",
+                              marks=curriculum.stage_marks(evo.stages, evo.generation),
                               title=f"{config.method}, cp={config.operators.crossover_rate}, "
                                     f"mp={config.operators.mutation_rate}/"
                                     f"{config.operators.mutation_unit}")
