@@ -48,7 +48,17 @@ DEFAULTS: dict[str, Any] = {
     "lambda_": 0.95,
     "entropy_coeff": 0.01,
     "net_arch": [64, 64],
+    # RLlib's own default: how long one sampling round waits for the env runners.
+    # A round that times out returns no samples (0 agent-steps that iteration).
+    "sample_timeout_s": 60.0,
 }
+
+#: Iterations in a row without a sampled agent-step before :func:`train` gives up.
+MAX_STALLED_ITERATIONS = 3
+
+
+class NoProgress(RuntimeError):
+    """Training stopped: ``max_stalled_iterations`` iterations in a row sampled nothing."""
 
 _THREAD_VARS = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
@@ -79,13 +89,17 @@ def build_config(config: PursuitConfig, seed: int = 0, env_runners: int = 2,
     if unknown:
         raise ValueError(f"unknown rllib option(s) {unknown}; allowed: {sorted(DEFAULTS)}")
     hp = {**DEFAULTS, **overrides}
+    t = hp["sample_timeout_s"]
+    if isinstance(t, bool) or not isinstance(t, int | float) or not 0 < t < 1e7:
+        raise ValueError(f"sample_timeout_s must be a number of seconds > 0, got {t!r}")
     register_env(ENV_NAME, _env_creator)
     return (
         PPOConfig()
         .environment(ENV_NAME, env_config=config.to_dict())
         .multi_agent(policies={POLICY_ID}, policy_mapping_fn=lambda agent_id, *a, **kw: POLICY_ID)
         .env_runners(num_env_runners=env_runners, num_envs_per_env_runner=1,
-                     num_cpus_per_env_runner=1 if env_runners else 0)
+                     num_cpus_per_env_runner=1 if env_runners else 0,
+                     sample_timeout_s=float(hp["sample_timeout_s"]))
         .training(train_batch_size_per_learner=int(hp["train_batch_size"]),
                   minibatch_size=int(hp["minibatch_size"]), num_epochs=int(hp["num_epochs"]),
                   lr=float(hp["lr"]), gamma=float(hp["gamma"]), lambda_=float(hp["lambda_"]),
@@ -98,7 +112,8 @@ def build_config(config: PursuitConfig, seed: int = 0, env_runners: int = 2,
 
 def train(timesteps: int, seed: int = 0, out: str | os.PathLike = "runs/rllib_ppo",
           config: PursuitConfig | None = None, env_runners: int = 2,
-          ray_address: str | None = None, progress: bool = True, **overrides: Any
+          ray_address: str | None = None, progress: bool = True,
+          max_stalled_iterations: int = MAX_STALLED_ITERATIONS, **overrides: Any
           ) -> dict[str, Any]:
     """Train the shared PPO policy for at least ``timesteps`` agent-steps; save it in ``out``.
 
@@ -106,38 +121,69 @@ def train(timesteps: int, seed: int = 0, out: str | os.PathLike = "runs/rllib_pp
     running, with one numba / torch thread in every worker. Iterates
     ``Algorithm.train()`` until the agent-steps sampled reach ``timesteps``;
     saves ``out/checkpoint`` and ``out/rllib.json``. Returns the sidecar's content.
+
+    Stops early, always stopping the algorithm and the Ray it started:
+
+    - after ``max_stalled_iterations`` iterations in a row that sampled no
+      agent-step (every sampling round hit ``sample_timeout_s``): raises
+      :class:`NoProgress`, nothing saved;
+    - on SIGINT or SIGTERM (main thread only): the current iteration ends, the
+      checkpoint and sidecar are saved (``"interrupted"`` names the signal),
+      then :class:`~evolution.runfolder.RunInterrupted` is raised (exit code
+      130 / 143). A second signal stops at once, without saving.
     """
     import ray
 
+    from evolution.runfolder import RunInterrupted, StopSignals
+
     if isinstance(timesteps, bool) or not isinstance(timesteps, int) or timesteps < 1:
         raise ValueError(f"timesteps must be an integer >= 1, got {timesteps!r}")
+    if (isinstance(max_stalled_iterations, bool) or not isinstance(max_stalled_iterations, int)
+            or max_stalled_iterations < 1):
+        raise ValueError(f"max_stalled_iterations must be an integer >= 1, "
+                         f"got {max_stalled_iterations!r}")
     cfg = config or PursuitConfig()
     algo_config, hp = build_config(cfg, seed, env_runners, **overrides)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     started = not ray.is_initialized()
-    if started:
-        ray.init(address=ray_address, include_dashboard=False, log_to_driver=False,
-                 runtime_env={"env_vars": dict(_THREAD_VARS)})
-    algo = algo_config.build_algo()
-    t0 = time.perf_counter()
-    agent_steps = env_steps = iterations = 0
+    algo = None
+    stop = StopSignals()
+    agent_steps = env_steps = iterations = stalled = 0
     try:
-        while agent_steps < timesteps:
+        if started:
+            ray.init(address=ray_address, include_dashboard=False, log_to_driver=False,
+                     runtime_env={"env_vars": dict(_THREAD_VARS)})
+        algo = algo_config.build_algo()
+        # Our handlers over Ray's: a signal ends the iteration and saves, never aborts.
+        stop.__enter__()
+        t0 = time.perf_counter()
+        while agent_steps < timesteps and not stop.requested:
             result = algo.train()
             iterations += 1
             runner = result.get("env_runners", {})
-            agent_steps = int(_total(runner.get("num_agent_steps_sampled_lifetime", 0)))
-            env_steps = int(_total(runner.get("num_env_steps_sampled_lifetime", 0)))
+            before = agent_steps
+            agent_steps = int(_total(runner.get("num_agent_steps_sampled_lifetime", agent_steps)))
+            env_steps = int(_total(runner.get("num_env_steps_sampled_lifetime", env_steps)))
+            stalled = stalled + 1 if agent_steps <= before else 0
             if progress:
                 ret = runner.get("episode_return_mean", float("nan"))
                 print(f"iteration {iterations}: {agent_steps:,} agent-steps, "
                       f"episode return (all predators) {ret:.1f}", flush=True)
+            if stalled >= max_stalled_iterations and not stop.requested:
+                raise NoProgress(
+                    f"{stalled} iterations in a row sampled no agent-step (each sampling round "
+                    f"waits sample_timeout_s={float(hp['sample_timeout_s']):g} s for the env "
+                    f"runners): raise it (--sample-timeout, --set sample_timeout_s=...) or use "
+                    f"fewer --env-runners on a loaded machine")
         wall = time.perf_counter() - t0
         ckpt = out / CHECKPOINT
         algo.save_to_path(str(ckpt.resolve()))
     finally:
-        algo.stop()
+        stop.__exit__()
+        if algo is not None:
+            _kill_env_runners(algo)
+            algo.stop()
         if started:
             ray.shutdown()
     meta = {
@@ -155,8 +201,26 @@ def train(timesteps: int, seed: int = 0, out: str | os.PathLike = "runs/rllib_pp
         "policy_id": POLICY_ID,
         "ray": ray.__version__,
     }
+    signum = stop.requested
+    if signum:
+        import signal
+
+        meta["interrupted"] = signal.Signals(signum).name
     atomic_write_text(out / SIDECAR, json.dumps(meta, indent=2) + "\n")
+    if signum:
+        raise RunInterrupted(f"stopped by {meta['interrupted']} after iteration {iterations} "
+                             f"({agent_steps:,} agent-steps): saved {out}", signum)
     return meta
+
+
+def _kill_env_runners(algo: Any) -> None:
+    """Kill the remote env runners first: ``Algorithm.stop`` asks each to stop and waits,
+    which blocks for as long as a runner is still busy with a timed-out sampling round.
+    The runners hold nothing that is saved (the weights live in the learner)."""
+    try:
+        algo.env_runner_group._worker_manager.clear()  # ray.kill on every remote runner
+    except Exception:  # noqa: BLE001 - another RLlib layout: fall back to algo.stop() alone
+        pass
 
 
 def _total(x: Any) -> float:
@@ -248,5 +312,5 @@ def load_policy(path: str | os.PathLike, config: PursuitConfig | None = None,
     return rllib_team
 
 
-__all__ = ["DEFAULTS", "build_config", "config_of", "is_rllib_model", "load_policy", "read_sidecar",
-           "train", "training_cost"]
+__all__ = ["DEFAULTS", "MAX_STALLED_ITERATIONS", "NoProgress", "build_config", "config_of",
+           "is_rllib_model", "load_policy", "read_sidecar", "train", "training_cost"]

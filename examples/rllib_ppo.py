@@ -8,15 +8,22 @@ starts a local Ray; ``--ray-address auto`` joins a running cluster instead
     python examples/rllib_ppo.py --timesteps 2000000 --env-runners 2 --out runs/rllib_ppo
     pursuit eval runs/rllib_ppo --episodes 1000 --trust-model
     pursuit compare --teams "greedy,RLlib PPO=runs/rllib_ppo" --trust-model --out runs/compare_rllib
+
+It stops with one line on stderr and a non-zero exit code after
+``--max-stalled-iterations`` iterations in a row that sampled nothing (each
+sampling round waits ``--sample-timeout`` seconds for the env runners);
+SIGINT or SIGTERM ends the current iteration, saves the checkpoint and exits
+with 130 / 143. Ray is shut down on every exit.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 
 from baselines import rllib_agents
-from pursuit_env import PursuitConfig
+from baselines.cli import load_config
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -30,17 +37,38 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--config", default=None, help="JSON file of game options (PursuitConfig fields)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help=f"override a hyper-parameter, one of {sorted(rllib_agents.DEFAULTS)}")
+    p.add_argument("--sample-timeout", type=float, default=None, metavar="SECONDS",
+                   help=f"RLlib's sample_timeout_s: how long a sampling round waits for the env "
+                        f"runners (default {rllib_agents.DEFAULTS['sample_timeout_s']:g})")
+    p.add_argument("--max-stalled-iterations", type=int,
+                   default=rllib_agents.MAX_STALLED_ITERATIONS, metavar="N",
+                   help="stop with an error after N iterations in a row without a sampled "
+                        f"agent-step (default {rllib_agents.MAX_STALLED_ITERATIONS})")
     a = p.parse_args(argv)
-    cfg = PursuitConfig()
-    if a.config:
-        with open(a.config) as f:
-            cfg = PursuitConfig.from_dict(json.load(f))
-    overrides = {}
-    for item in a.set:
-        key, _, value = item.partition("=")
-        overrides[key] = json.loads(value)
-    meta = rllib_agents.train(a.timesteps, seed=a.seed, out=a.out, config=cfg,
-                              env_runners=a.env_runners, ray_address=a.ray_address, **overrides)
+    from evolution.runfolder import RunInterrupted
+
+    try:
+        cfg = load_config(a.config)
+        overrides = {}
+        for item in a.set:
+            key, sep, value = item.partition("=")
+            if not sep:
+                raise ValueError(f"--set expects KEY=VALUE, got {item!r}")
+            try:
+                overrides[key] = json.loads(value)
+            except json.JSONDecodeError:
+                raise ValueError(f"--set {key}: {value!r} is not a JSON value") from None
+        if a.sample_timeout is not None:
+            overrides["sample_timeout_s"] = a.sample_timeout
+        meta = rllib_agents.train(a.timesteps, seed=a.seed, out=a.out, config=cfg,
+                                  env_runners=a.env_runners, ray_address=a.ray_address,
+                                  max_stalled_iterations=a.max_stalled_iterations, **overrides)
+    except (ValueError, OSError, rllib_agents.NoProgress) as exc:
+        print(f"rllib_ppo: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 2 if not isinstance(exc, rllib_agents.NoProgress) else 1
+    except RunInterrupted as exc:
+        print(f"rllib_ppo: {exc.message}", file=sys.stderr)
+        return exc.exit_code
     print(f"saved {a.out} (RLlib PPO, {meta['agent_steps']:,} agent-steps = {meta['env_steps']:,} "
           f"env steps, {meta['env_runners']} env runners, {meta['wall_seconds']:.1f} s)")
     return 0
