@@ -8,6 +8,7 @@ import copy
 import pickle
 
 import numpy as np
+import pettingzoo
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -17,6 +18,26 @@ import pursuit_env
 from pursuit_env.parallel import INFO_KEYS
 
 SMALL = dict(grid_size=7, n_predators=6, max_cycles=8)
+
+#: The frame-skip, sticky-action, clip-reward and NaN wrappers came with pettingzoo 1.28
+#: (AgileRL's venv pins 1.26.1, which this package also accepts).
+WRAPPERS_SINCE = "1.28"
+
+
+def wrapper(name: str) -> type:
+    """``pettingzoo.utils.wrappers.<name>``, or skip the test where this pettingzoo lacks it."""
+    cls = getattr(wrappers, name, None)
+    if cls is None:
+        pytest.skip(f"pettingzoo {pettingzoo.__version__} has no wrappers.{name} "
+                    f"(it needs pettingzoo >= {WRAPPERS_SINCE})")
+    return cls
+
+
+def test_a_missing_wrapper_skips_with_its_reason(monkeypatch):
+    monkeypatch.delattr(wrappers, "FrameSkipParallelV1", raising=False)
+    with pytest.raises(pytest.skip.Exception, match=r"no wrappers\.FrameSkipParallelV1 \(it needs "
+                                                    r"pettingzoo >= 1\.28\)"):
+        wrapper("FrameSkipParallelV1")
 
 
 def _episode(env, seed: int, actions_seed: int = 0) -> list:
@@ -54,7 +75,7 @@ def test_np_random_exists_before_reset():
 
 def test_pettingzoo_frame_skip_with_a_random_range():
     def run(seed: int) -> tuple[int, list[float]]:
-        env = wrappers.FrameSkipParallelV1(pursuit_env.parallel_env(**SMALL), num_frames=(1, 3))
+        env = wrapper("FrameSkipParallelV1")(pursuit_env.parallel_env(**SMALL), num_frames=(1, 3))
         env.reset(seed=seed)
         calls, totals = 0, []
         while env.agents:
@@ -71,7 +92,7 @@ def test_pettingzoo_frame_skip_with_a_random_range():
 
 
 def test_pettingzoo_aec_frame_skip_and_wrappers_run():
-    env = wrappers.FrameSkipV1(pursuit_env.env(**SMALL), num_frames=2)
+    env = wrapper("FrameSkipV1")(pursuit_env.env(**SMALL), num_frames=2)
     env.reset(seed=0)
     for _agent in env.agent_iter(max_iter=200):
         obs, rew, term, trunc, info = env.last()
@@ -81,10 +102,10 @@ def test_pettingzoo_aec_frame_skip_and_wrappers_run():
 
 
 @pytest.mark.parametrize("wrap", [
-    lambda e: wrappers.StickyActionParallelV1(e, repeat_action_probability=0.25),
-    lambda e: wrappers.ClipRewardParallelV1(e, min_reward=0.0, max_reward=1.0),
-    lambda e: wrappers.NanRandomParallelV1(e),
-    lambda e: wrappers.MultiEpisodeParallelEnv(e, num_episodes=2),
+    lambda e: wrapper("StickyActionParallelV1")(e, repeat_action_probability=0.25),
+    lambda e: wrapper("ClipRewardParallelV1")(e, min_reward=0.0, max_reward=1.0),
+    lambda e: wrapper("NanRandomParallelV1")(e),
+    lambda e: wrapper("MultiEpisodeParallelEnv")(e, num_episodes=2),
 ], ids=["sticky", "clip_reward", "nan_random", "multi_episode"])
 def test_pettingzoo_parallel_wrappers_play_whole_episodes(wrap):
     env = wrap(pursuit_env.parallel_env(**SMALL))
