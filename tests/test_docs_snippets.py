@@ -88,3 +88,15 @@ def test_python_block_runs_as_written(code, reason, tmp_path):
     res = subprocess.run([sys.executable, "snippet.py"], cwd=tmp_path, env=env, text=True,
                          capture_output=True, timeout=900)
     assert res.returncode == 0, res.stderr[-3000:]
+
+
+def test_readme_shows_both_torch_routes_beside_the_first_two_commands():
+    text = (ROOT / "README.md").read_text()
+    bash = re.findall(r"```bash\n(.*?)```", text, flags=re.S)
+    # The first two commands: the quick start, then everything with CPU torch and the tests.
+    assert bash[0].strip() == ("python3 -m venv .venv && . .venv/bin/activate && pip install -e . "
+                               "&& pursuit evolve --out runs/quickstart")
+    assert bash[1].strip().startswith("python3 -m venv .venv && . .venv/bin/activate && "
+                                      "pip install torch==2.13.0 && pip install -e \".[rl,")
+    # PyTorch's documented CPU-only route for an ordinary machine, right after them.
+    assert bash[2].strip() == "pip install torch --index-url https://download.pytorch.org/whl/cpu"
