@@ -88,9 +88,9 @@ def own_game(saved: PursuitConfig, options: dict[str, Any] | None, source: str) 
         if name in options and options[name] != getattr(saved, name):
             flag = "--" + name.replace("_", "-")
             raise ValueError(f"{name} {options[name]!r} (given by {flag}) conflicts with {source}: "
-                             f"the team was "
-                             f"trained with {name} {getattr(saved, name)!r} and its network reads "
-                             f"those inputs; drop {flag} (the saved game is used by default)")
+                             f"the team was trained with {name} {getattr(saved, name)!r} and its "
+                             f"network reads those inputs; drop {flag} (the saved game is used "
+                             f"by default)")
     return dataclasses.replace(saved, **options) if options else saved
 
 
