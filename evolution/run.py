@@ -17,17 +17,19 @@ from __future__ import annotations
 
 import json
 import time
+import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from evolution import artifacts, bounds, restarts, runfolder
+from evolution import artifacts, bounds, curriculum, restarts, runfolder
 from evolution.loop import ProgressBar, Reporter, run_generations
 from evolution.teams import TEAM_FILE, EvolvedTeam
 from evolution.trainer import METRIC_COLUMNS, Evolution, EvolveConfig
 from pursuit_env.atomic import atomic_savez, atomic_write_text
-from pursuit_env.evaluate import run_episodes, summarize
+from pursuit_env.evaluate import HELD_OUT_EPISODES, HELD_OUT_SEED, run_episodes, summarize
 
 CONFIG_FILE, METRICS_FILE, CHECKPOINT_FILE = "config.json", "metrics.csv", "checkpoint.npz"
 
@@ -88,7 +90,36 @@ def prepare_output(out: Path, resume: bool) -> None:
     if resume:
         runfolder.check_resume(out)
     else:
+        finished = finished_generations(out)
+        if finished is not None:
+            # check_fresh would suggest a bare --resume, which refuses a finished run.
+            raise ValueError(f"--out {out} holds a finished run ({finished} generations); "
+                             f"{extend_hint(out, finished)}")
+        if not (out / CHECKPOINT_FILE).exists():
+            found = [f for f in runfolder.RESULT_FILES if (out / f).exists()]
+            if found:  # --resume refuses these too (no checkpoint to continue from)
+                raise ValueError(f"--out {out} already holds results ({found[0]}) without a "
+                                 f"{CHECKPOINT_FILE} to continue from; give another --out")
         runfolder.check_fresh(out)
+
+
+def finished_generations(out: Path) -> int | None:
+    """The generations of the finished, resumable run in ``out`` (summary.json and a
+    checkpoint beside it), or None."""
+    if not ((out / "summary.json").is_file() and (out / CHECKPOINT_FILE).is_file()):
+        return None
+    try:
+        g = json.loads((out / "summary.json").read_text()).get("generations")
+    except (OSError, ValueError, AttributeError):
+        return None
+    return g if isinstance(g, int) and not isinstance(g, bool) and g >= 0 else None
+
+
+def extend_hint(out: Path, generations: int) -> str:
+    """What works on a finished run: extend it past ``generations``, or a new folder."""
+    return (f"extend it with: {runfolder.resume_command(out)} --generations "
+            f"{max(2 * generations, generations + 1)} (any number above {generations}), "
+            f"or give another --out for a new run")
 
 
 def load_config(out: Path) -> EvolveConfig:
@@ -111,9 +142,10 @@ def evolve(
     out: str | Path | None = None,
     resume: bool = False,
     progress: bool = True,
-    eval_episodes: int = 200,
+    eval_episodes: int = HELD_OUT_EPISODES,
     gif: bool = True,
     stop_after: int | None = None,
+    warn: Callable[[str], None] | None = None,
 ) -> EvolveResult:
     """Run one evolution (see module docstring).
 
@@ -123,10 +155,15 @@ def evolve(
         out: output folder (``None``: nothing written).
         resume: continue the run in ``out`` from its checkpoint.
         progress: show a tqdm bar with the live team reward.
-        eval_episodes: held-out episodes for the best team's summary.
+        eval_episodes: held-out episodes for the best team's summary, from seed
+            :data:`~pursuit_env.evaluate.HELD_OUT_SEED` (``pursuit eval``'s
+            protocol, so ``pursuit eval OUT`` reports the same score by default).
         gif: write ``best_episode.gif``.
         stop_after: stop (after a checkpoint) once this generation is reached;
             for tests of interruption.
+        warn: called with a one-line warning once the run is known to be valid
+            (``generations`` that leave the run's own game no generation); default
+            :func:`warnings.warn`.
 
     SIGINT and SIGTERM stop the run after the current generation with a
     checkpoint and raise :class:`~evolution.runfolder.RunInterrupted`.
@@ -137,16 +174,19 @@ def evolve(
         raise ValueError(f"--resume {out}: no such folder")
     with runfolder.StopSignals() as stop:
         if out is None:
-            return _evolve(config, None, False, progress, eval_episodes, gif, stop_after, stop)
+            return _evolve(config, None, False, progress, eval_episodes, gif, stop_after, stop,
+                           warn)
         # The folder is claimed (created, locked, checked empty for a fresh run) before
         # anything in it is read, written or deleted.
         with runfolder.locked(out, fresh=not resume):
-            return _evolve(config, out, resume, progress, eval_episodes, gif, stop_after, stop)
+            return _evolve(config, out, resume, progress, eval_episodes, gif, stop_after, stop,
+                           warn)
 
 
 def _evolve(config: EvolveConfig, out: Path | None, resume: bool, progress: bool,
             eval_episodes: int, gif: bool, stop_after: int | None,
-            stop: runfolder.StopSignals) -> EvolveResult:
+            stop: runfolder.StopSignals, warn: Callable[[str], None] | None = None
+            ) -> EvolveResult:
     if out is not None:
         prepare_output(out, resume)
         if resume:
@@ -158,10 +198,13 @@ def _evolve(config: EvolveConfig, out: Path | None, resume: bool, progress: bool
         evo.load_checkpoint(out / CHECKPOINT_FILE)  # rejects a corrupt or foreign checkpoint
         if evo.generation >= config.generations and (out / "summary.json").exists():
             raise ValueError(f"--resume {out}: the run is finished at generation "
-                             f"{evo.generation}; give --generations above it to extend the run")
+                             f"{evo.generation}; {extend_hint(out, evo.generation)}")
     if out is not None:
         # Written only once the run is known to be valid: a refused resume changes nothing.
         atomic_write_text(out / CONFIG_FILE, json.dumps(config.to_dict(), indent=2) + "\n")
+    message = curriculum.own_game_warning(config.stages, config.generations)
+    if message:
+        (warn or (lambda m: warnings.warn(m, UserWarning, stacklevel=3)))(message)
 
     reporters: list[Reporter] = []
     if progress:
@@ -180,7 +223,9 @@ def _evolve(config: EvolveConfig, out: Path | None, resume: bool, progress: bool
     teams, scores = evo.best_teams(fitness)
     picked = restarts.pick(scores)
     team = EvolvedTeam(teams[picked], config.network, evo.env, seed=config.seed)
-    held_out = run_episodes(team, evo.env, eval_episodes, seed=config.seed + 1_000_003)
+    # pursuit eval's protocol: the same episodes and the team's ties seeded alike.
+    judge = EvolvedTeam(teams[picked], config.network, evo.env, seed=HELD_OUT_SEED)
+    held_out = run_episodes(judge, evo.env, eval_episodes, seed=HELD_OUT_SEED)
     # The cost: episodes (and env steps) played per generation, summed over the
     # run and given per curriculum stage (the last entry is the run's own game).
     cost = evo.cost[: evo.generation]
@@ -196,7 +241,8 @@ def _evolve(config: EvolveConfig, out: Path | None, resume: bool, progress: bool
                        "episodes": int(part[:, 0].sum()), "env_steps": int(part[:, 1].sum()),
                        "episodes_per_generation_all_genomes": int(part[0, 0]) if n else 0})
         start += n
-    summary = {"held_out": summarize(held_out), "generations": evo.generation,
+    summary = {"held_out": {**summarize(held_out), "seed": HELD_OUT_SEED},
+               "generations": evo.generation,
                "episodes": int(cost[:, 0].sum()), "stages": stages,
                "env_steps": env_steps, "agent_steps": env_steps * evo.env.n_predators,
                "wall_seconds": time.time() - t0,
@@ -211,6 +257,7 @@ def _evolve(config: EvolveConfig, out: Path | None, resume: bool, progress: bool
         team.save(out / TEAM_FILE, method=config.method, evaluation=config.evaluation,
                   generations=evo.generation)
         artifacts.plot_reward(mean_metrics(evo), out / "reward.png",
+                              marks=curriculum.stage_marks(evo.stages, evo.generation),
                               title=f"{config.method}, cp={config.operators.crossover_rate}, "
                                     f"mp={config.operators.mutation_rate}/"
                                     f"{config.operators.mutation_unit}")
