@@ -178,7 +178,7 @@ def evolve(
                            warn)
         # The folder is claimed (created, locked, checked empty for a fresh run) before
         # anything in it is read, written or deleted.
-        with runfolder.locked(out, fresh=not resume):
+        with runfolder.locked(out, fresh=not resume, check=lambda o: prepare_output(o, False)):
             return _evolve(config, out, resume, progress, eval_episodes, gif, stop_after, stop,
                            warn)
 

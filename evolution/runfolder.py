@@ -29,7 +29,7 @@ import re
 import shlex
 import signal
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from types import FrameType
@@ -135,13 +135,14 @@ def _same_file(fd: int, path: Path) -> bool:
 
 
 @contextmanager
-def locked(out: Path, fresh: bool = False, what: str = "run") -> Iterator[None]:
+def locked(out: Path, fresh: bool = False, what: str = "run",
+           check: Callable[[Path], None] | None = None) -> Iterator[None]:
     """Hold the exclusive lock on run folder ``out`` (created if needed) for the block.
 
     The lock is taken before anything in the folder is read, written or
     deleted, and the lock file is never opened through a symbolic link. A
     folder held by another process is left exactly as it is. With ``fresh``
-    the folder must then be empty (:func:`check_fresh`), before any temp file
+    the folder must then be empty (``check``, default :func:`check_fresh`), before any temp file
     is cleaned; otherwise only this toolkit's own temp files of a run are
     removed. If the block fails in a folder this call created and nothing
     but the lock is in it, the folder is removed again (still under the lock).
@@ -163,7 +164,7 @@ def locked(out: Path, fresh: bool = False, what: str = "run") -> Iterator[None]:
         os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
         try:
             if fresh:
-                check_fresh(out)
+                (check or check_fresh)(out)
             clean_temp_files(out)
             yield
         except BaseException:
