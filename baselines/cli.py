@@ -58,8 +58,15 @@ def _parse_sets(items: list[str] | None) -> dict[str, Any]:
     return out
 
 
+MARL_ALGOS = ("mappo", "ippo", "qmix")
+
+
 def cmd_train(args: argparse.Namespace) -> int:
-    """``pursuit baseline train {ppo,dqn}``."""
+    """``pursuit baseline train {ppo,dqn,mappo,ippo,qmix}``."""
+    if args.algo in MARL_ALGOS:
+        return cmd_train_marl(args)
+    if args.resume:
+        raise UsageError("--resume is for mappo, ippo and qmix (SB3 runs have no checkpoints)")
     cfg = game_config(args)
     out = Path(args.out)
     if (out / "model.zip").exists() and not args.force:
@@ -87,37 +94,104 @@ def cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def marl_config(args: argparse.Namespace) -> Any:
+    """The :class:`~baselines.marl.MarlConfig` of ``pursuit baseline train mappo|ippo|qmix``."""
+    from baselines.marl import MarlConfig
+
+    if args.warm_start not in (None, "none"):
+        raise UsageError(f"--warm-start is for PPO; {args.algo} learns from scratch")
+    if args.vec != "native":
+        raise UsageError(f"--vec is for PPO and DQN; {args.algo} steps the native batched env")
+    game = game_config(args)
+    fields = {f.name for f in dataclasses.fields(MarlConfig)} - {"algo", "game"}
+    sets = _parse_sets(args.set)
+    unknown = sorted(set(sets) - fields)
+    if unknown:
+        raise UsageError(f"--set: unknown key(s) {unknown} for {args.algo}; allowed: {sorted(fields)}")
+    opts: dict[str, Any] = dict(sets)
+    for flag, key in (("timesteps", "agent_steps"), ("n_worlds", "n_worlds"), ("reward", "reward"),
+                      ("curriculum", "curriculum")):
+        if getattr(args, flag) is not None:
+            opts[key] = getattr(args, flag)
+    opts["seed"] = args.seed
+    default = PursuitConfig().to_dict()
+    opts["game"] = {k: v for k, v in game.to_dict().items() if v != default.get(k)}
+    return MarlConfig(algo=args.algo, **opts)
+
+
+def cmd_train_marl(args: argparse.Namespace) -> int:
+    """``pursuit baseline train mappo|ippo|qmix`` (BenchMARL; the marl extra)."""
+    try:
+        from baselines import marl
+    except ImportError as exc:
+        raise UsageError(f"{args.algo} needs the marl extra (pip install -e '.[marl]'): {exc}") from None
+    cfg = marl_config(args)
+    out = Path(args.out)
+    ck = out / marl.CHECKPOINT
+    if args.resume:
+        if not ck.is_file():
+            raise UsageError(f"--resume: {ck} does not exist; start a run with --out {out}")
+        if (out / "model.json").exists() and not args.force:
+            raise UsageError(f"{out} holds a finished run (model.json); pass --force to train it again "
+                             "from its checkpoint, or give a new --out")
+    elif (out / "model.json").exists() or ck.exists():
+        if not args.force:
+            raise UsageError(f"{out} already holds a run; resume it with --resume, pass --force to "
+                             "start again, or give a new --out")
+    try:
+        summary = marl.train(cfg, out, resume=args.resume, progress=not args.no_progress)
+    except marl.Interrupted as exc:
+        print(str(exc))
+        return 128 + exc.signum
+    tr, cr = summary["team_reward"], summary["capture_rate"]
+    print(f"saved {out / 'model.npz'} + model.json ({args.algo}, {summary['agent_steps']:,} agent-steps, "
+          f"{summary['wall_seconds']:.0f} s); held out ({summary['eval_episodes']} episodes, seed "
+          f"{summary['eval_seed']}): team reward {tr['mean']:.1f} [{tr['ci_low']:.1f}, "
+          f"{tr['ci_high']:.1f}], capture rate {cr['mean']:.0%}")
+    return 0
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     """Register ``baseline`` (with ``train``)."""
-    base = sub.add_parser("baseline", help="train RL baselines (PPO, DQN) with Stable-Baselines3",
+    base = sub.add_parser("baseline", help="train RL baselines: PPO, DQN (Stable-Baselines3); MAPPO, "
+                          "IPPO, QMIX (BenchMARL)",
                           description="RL baselines: one policy shared by all predators.")
     bsub = base.add_subparsers(dest="baseline_command", required=True)
     tr = bsub.add_parser(
-        "train", help="train PPO or DQN and save the model",
-        description="Train an SB3 agent; writes OUT/model.zip, OUT/model.json (algorithm, "
-                    "config, training cost) and TensorBoard logs in OUT/tb.")
-    tr.add_argument("algo", choices=("ppo", "dqn"))
-    tr.add_argument("--timesteps", type=int_in(1, 10**12), default=None,
+        "train", help="train PPO, DQN, MAPPO, IPPO or QMIX and save the model",
+        description="ppo, dqn: an SB3 agent; writes OUT/model.zip, OUT/model.json (algorithm, "
+                    "config, training cost) and TensorBoard logs in OUT/tb. mappo, ippo, qmix: "
+                    "BenchMARL on the native batched env, from scratch, with the encircle "
+                    "curriculum; writes OUT/model.npz (weights), OUT/model.json, metrics.csv, "
+                    "reward.png, summary.json and a checkpoint (--resume).")
+    tr.add_argument("algo", choices=("ppo", "dqn", *MARL_ALGOS))
+    tr.add_argument("--timesteps", type=int_in(1, 10**11), default=None,
                     help="agent-steps to train (one per predator per step; default: "
-                         "4,000,000 for PPO, 1,000,000 for DQN)")
+                         "4,000,000 for PPO, 1,000,000 for DQN, 40,000,000 for MAPPO / IPPO, "
+                         "10,000,000 for QMIX)")
     tr.add_argument("--seed", type=int_in(0, 2**32 - 1), default=0)
     tr.add_argument("--out", required=True, help="output directory")
     tr.add_argument("--vec", choices=("native", "supersuit"), default="native",
                     help="vector env route (default: native, the batched core)")
     tr.add_argument("--n-worlds", type=int_in(1, 100_000), default=None,
-                    help="parallel worlds (default: 32 for PPO, 4 for DQN)")
+                    help="parallel worlds (default: 32 for PPO, 4 for DQN, 500 for MARL)")
     tr.add_argument("--reward", choices=("own", "team"), default=None,
                     help="own: each predator's reward; team: the world's mean reward "
-                         "(default: own)")
+                         "(default: own for PPO / DQN, team for MARL)")
     tr.add_argument("--curriculum", default=None, metavar="NAME|JSON|FILE",
-                    help="train stage by stage: a name (none, random-ties), a JSON list of stages "
+                    help="train stage by stage: a name (none, random-ties, encircle), a JSON list of stages "
                          "such as '[{\"fraction\": 0.4, \"game\": {\"prey_policy\": \"random_ties\"}}, "
-                         "{\"fraction\": 0.6}]', or a file holding one (default: none)")
+                         "{\"fraction\": 0.6}]', or a file holding one (default: none for PPO / "
+                         "DQN, encircle for MARL)")
     tr.add_argument("--warm-start", choices=("none", "greedy", "distributed"), default=None,
                     help="PPO: imitate this scripted team (behaviour cloning) before RL; "
                          "none trains from scratch (default: greedy)")
     tr.add_argument("--set", action="append", metavar="KEY=VALUE",
-                    help="override a hyper-parameter, e.g. --set ent_coef=0.05 (repeatable)")
+                    help="override a hyper-parameter, e.g. --set ent_coef=0.05 (repeatable; MARL: "
+                         "any baselines.marl.MarlConfig field, e.g. --set lr=1e-3)")
+    tr.add_argument("--resume", action="store_true",
+                    help="MARL: continue the run in --out from its checkpoint (same result as an "
+                         "uninterrupted run)")
     tr.add_argument("--no-progress", action="store_true", help="no progress bar")
     tr.add_argument("--force", action="store_true", help="overwrite an existing model")
     add_config_arg(tr)

@@ -35,11 +35,14 @@ class Stage:
         fraction: share of the training budget (> 0; the shares are normalised).
         game: PursuitConfig fields this stage changes (``{}``: the game itself).
         reward: ``"own"`` or ``"team"`` for this stage; ``None`` keeps the run's.
+        capture_bonus: reward per step a prey is encircled, split over the predators
+            (the MARL trainers; ``None``: none).
     """
 
     fraction: float
     game: dict[str, Any] = field(default_factory=dict)
     reward: str | None = None
+    capture_bonus: float | None = None
 
     def __post_init__(self) -> None:
         f = self.fraction
@@ -49,6 +52,10 @@ class Stage:
             raise ValueError(f"stage game must be an object of game options, got {self.game!r}")
         if self.reward is not None and self.reward not in REWARD_MODES:
             raise ValueError(f"stage reward must be one of {REWARD_MODES} or null, got {self.reward!r}")
+        b = self.capture_bonus
+        if b is not None and (isinstance(b, bool) or not isinstance(b, int | float)
+                              or not math.isfinite(b) or not 0 <= b <= 1e6):
+            raise ValueError(f"stage capture_bonus must be a number in [0, 1e6] or null, got {b!r}")
         PursuitConfig.from_dict({**PursuitConfig().to_dict(), **self.game})  # names and values
 
     def config(self, base: PursuitConfig) -> PursuitConfig:
@@ -60,6 +67,8 @@ class Stage:
         d: dict[str, Any] = {"fraction": self.fraction, "game": dict(self.game)}
         if self.reward is not None:
             d["reward"] = self.reward
+        if self.capture_bonus is not None:
+            d["capture_bonus"] = self.capture_bonus
         return d
 
 
@@ -68,6 +77,9 @@ class Stage:
 CURRICULA: dict[str, tuple[Stage, ...]] = {
     "none": (Stage(1.0),),
     "random-ties": (Stage(0.4, {"prey_policy": "random_ties"}), Stage(0.6)),
+    # The GA's curriculum (evolution's "encircle"), for the MARL trainers: a prey that
+    # breaks its ties at random and a bonus per encircled step, then the paper's game.
+    "encircle": (Stage(0.4, {"prey_policy": "random_ties"}, capture_bonus=20.0), Stage(0.6)),
 }
 
 
@@ -100,10 +112,15 @@ def parse_curriculum(spec: str | Sequence[Any] | None) -> tuple[Stage, ...]:
             continue
         if not isinstance(item, dict) or "fraction" not in item:
             raise ValueError(f"a curriculum stage must be an object with 'fraction', got {item!r}")
-        unknown = sorted(set(item) - {"fraction", "game", "reward"})
+        unknown = sorted(set(item) - {"fraction", "game", "reward", "capture_bonus"})
         if unknown:
-            raise ValueError(f"unknown stage key(s) {unknown}; allowed: ['fraction', 'game', 'reward']")
-        stages.append(Stage(item["fraction"], dict(item.get("game") or {}), item.get("reward")))
+            raise ValueError(f"unknown stage key(s) {unknown}; allowed: "
+                             "['fraction', 'game', 'reward', 'capture_bonus']")
+        game = item.get("game") or {}
+        if not isinstance(game, dict):
+            raise ValueError(f"stage game must be an object of game options, got {game!r}")
+        stages.append(Stage(item["fraction"], dict(game), item.get("reward"),
+                            item.get("capture_bonus")))
     return tuple(stages)
 
 

@@ -10,6 +10,9 @@ spec                       team
 ``distributed:...``        variants (see :func:`baselines.scripted.make_team`)
 ``PATH.zip`` or a folder   a saved Stable-Baselines3 model (needs the ``rl``
 with ``model.zip``         extra); label: its algorithm; cost from its sidecar
+a folder with              a MAPPO / IPPO / QMIX policy (``baselines.marl_policy``:
+``model.npz``              weights only and a checked sidecar; no torch needed);
+                           label: its algorithm; cost from its sidecar
 a folder with              a saved RLlib PPO policy (``baselines.rllib_agents``;
 ``rllib.json``             needs ``ray[rllib]`` and ``trust_model``: RLlib
                            checkpoints load through pickle); label ``RLlib PPO``
@@ -91,7 +94,12 @@ def resolve(spec: str, config: PursuitConfig | None = None, seed: int = 0,
     if head in scripted.SCRIPTED_TEAMS:
         return Team(label or body, scripted.make_team(body, cfg, seed), cfg)
     path = Path(body)
-    from baselines import rllib_agents
+    from baselines import marl_policy, rllib_agents
+
+    if marl_policy.is_marl_model(path):
+        policy, game = marl_policy.load_policy(path, config, seed)
+        return Team(label or policy.meta["algo"].upper(), policy, game,
+                    marl_policy.training_cost(path))
 
     if rllib_agents.is_rllib_model(path):
         if not trust_model:

@@ -1,0 +1,120 @@
+"""The pursuit game as a BenchMARL task (over the native batched TorchRL env).
+
+BenchMARL builds its experiments from a :class:`~benchmarl.environments.TaskClass`:
+this one returns :class:`~baselines.torchrl_env.PursuitTorchEnv` with
+``num_envs`` worlds, one group (``"agents"``: the 20 predators, one shared
+policy), the global ``"state"`` for centralised critics (MAPPO, QMIX's mixer),
+and discrete actions. Its config holds the game and the env's options::
+
+    task = PursuitTask.PURSUIT.get_task({"game": {"prey_policy": "random_ties"},
+                                         "reward": "team", "capture_bonus": 20.0})
+
+``game`` is a dict of :class:`~pursuit_env.config.PursuitConfig` fields
+(observation, prey policy, grid, ...); ``reward``, ``capture_bonus`` and
+``state`` are :class:`PursuitTorchEnv`'s. Needs the ``marl`` extra.
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Callable
+from typing import Any
+
+from benchmarl.environments.common import Task, TaskClass
+from torchrl.data import Composite
+from torchrl.envs import EnvBase
+
+from baselines.torchrl_env import GROUP, PursuitTorchEnv
+from pursuit_env.config import PursuitConfig
+
+TASK_KEYS = ("game", "reward", "capture_bonus", "state")
+
+
+def check_task_config(config: dict[str, Any]) -> dict[str, Any]:
+    """Validate a task config (keys :data:`TASK_KEYS`); returns a deep copy."""
+    if not isinstance(config, dict):
+        raise ValueError(f"task config must be a dict with keys {TASK_KEYS}, got {config!r}")
+    unknown = sorted(set(config) - set(TASK_KEYS))
+    if unknown:
+        raise ValueError(f"unknown task config key(s) {unknown}; allowed: {list(TASK_KEYS)}")
+    cfg = copy.deepcopy(config)
+    PursuitConfig.from_dict({**PursuitConfig().to_dict(), **dict(cfg.get("game") or {})})
+    return cfg
+
+
+class PursuitTaskClass(TaskClass):
+    """BenchMARL's view of the pursuit game (see the module docstring)."""
+
+    def game(self) -> PursuitConfig:
+        """The task's game."""
+        return PursuitConfig.from_dict({**PursuitConfig().to_dict(), **dict(self.config.get("game") or {})})
+
+    def get_env_fun(self, num_envs: int, continuous_actions: bool, seed: int | None,
+                    device: Any) -> Callable[[], EnvBase]:
+        """A factory of ``num_envs`` batched worlds."""
+        cfg = check_task_config(self.config)
+        game = self.game()
+        opts = {k: cfg[k] for k in ("reward", "capture_bonus", "state") if k in cfg}
+        return lambda: PursuitTorchEnv(num_envs, game, seed=0 if seed is None else int(seed),
+                                       device=device, **opts)
+
+    def supports_continuous_actions(self) -> bool:
+        """No: five discrete actions."""
+        return False
+
+    def supports_discrete_actions(self) -> bool:
+        """Yes."""
+        return True
+
+    def has_render(self, env: EnvBase) -> bool:
+        """No rendering through BenchMARL (``pursuit eval --gif`` draws episodes)."""
+        return False
+
+    def max_steps(self, env: EnvBase) -> int:
+        """The episode length ``max_cycles``."""
+        return self.game().max_cycles
+
+    def group_map(self, env: EnvBase) -> dict[str, list[str]]:
+        """One group: every predator."""
+        return {GROUP: [f"predator_{i}" for i in range(self.game().n_predators)]}
+
+    def observation_spec(self, env: EnvBase) -> Composite:
+        """The predators' observations (the global state is :meth:`state_spec`)."""
+        spec = env.full_observation_spec_unbatched.clone()
+        del spec["state"]
+        return spec
+
+    def info_spec(self, env: EnvBase) -> Composite | None:
+        """No per-agent info."""
+        return None
+
+    def state_spec(self, env: EnvBase) -> Composite | None:
+        """The global state for centralised critics."""
+        return Composite({"state": env.full_observation_spec_unbatched["state"].clone()})
+
+    def action_spec(self, env: EnvBase) -> Composite:
+        """``("agents", "action")``: Categorical(5) per predator."""
+        return env.full_action_spec_unbatched
+
+    def action_mask_spec(self, env: EnvBase) -> Composite | None:
+        """No action masks: every action is always legal."""
+        return None
+
+    @staticmethod
+    def env_name() -> str:
+        """BenchMARL's environment name."""
+        return "pursuit"
+
+
+class PursuitTask(Task):
+    """BenchMARL's enum of pursuit tasks: the one game, configured by its task config."""
+
+    PURSUIT = None
+
+    @staticmethod
+    def associated_class() -> type[PursuitTaskClass]:
+        """The task class."""
+        return PursuitTaskClass
+
+
+__all__ = ["PursuitTask", "PursuitTaskClass", "TASK_KEYS", "check_task_config"]

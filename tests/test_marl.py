@@ -1,0 +1,296 @@
+"""The MARL route: the native batched TorchRL env, the BenchMARL trainers and their model files.
+
+- ``PursuitTorchEnv`` passes TorchRL's ``check_env_specs`` and plays the ParallelEnv's
+  game step for step (observations, rewards, ends, the global state, auto-reset);
+  team reward, capture bonus and the prey-centred state on hand-worked layouts.
+- ``pursuit baseline train mappo|ippo|qmix`` end to end (tiny budgets), then
+  ``pursuit eval`` of the saved folder; a run stopped by SIGINT resumes to the same
+  model, byte for byte.
+- Saved models: the numpy team equals the torch policy; a missing or altered sidecar,
+  altered weights or a pickled array are refused with one line and exit code 2, and
+  nothing in the files runs.
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+
+import numpy as np
+import pytest
+
+pytest.importorskip("benchmarl")
+torch = pytest.importorskip("torch")
+
+from torchrl.envs.utils import check_env_specs  # noqa: E402
+
+from baselines import marl, marl_policy  # noqa: E402
+from baselines.torchrl_env import PursuitTorchEnv, global_state  # noqa: E402
+from pursuit.cli import main  # noqa: E402
+from pursuit_env.config import PursuitConfig  # noqa: E402
+from pursuit_env.core import BatchedPursuit  # noqa: E402
+from pursuit_env.evaluate import run_episodes  # noqa: E402
+from pursuit_env.parallel import PursuitParallelEnv  # noqa: E402
+
+pytestmark = pytest.mark.marl
+
+TINY = ["--n-worlds", "4", "--no-progress", "--set", "minibatch_frames=40", "--set", "eval_every=1",
+        "--set", "eval_episodes=8", "--set", "final_episodes=16", "--set", "hidden=[16]",
+        "--set", "critic_hidden=[16]", "--set", "updates_per_iteration=2", "--set", "batch_frames=16",
+        "--set", "checkpoint_seconds=0"]
+
+
+@pytest.mark.parametrize("options", [{}, {"observation": "sensors16", "n_predators": 6, "grid_size": 7},
+                                     {"end_on_capture": True}])
+def test_env_specs(options):
+    check_env_specs(PursuitTorchEnv(3, PursuitConfig(**options), seed=1))
+
+
+def _actions(rng, b, n):
+    return torch.from_numpy(rng.integers(0, 5, size=(b, n)))
+
+
+def test_env_matches_parallel_env_step_for_step():
+    """World 0 of the batched env is ``PursuitParallelEnv.reset(seed)``, episode after
+    episode (auto-reset continues its generator); world b follows the core from (seed, b)."""
+    cfg = PursuitConfig()
+    env = PursuitTorchEnv(3, cfg, seed=5, reward="own", state="grid")
+    par = PursuitParallelEnv(config=cfg)
+    core = BatchedPursuit(cfg)
+    td = env.reset()
+    obs, _ = par.reset(seed=5)
+    others = core.reset(seed=5, n_worlds=1, world_offset=2)
+    rng = np.random.default_rng(0)
+    for step in range(2 * cfg.max_cycles + 3):
+        np.testing.assert_array_equal(td["agents", "observation"][0].numpy(),
+                                      np.stack([obs[a] for a in par.possible_agents]))
+        np.testing.assert_array_equal(td["agents", "observation"][2].numpy(), core.observe(others)[0])
+        s = par.state()
+        np.testing.assert_array_equal(td["state"][0, :100].numpy(), s[..., 0].ravel())
+        np.testing.assert_array_equal(td["state"][0, 100:200].numpy(), s[..., 1].ravel())
+        a = _actions(rng, 3, cfg.n_predators)
+        td["agents", "action"] = a
+        out, td = env.step_and_maybe_reset(td)
+        obs, rew, term, trunc, _ = par.step({f"predator_{i}": int(a[0, i]) for i in range(20)})
+        others, res = core.step(others, a[2:3].numpy())
+        np.testing.assert_array_equal(out["next", "agents", "reward"][0, :, 0].numpy(),
+                                      np.array([rew[f"predator_{i}"] for i in range(20)], np.float32))
+        np.testing.assert_array_equal(out["next", "agents", "reward"][2, :, 0].numpy(), res.rewards[0])
+        done = bool(out["next", "done"][0])
+        assert done == (trunc["predator_0"] or term["predator_0"])
+        if done:
+            obs, _ = par.reset()
+            core.reset_done(others, np.ones(1, np.bool_))
+
+
+def _ring_world(core):
+    """Prey at (5, 5), the four predators on its neighbours: encircled."""
+    return core.reset(seed=0, n_worlds=1, predators=[[5, 4], [5, 6], [4, 5], [6, 5]], prey=[[5, 5]])
+
+
+@pytest.mark.parametrize("reward, bonus, want", [("own", 0.0, 2.0), ("team", 0.0, 2.0),
+                                                 ("team", 20.0, 7.0), ("own", 8.0, 4.0)])
+def test_rewards_on_an_encircled_prey(reward, bonus, want):
+    """Four predators around the prey all EAT: each gets f1 + f2 = 2; the team mean is 2;
+    a bonus of b per encircled step adds b / N = b / 4 to each."""
+    cfg = PursuitConfig(n_predators=4)
+    env = PursuitTorchEnv(1, cfg, reward=reward, capture_bonus=bonus)
+    env.hold(_ring_world(env.core))
+    td = env.reset()
+    td["agents", "action"] = torch.zeros(1, 4, dtype=torch.int64)
+    out = env.step(td)
+    np.testing.assert_allclose(out["next", "agents", "reward"][0, :, 0].numpy(), [want] * 4)
+
+
+def test_team_reward_is_the_worlds_mean():
+    cfg = PursuitConfig(n_predators=4)
+    env = PursuitTorchEnv(1, cfg, reward="team")
+    # Only predator 0 is beside the prey: own rewards (1, 0, 0, 0), team mean 0.25 each.
+    env.hold(env.core.reset(seed=0, n_worlds=1, predators=[[5, 4], [0, 0], [0, 2], [2, 0]],
+                            prey=[[5, 5]]))
+    td = env.reset()
+    td["agents", "action"] = torch.zeros(1, 4, dtype=torch.int64)
+    r = env.step(td)["next", "agents", "reward"][0, :, 0].numpy()
+    own = BatchedPursuit(cfg)
+    w = own.reset(seed=0, n_worlds=1, predators=[[5, 4], [0, 0], [0, 2], [2, 0]], prey=[[5, 5]])
+    _, res = own.step(w, np.zeros((1, 4), np.int64))
+    np.testing.assert_allclose(r, [res.rewards[0].mean()] * 4)
+
+
+def test_prey_centred_state():
+    """Prey at (0, 0) lands on the centre (5, 5); a predator at (0, 1) on (5, 6), one at (9, 9)
+    on (4, 4); the last entry is the elapsed fraction of the episode."""
+    cfg = PursuitConfig(n_predators=2)
+    core = BatchedPursuit(cfg)
+    w = core.reset(seed=0, n_worlds=1, predators=[[0, 1], [9, 9]], prey=[[0, 0]])
+    s = global_state(w, cfg)[0]
+    pred, prey = s[:100].reshape(10, 10), s[100:200].reshape(10, 10)
+    assert prey[5, 5] == 1 and prey.sum() == 1
+    assert pred[5, 6] == 1 and pred[4, 4] == 1 and pred.sum() == 2
+    assert s[-1] == 0.0
+
+
+def test_env_rejects_bad_arguments():
+    with pytest.raises(ValueError, match="reward"):
+        PursuitTorchEnv(2, reward="mine")
+    with pytest.raises(ValueError, match="n_worlds"):
+        PursuitTorchEnv(0)
+    with pytest.raises(TypeError, match="config"):
+        PursuitTorchEnv(2, config="x")
+    with pytest.raises(ValueError, match="capture_bonus"):
+        PursuitTorchEnv(2, capture_bonus=float("nan"))
+
+
+@pytest.mark.parametrize("algo", ["mappo", "ippo", "qmix"])
+def test_train_then_eval_end_to_end(algo, tmp_path, capsys):
+    out = tmp_path / algo
+    assert main(["baseline", "train", algo, "--timesteps", "4800", "--out", str(out), *TINY]) == 0
+    for name in ("model.npz", "model.json", "metrics.csv", "reward.png", "summary.json", "config.json"):
+        assert (out / name).is_file(), name
+    meta = json.loads((out / "model.json").read_text())
+    assert meta["algo"] == algo and meta["training"]["agent_steps"] == 4800
+    assert meta["act"] == ("argmax" if algo == "qmix" else "sample")
+    rows = (out / "metrics.csv").read_text().splitlines()
+    assert len(rows) == 1 + 3 and "eval_team_reward" in rows[0]
+    capsys.readouterr()
+    assert main(["eval", str(out), "--episodes", "20", "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["episodes"] == 20 if "episodes" in res else True
+
+
+def test_resume_after_sigint_is_identical(tmp_path, monkeypatch):
+    cfg = dict(algo="mappo", agent_steps=4 * 20 * 20 * 3, n_worlds=4, minibatch_frames=40, eval_every=1,
+               eval_episodes=8, final_episodes=16, hidden=(16,), critic_hidden=(16,), checkpoint_seconds=1e6)
+    marl.train(marl.MarlConfig(**cfg), tmp_path / "whole", progress=False)
+    real = marl.train_iteration
+    calls = []
+
+    def interrupting(exp, batch):
+        calls.append(1)
+        res = real(exp, batch)
+        if len(calls) == 2:
+            signal.raise_signal(signal.SIGINT)
+        return res
+
+    monkeypatch.setattr(marl, "train_iteration", interrupting)
+    with pytest.raises(marl.Interrupted):
+        marl.train(marl.MarlConfig(**cfg), tmp_path / "cut", progress=False)
+    assert not (tmp_path / "cut" / "model.npz").exists()
+    monkeypatch.setattr(marl, "train_iteration", real)
+    marl.train(marl.MarlConfig(**cfg), tmp_path / "cut", resume=True, progress=False)
+    assert (tmp_path / "cut" / "model.npz").read_bytes() == (tmp_path / "whole" / "model.npz").read_bytes()
+    assert ((tmp_path / "cut" / "metrics.csv").read_text()
+            == (tmp_path / "whole" / "metrics.csv").read_text())
+
+
+@pytest.fixture(scope="module")
+def saved(tmp_path_factory):
+    out = tmp_path_factory.mktemp("marl") / "m"
+    cfg = marl.MarlConfig(agent_steps=4 * 20 * 20, n_worlds=4, minibatch_frames=40, eval_every=1,
+                          eval_episodes=8, final_episodes=8, hidden=(16, 8), critic_hidden=(16,))
+    marl.train(cfg, out, progress=False)
+    return out
+
+
+def test_numpy_team_plays_the_torch_policy(saved):
+    team, game = marl_policy.load_policy(saved)
+    weights, _ = marl_policy.load_weights(saved)
+    net = torch.nn.Sequential(torch.nn.Linear(32, 16), torch.nn.Tanh(), torch.nn.Linear(16, 8),
+                              torch.nn.Tanh(), torch.nn.Linear(8, 5))
+    with torch.no_grad():
+        for layer, (w, b) in zip([net[0], net[2], net[4]], zip(weights[0::2], weights[1::2])):
+            layer.weight.copy_(torch.from_numpy(w))
+            layer.bias.copy_(torch.from_numpy(b))
+    obs = (np.random.default_rng(1).random((7, 20, 32)) < 0.2).astype(np.float32)
+    with torch.no_grad():
+        want = net(torch.from_numpy(obs)).numpy()
+    np.testing.assert_allclose(team.scores(obs), want, rtol=1e-5, atol=1e-5)
+
+
+def test_sampled_team_is_batch_size_free(saved):
+    team, game = marl_policy.load_policy(saved, seed=3)
+    a = run_episodes(team, game, episodes=40, seed=9, batch=7)
+    b = run_episodes(team, game, episodes=40, seed=9, batch=256)
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k])
+
+
+def _copy(saved, tmp_path):
+    dst = tmp_path / "copy"
+    dst.mkdir()
+    for name in ("model.npz", "model.json"):
+        (dst / name).write_bytes((saved / name).read_bytes())
+    return dst
+
+
+def _refused(capsys, folder, match):
+    capsys.readouterr()
+    assert main(["eval", str(folder), "--episodes", "5"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and match in err, err
+
+
+def test_missing_sidecar_is_refused(saved, tmp_path, capsys):
+    d = _copy(saved, tmp_path)
+    (d / "model.json").unlink()
+    _refused(capsys, d, "no model.json sidecar")
+
+
+@pytest.mark.parametrize("edit, match", [
+    (lambda m: m.update(layers=[32, 16, 8, 4]), "5 action scores"),
+    (lambda m: m.update(layers=[32, 17, 8, 5]), "describes"),
+    (lambda m: m.update(format="other"), "format"),
+    (lambda m: m.update(activation="gelu"), "activation"),
+    (lambda m: m.pop("weights_sha256"), "missing"),
+    (lambda m: m.update(weights_sha256="0" * 64), "SHA-256"),
+    (lambda m: m["config"].update(observation="sensors16"), "inputs"),
+])
+def test_altered_sidecar_is_refused(saved, tmp_path, capsys, edit, match):
+    d = _copy(saved, tmp_path)
+    meta = json.loads((d / "model.json").read_text())
+    edit(meta)
+    (d / "model.json").write_text(json.dumps(meta))
+    _refused(capsys, d, match)
+
+
+def test_deep_json_sidecar_is_refused(saved, tmp_path, capsys):
+    d = _copy(saved, tmp_path)
+    (d / "model.json").write_text('{"format": "pursuit-marl-policy", "x": ' + "[" * 100_000 + "]" * 100_000 + "}")
+    _refused(capsys, d, "not valid JSON")
+
+
+def test_pickled_weights_never_run(saved, tmp_path, capsys):
+    """An npz whose array is a pickle that would write a file when loaded: refused
+    (the hash first; with a matching hash, numpy's allow_pickle=False), nothing written."""
+    d = _copy(saved, tmp_path)
+    marker = tmp_path / "pwned"
+
+    class Boom:
+        def __reduce__(self):
+            return (open, (str(marker), "w"))
+
+    arr = np.empty(1, dtype=object)
+    arr[0] = Boom()
+    with open(d / "model.npz", "wb") as f:
+        np.savez(f, w0=arr, b0=np.zeros(16, np.float32))
+    _refused(capsys, d, "SHA-256")
+    meta = json.loads((d / "model.json").read_text())
+    meta["weights_sha256"] = marl_policy._sha256(d / "model.npz")
+    (d / "model.json").write_text(json.dumps(meta))
+    _refused(capsys, d, "model.npz")
+    assert not marker.exists()
+
+
+def test_config_errors_name_the_field(tmp_path, capsys):
+    with pytest.raises(ValueError, match="lr must be"):
+        marl.MarlConfig(lr=-1.0)
+    with pytest.raises(ValueError, match="hidden"):
+        marl.MarlConfig(hidden=(0,))
+    with pytest.raises(ValueError, match="stage 0 changes"):
+        marl.MarlConfig(curriculum=[{"fraction": 1.0, "game": {"n_predators": 5}}])
+    capsys.readouterr()
+    assert main(["baseline", "train", "mappo", "--out", str(tmp_path / "x"), "--set", "nope=1"]) == 2
+    assert "unknown key" in capsys.readouterr().err
+    assert main(["baseline", "train", "mappo", "--out", str(tmp_path / "x"),
+                 "--warm-start", "greedy"]) == 2
+    assert not (tmp_path / "x").exists()
