@@ -230,8 +230,15 @@ def make_experiment(cfg: MarlConfig, stage: Stage, folder: str) -> Any:
     model = MlpConfig(num_cells=list(cfg.hidden), activation_class=nn.Tanh, layer_class=nn.Linear)
     critic = MlpConfig(num_cells=list(cfg.critic_hidden), activation_class=nn.Tanh,
                        layer_class=nn.Linear)
-    return Experiment(task=task, algorithm_config=ac, model_config=model,
-                      critic_model_config=critic, seed=cfg.seed, config=ec)
+    import logging
+    import warnings
+
+    logging.getLogger("torchrl").setLevel(logging.WARNING)  # its INFO lines on buffer creation
+    with warnings.catch_warnings():
+        # TorchRL 0.11 renames SyncDataCollector, which BenchMARL 1.5 still builds.
+        warnings.filterwarnings("ignore", message="SyncDataCollector has been deprecated")
+        return Experiment(task=task, algorithm_config=ac, model_config=model,
+                          critic_model_config=critic, seed=cfg.seed, config=ec)
 
 
 def n_iterations(cfg: MarlConfig) -> int:
