@@ -167,14 +167,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("algo", choices=("ppo", "dqn", *MARL_ALGOS))
     tr.add_argument("--timesteps", type=int_in(1, 10**11), default=None,
                     help="agent-steps to train (one per predator per step; default: "
-                         "4,000,000 for PPO, 1,000,000 for DQN, 40,000,000 for MAPPO / IPPO, "
+                         "4,000,000 for PPO, 1,000,000 for DQN, 20,000,000 for MAPPO / IPPO, "
                          "10,000,000 for QMIX)")
     tr.add_argument("--seed", type=int_in(0, 2**32 - 1), default=0)
     tr.add_argument("--out", required=True, help="output directory")
     tr.add_argument("--vec", choices=("native", "supersuit"), default="native",
                     help="vector env route (default: native, the batched core)")
     tr.add_argument("--n-worlds", type=int_in(1, 100_000), default=None,
-                    help="parallel worlds (default: 32 for PPO, 4 for DQN, 500 for MARL)")
+                    help="parallel worlds (default: 32 for PPO, 4 for DQN, 100 for MARL)")
     tr.add_argument("--reward", choices=("own", "team"), default=None,
                     help="own: each predator's reward; team: the world's mean reward "
                          "(default: own for PPO / DQN, team for MARL)")

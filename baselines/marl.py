@@ -88,17 +88,17 @@ class MarlConfig:
 
     algo: str = "mappo"
     agent_steps: int = 0
-    n_worlds: int = 500
+    n_worlds: int = 100
     seed: int = 0
     reward: str = "team"
     curriculum: Any = "encircle"
-    lr: float = 3e-4
+    lr: float = 1e-3
     gamma: float = 0.99
     lmbda: float = 0.9
     clip_epsilon: float = 0.2
     entropy_coef: float = 0.01
     epochs: int = 4
-    minibatch_frames: int = 2000
+    minibatch_frames: int = 500
     buffer_frames: int = 200_000
     batch_frames: int = 256
     updates_per_iteration: int = 50
@@ -107,7 +107,7 @@ class MarlConfig:
     hidden: tuple[int, ...] = (64, 64)
     critic_hidden: tuple[int, ...] = (128, 128)
     act: str | None = None
-    eval_every: int = 10
+    eval_every: int = 25
     eval_episodes: int = 200
     final_episodes: int = 1000
     checkpoint_seconds: float = 60.0
@@ -143,7 +143,7 @@ class MarlConfig:
 
 
 #: Default budgets (agent-steps) of ``pursuit baseline train mappo|ippo|qmix``.
-DEFAULT_AGENT_STEPS = {"mappo": 40_000_000, "ippo": 40_000_000, "qmix": 10_000_000}
+DEFAULT_AGENT_STEPS = {"mappo": 20_000_000, "ippo": 20_000_000, "qmix": 10_000_000}
 
 
 def _number(cfg: MarlConfig, name: str, lo: float, hi: float, integer: bool = False) -> None:
