@@ -469,6 +469,9 @@ def train(cfg: MarlConfig, out: str | Path, resume: bool = False, progress: bool
                 exp.n_iters_performed += 1
                 row: dict[str, Any] = {"iteration": it + 1, "stage": k, "env_steps": (it + 1) * env_per_it,
                                        "agent_steps": (it + 1) * agent_per_it,
+                                       "wall_seconds": round(cost["wall_seconds"] + time.time() - t0, 2),
+                                       "cpu_seconds": round(cost["cpu_seconds"] + time.process_time() - c0,
+                                                            2),
                                        "train_return": round(ret, 4),
                                        **{key: round(v, 6) for key, v in losses.items()}}
                 if (it + 1) % cfg.eval_every == 0 or it + 1 == total:
