@@ -179,8 +179,16 @@ def test_resume_after_sigint_is_identical(tmp_path, monkeypatch):
     monkeypatch.setattr(marl, "train_iteration", real)
     marl.train(marl.MarlConfig(**cfg), tmp_path / "cut", resume=True, progress=False)
     assert (tmp_path / "cut" / "model.npz").read_bytes() == (tmp_path / "whole" / "model.npz").read_bytes()
-    assert ((tmp_path / "cut" / "metrics.csv").read_text()
-            == (tmp_path / "whole" / "metrics.csv").read_text())
+    assert _rows(tmp_path / "cut") == _rows(tmp_path / "whole")
+
+
+def _rows(folder):
+    """metrics.csv without its clock columns (the only ones that differ between runs)."""
+    import csv
+
+    with open(folder / "metrics.csv") as f:
+        return [{k: v for k, v in r.items() if k not in ("wall_seconds", "cpu_seconds")}
+                for r in csv.DictReader(f)]
 
 
 @pytest.fixture(scope="module")
