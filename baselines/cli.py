@@ -67,6 +67,8 @@ def cmd_train(args: argparse.Namespace) -> int:
         return cmd_train_marl(args)
     if args.resume:
         raise UsageError("--resume is for mappo, ippo and qmix (SB3 runs have no checkpoints)")
+    if args.eval_episodes is not None and not args.eval_every:
+        raise UsageError("--eval-episodes needs --eval-every (the held-out evaluations' interval)")
     cfg = game_config(args)
     out = Path(args.out)
     if (out / "model.zip").exists() and not args.force:
@@ -87,6 +89,9 @@ def cmd_train(args: argparse.Namespace) -> int:
                             config=cfg, progress=not args.no_progress,
                             **({} if args.reward is None else {"reward": args.reward}),
                             **({} if args.curriculum is None else {"curriculum": args.curriculum}),
+                            eval_every=args.eval_every or 0,
+                            **({} if args.eval_episodes is None
+                               else {"eval_episodes": args.eval_episodes}),
                             **overrides)
     print(f"saved {out / 'model.zip'} ({meta['algo']}, {meta['agent_steps']:,} agent-steps = "
           f"{meta['env_steps']:,} env steps, {meta['wall_seconds']:.1f} s); "
@@ -102,6 +107,9 @@ def marl_config(args: argparse.Namespace) -> Any:
         raise UsageError(f"--warm-start is for PPO; {args.algo} learns from scratch")
     if args.vec != "native":
         raise UsageError(f"--vec is for PPO and DQN; {args.algo} steps the native batched env")
+    if args.eval_every is not None or args.eval_episodes is not None:
+        raise UsageError(f"--eval-every / --eval-episodes are for PPO and DQN; {args.algo} evaluates "
+                         "every eval_every iterations on eval_episodes episodes (--set eval_every=K)")
     game = game_config(args)
     fields = {f.name for f in dataclasses.fields(MarlConfig)} - {"algo", "game"}
     sets = _parse_sets(args.set)
@@ -189,6 +197,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--set", action="append", metavar="KEY=VALUE",
                     help="override a hyper-parameter, e.g. --set ent_coef=0.05 (repeatable; MARL: "
                          "any baselines.marl.MarlConfig field, e.g. --set lr=1e-3)")
+    tr.add_argument("--eval-every", type=int_in(1, 10**11), default=None, metavar="AGENT_STEPS",
+                    help="PPO / DQN: evaluate the model on held-out episodes every so many "
+                         "agent-steps and at the end, into OUT/metrics.csv (default: none; MARL "
+                         "runs always evaluate, every eval_every iterations)")
+    tr.add_argument("--eval-episodes", type=int_in(1, 1_000_000), default=None,
+                    help="PPO / DQN: episodes of each held-out evaluation (default 200)")
     tr.add_argument("--resume", action="store_true",
                     help="MARL: continue the run in --out from its checkpoint (same result as an "
                          "uninterrupted run)")

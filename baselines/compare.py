@@ -30,7 +30,7 @@ COLUMNS = (
     ("capture_events", "capture_events", "capture events"),
     ("capture_rate", "captured", "capture rate"),
 )
-COST_KEYS = ("env_steps", "agent_steps", "wall_seconds")
+COST_KEYS = ("env_steps", "agent_steps", "wall_seconds", "cpu_seconds")
 
 
 def compare(
@@ -47,7 +47,8 @@ def compare(
     Args:
         teams: label -> team policy, in table order.
         costs: label -> training cost (``env_steps``, ``agent_steps``,
-            ``wall_seconds``) for the learners; missing entries print as ``-``.
+            ``wall_seconds``, ``cpu_seconds``: the training process's CPU time,
+            every thread counted) for the learners; missing entries print as ``-``.
     Returns:
         one row per team: ``team``, ``episodes``, for each metric ``<m>``
         (team_reward, captured_steps, capture_events, capture_rate) the keys
@@ -100,6 +101,10 @@ def _int_or_dash(v: Any) -> str:
     return "-" if v is None else f"{int(v):,}"
 
 
+def _seconds_or_dash(v: Any) -> str:
+    return "-" if v is None else f"{float(v):,.0f}"
+
+
 def markdown_table(rows: list[dict[str, Any]], config: PursuitConfig, episodes: int,
                    seed: int) -> str:
     """The Markdown table: mean [95% CI] per metric, then the training cost."""
@@ -110,15 +115,15 @@ def markdown_table(rows: list[dict[str, Any]], config: PursuitConfig, episodes: 
         f"{config.n_prey} prey, {config.max_cycles} steps, move order {config.move_order}.",
         "",
         "| team | team reward | captured steps | capture events | capture rate "
-        "| training env steps | training agent-steps | training wall s |",
-        "|---|---|---|---|---|---|---|---|",
+        "| training env steps | training agent-steps | training wall s | training CPU s |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
-        wall = "-" if r["wall_seconds"] is None else f"{float(r['wall_seconds']):,.0f}"
         lines.append(
             f"| {r['team']} | {_cell(r, 'team_reward', 1)} | {_cell(r, 'captured_steps', 2)} "
             f"| {_cell(r, 'capture_events', 2)} | {_cell(r, 'capture_rate', 3)} "
-            f"| {_int_or_dash(r['env_steps'])} | {_int_or_dash(r['agent_steps'])} | {wall} |"
+            f"| {_int_or_dash(r['env_steps'])} | {_int_or_dash(r['agent_steps'])} "
+            f"| {_seconds_or_dash(r.get('wall_seconds'))} | {_seconds_or_dash(r.get('cpu_seconds'))} |"
         )
     return "\n".join(lines) + "\n"
 

@@ -120,7 +120,7 @@ def train(timesteps: int, seed: int = 0, out: str | os.PathLike = "runs/rllib_pp
         ray.init(address=ray_address, include_dashboard=False, log_to_driver=False,
                  runtime_env={"env_vars": dict(_THREAD_VARS)})
     algo = algo_config.build_algo()
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     agent_steps = env_steps = iterations = 0
     try:
         while agent_steps < timesteps:
@@ -133,7 +133,7 @@ def train(timesteps: int, seed: int = 0, out: str | os.PathLike = "runs/rllib_pp
                 ret = runner.get("episode_return_mean", float("nan"))
                 print(f"iteration {iterations}: {agent_steps:,} agent-steps, "
                       f"episode return (all predators) {ret:.1f}", flush=True)
-        wall = time.perf_counter() - t0
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         ckpt = out / CHECKPOINT
         algo.save_to_path(str(ckpt.resolve()))
     finally:
@@ -149,6 +149,8 @@ def train(timesteps: int, seed: int = 0, out: str | os.PathLike = "runs/rllib_pp
         "env_steps": env_steps,
         "iterations": iterations,
         "wall_seconds": round(wall, 3),
+        # The driver's CPU time is the run's only with no sampling actors (their time is theirs).
+        **({"cpu_seconds": round(cpu, 3)} if env_runners == 0 else {}),
         "seed": seed,
         "env_runners": env_runners,
         "hyperparameters": hp,
@@ -187,9 +189,11 @@ def read_sidecar(path: str | os.PathLike) -> dict[str, Any]:
 
 
 def training_cost(path: str | os.PathLike) -> dict[str, Any]:
-    """``{"env_steps", "agent_steps", "wall_seconds"}`` of a saved model."""
+    """``{"env_steps", "agent_steps", "wall_seconds"}`` of a saved model (and ``cpu_seconds``
+    where recorded: only a run whose sampling stays in the driver, ``env_runners=0``)."""
     meta = read_sidecar(path)
-    return {k: meta[k] for k in ("env_steps", "agent_steps", "wall_seconds") if k in meta}
+    return {k: meta[k] for k in ("env_steps", "agent_steps", "wall_seconds", "cpu_seconds")
+            if k in meta}
 
 
 def config_of(path: str | os.PathLike) -> PursuitConfig:

@@ -5,7 +5,8 @@ Every predator of every world is one slot of a vector env (see
 experience and drives all of them at evaluation time.
 
 - :func:`train` -- train PPO or DQN, save ``model.zip`` and a ``model.json``
-  sidecar (algorithm, game config, hyper-parameters, training cost).
+  sidecar (algorithm, game config, hyper-parameters, training cost); with
+  ``eval_every``, a ``metrics.csv`` of held-out evaluations during training.
 - :func:`load_policy` -- a saved model as a :data:`~pursuit_env.evaluate.TeamPolicy`.
 
 Threads (:func:`limit_threads`). torch runs on one thread per process, the
@@ -34,7 +35,7 @@ from baselines.curriculum import Stage, parse_curriculum, stage_steps
 from baselines.policies import policy_kwargs
 from baselines.schedules import LinearSchedules
 from baselines.vec_env import VEC_ROUTES, make_vec_env
-from pursuit_env.atomic import atomic_write_text
+from pursuit_env.atomic import atomic_write_csv, atomic_write_text
 from pursuit_env.config import PursuitConfig
 from pursuit_env.core import WorldState
 from pursuit_env.evaluate import TeamPolicy
@@ -167,6 +168,70 @@ class TeamMetricsCallback(BaseCallback):
         self._flush()
 
 
+#: Held-out evaluation during training (``eval_every``): the seed of ``pursuit eval`` and of the
+#: MARL trainers' own evaluations, so the learning curves of every method meet the same episodes.
+EVAL_SEED = 12345
+#: Columns of ``metrics.csv`` (the MARL trainers' names for the same quantities).
+METRICS_COLUMNS = ("iteration", "env_steps", "agent_steps", "wall_seconds", "cpu_seconds",
+                   "eval_team_reward", "eval_capture_rate")
+
+
+class HeldOutEvalCallback(BaseCallback):
+    """Evaluate the live model on held-out episodes every ``every`` agent-steps; ``metrics.csv``.
+
+    The evaluation runs when a rollout starts (the model has just been updated)
+    once ``every`` more agent-steps have been collected, and once more at the
+    end (:meth:`finish`). It plays ``episodes`` episodes of ``game`` from
+    :data:`EVAL_SEED` (never a training world: those come from the run's own
+    seed), the way ``pursuit eval`` plays the saved model. Each row, written
+    atomically to ``path`` as it comes, holds :data:`METRICS_COLUMNS`;
+    ``iteration`` counts the rollouts collected, and the wall and CPU seconds
+    are those of the training process since ``clock`` (``(perf_counter,
+    process_time)`` at the start of training). The evaluation uses no random
+    state of the model, so the training itself is unchanged.
+    """
+
+    def __init__(self, algo: str, game: PursuitConfig, every: int, episodes: int,
+                 path: str | os.PathLike, clock: tuple[float, float]) -> None:
+        super().__init__()
+        self.algo, self.game, self.every, self.episodes = algo, game, every, episodes
+        self.path, self.clock = Path(path), clock
+        self.rows: list[dict[str, Any]] = []
+        self.next_at = every
+        self.iteration = 0
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_rollout_start(self) -> None:
+        if self.model.num_timesteps >= self.next_at:
+            self._evaluate()
+
+    def _on_rollout_end(self) -> None:
+        self.iteration += 1
+
+    def finish(self) -> None:
+        """The last evaluation, of the trained model (unless one was just made)."""
+        if not self.rows or self.rows[-1]["agent_steps"] != self.model.num_timesteps:
+            self._evaluate()
+
+    def _evaluate(self) -> None:
+        from pursuit_env.evaluate import run_episodes, summarize
+
+        steps = int(self.model.num_timesteps)
+        while self.next_at <= steps:
+            self.next_at += self.every
+        team = team_policy(self.model, self.algo)
+        s = summarize(run_episodes(team, self.game, self.episodes, seed=EVAL_SEED))
+        self.rows.append({"iteration": self.iteration, "env_steps": steps // self.game.n_predators,
+                          "agent_steps": steps,
+                          "wall_seconds": round(time.perf_counter() - self.clock[0], 3),
+                          "cpu_seconds": round(time.process_time() - self.clock[1], 3),
+                          "eval_team_reward": round(s["team_reward"]["mean"], 4),
+                          "eval_capture_rate": round(s["captured"]["mean"], 4)})
+        atomic_write_csv(self.path, self.rows)
+
+
 _NOT_SB3 = ("n_worlds", "net_arch", "ent_coef_end", "learning_rate_end", "policy_inputs", "warm_start",
             "warm_start_episodes")
 
@@ -188,6 +253,8 @@ def train(
     tensorboard: bool = True,
     reward: str | None = None,
     curriculum: str | list[Any] | tuple[Stage, ...] | None = None,
+    eval_every: int = 0,
+    eval_episodes: int = 200,
     **overrides: Any,
 ) -> dict[str, Any]:
     """Train ``algo`` ("ppo" or "dqn") for ``timesteps`` agent-steps; save it in ``out``.
@@ -203,8 +270,13 @@ def train(
     stage by stage on changed games, with ``timesteps`` split by the stages'
     fractions; ``config`` is the game the model is saved for.
     Agent-steps are SB3's ``num_timesteps``: one per predator per step;
-    ``env_steps`` in the sidecar counts world steps (agent-steps / N).
-    Returns the sidecar's content.
+    ``env_steps`` in the sidecar counts world steps (agent-steps / N);
+    ``wall_seconds`` and ``cpu_seconds`` (the process's CPU time, every
+    thread) cover the warm start and the training.
+    ``eval_every`` > 0 evaluates the model on ``eval_episodes`` held-out
+    episodes of ``config`` every so many agent-steps and at the end, into
+    ``out/metrics.csv`` (:class:`HeldOutEvalCallback`); the training is the same
+    with or without it. Returns the sidecar's content.
     """
     algo = _check_algo(algo)
     timesteps = DEFAULT_TIMESTEPS[algo] if timesteps is None else timesteps
@@ -214,6 +286,9 @@ def train(
         raise ValueError(f"timesteps must be an integer >= 1, got {timesteps!r}")
     if vec not in VEC_ROUTES:
         raise ValueError(f"vec must be one of {VEC_ROUTES}, got {vec!r}")
+    for name, value, low in (("eval_every", eval_every, 0), ("eval_episodes", eval_episodes, 1)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < low:
+            raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
     unknown = sorted(set(overrides) - set(DEFAULTS[algo]))
     if unknown:
         raise ValueError(f"unknown {algo} option(s) {unknown}; allowed: {sorted(DEFAULTS[algo])}")
@@ -233,7 +308,9 @@ def train(
     model: Any = None
     env: Any = None
     warm: dict[str, float] = {}
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
+    held_out = (HeldOutEvalCallback(algo, cfg, eval_every, eval_episodes, out / "metrics.csv",
+                                    (t0, c0)) if eval_every else None)
     schedules = LinearSchedules(timesteps, (hp.get("ent_coef", 0.0), hp.get("ent_coef_end")),
                                 (hp["learning_rate"], hp.get("learning_rate_end")))
     for k, (stage, steps) in enumerate(zip(stages, stage_steps(timesteps, stages), strict=True)):
@@ -260,9 +337,13 @@ def train(
         callbacks = [TqdmCallback(steps, disable=not progress), TeamMetricsCallback(cfg.n_predators)]
         if algo == "ppo":
             callbacks.append(schedules)
+        if held_out is not None:
+            callbacks.append(held_out)
         model.learn(total_timesteps=steps, callback=CallbackList(callbacks), tb_log_name=algo,
                     reset_num_timesteps=model.num_timesteps == 0)
-    wall = time.perf_counter() - t0
+    if held_out is not None:
+        held_out.finish()
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     model_path = out / "model.zip"
     tmp_model = out / ".model.tmp.zip"
     model.save(tmp_model)  # then rename: a killed run never leaves a half-written model
@@ -276,11 +357,14 @@ def train(
         "agent_steps": int(model.num_timesteps),
         "env_steps": int(model.num_timesteps) // cfg.n_predators,
         "wall_seconds": round(wall, 3),
+        "cpu_seconds": round(cpu, 3),
         "seed": seed,
         "vec": vec,
         "reward": reward,
         "curriculum": [s.to_dict() for s in stages],
         **({"warm_start": warm} if warm else {}),
+        **({"eval": {"every": eval_every, "episodes": eval_episodes, "seed": EVAL_SEED}}
+           if eval_every else {}),
         "hyperparameters": hp,
         "stable_baselines3": stable_baselines3.__version__,
     }
@@ -368,40 +452,56 @@ def load_policy(path: str, config: PursuitConfig, deterministic: bool = False,
     always takes the largest Q-value. Raises ValueError if the model's
     observation size does not match ``config``. ``trust``: see :func:`load_model`.
     """
-    import torch
-
     model, meta = load_model(path, trust=trust)
     dim = int(np.prod(model.observation_space.shape))
     if dim != config.obs_dim:
         raise ValueError(f"model {path} takes {dim} inputs but the game gives {config.obs_dim} "
                          f"(observation={config.observation!r}, sensor_range={config.sensor_range})")
-    algo = meta.get("algo", "ppo")
+    sb3_team = team_policy(model, meta.get("algo", "ppo"), deterministic, seed)
+    sb3_team.meta = meta  # type: ignore[attr-defined]
+    return sb3_team
+
+
+def team_policy(model: Any, algo: str, deterministic: bool = False, seed: int = 0) -> TeamPolicy:
+    """The live network of an SB3 ``model`` as a team policy (see :func:`load_policy`).
+
+    The policy reads the model's current weights at every call, so the
+    held-out evaluations during training (:class:`HeldOutEvalCallback`) play
+    the model as it is at that moment, exactly as a saved copy would play.
+    """
+    import torch
+
     policy = model.policy
-    policy.set_training_mode(False)
     fallback = np.random.default_rng(seed)
 
     def sb3_team(obs: np.ndarray, state: WorldState | None) -> np.ndarray:
         obs = np.asarray(obs, dtype=np.float32)
         b, n = obs.shape[:2]
         x = torch.as_tensor(obs.reshape(b * n, -1))
-        with torch.no_grad():
-            if algo == "dqn":
-                act = policy.q_net(x).argmax(dim=1).numpy()
-            elif deterministic:
-                act = policy.get_distribution(x).distribution.probs.argmax(dim=1).numpy()
-            else:
-                probs = policy.get_distribution(x).distribution.probs.numpy().astype(np.float64)
-                act = sample_actions(probs, _uniforms(state, b, n, seed, fallback))
+        was_training = policy.training
+        policy.set_training_mode(False)
+        try:
+            with torch.no_grad():
+                if algo == "dqn":
+                    act = policy.q_net(x).argmax(dim=1).numpy()
+                elif deterministic:
+                    act = policy.get_distribution(x).distribution.probs.argmax(dim=1).numpy()
+                else:
+                    probs = policy.get_distribution(x).distribution.probs.numpy().astype(np.float64)
+                    act = sample_actions(probs, _uniforms(state, b, n, seed, fallback))
+        finally:
+            policy.set_training_mode(was_training)
         return act.reshape(b, n).astype(np.int64)
 
-    sb3_team.meta = meta  # type: ignore[attr-defined]
     return sb3_team
 
 
 def training_cost(path: str | os.PathLike) -> dict[str, Any]:
-    """``{"env_steps", "agent_steps", "wall_seconds"}`` of a saved model, from its sidecar."""
+    """``{"env_steps", "agent_steps", "wall_seconds", "cpu_seconds"}`` of a saved model, from
+    its sidecar (``cpu_seconds`` only where recorded)."""
     meta = read_sidecar(path)
-    return {k: meta[k] for k in ("env_steps", "agent_steps", "wall_seconds") if k in meta}
+    return {k: meta[k] for k in ("env_steps", "agent_steps", "wall_seconds", "cpu_seconds")
+            if k in meta}
 
 
 def config_of(path: str | os.PathLike) -> PursuitConfig | None:
@@ -411,5 +511,5 @@ def config_of(path: str | os.PathLike) -> PursuitConfig | None:
 
 
 __all__ = ["ALGOS", "DEFAULTS", "DEFAULT_CURRICULUM", "DEFAULT_REWARD", "DEFAULT_TIMESTEPS",
-           "load_model", "load_policy", "read_sidecar", "limit_threads",
-           "train", "training_cost"]
+           "EVAL_SEED", "METRICS_COLUMNS", "HeldOutEvalCallback", "load_model", "load_policy",
+           "read_sidecar", "limit_threads", "team_policy", "train", "training_cost"]

@@ -49,8 +49,8 @@ class Team:
         policy: the team policy ``policy(obs, state) -> actions``.
         config: the game to play it on: the one asked for, else an evolved
             team's own game, else the default game.
-        cost: training cost (``env_steps``, ``agent_steps``, ``wall_seconds``)
-            for learned teams, when known.
+        cost: training cost (``env_steps``, ``agent_steps``, ``wall_seconds``,
+            ``cpu_seconds``) for learned teams, when known.
     """
 
     label: str
@@ -170,8 +170,9 @@ def _evolved_name(spec: str) -> str:
 def evolved_cost(path: Path) -> dict[str, Any] | None:
     """Training cost of an evolved team from its run folder.
 
-    ``summary.json`` records ``env_steps``, ``agent_steps`` and
-    ``wall_seconds`` (older folders: ``wall_seconds_this_session``). Without
+    ``summary.json`` records ``env_steps``, ``agent_steps``, ``wall_seconds``
+    (older folders: ``wall_seconds_this_session``) and ``cpu_seconds`` (not
+    in older folders: then unknown). Without
     recorded steps they are derived from ``config.json``: the episodes the
     generations played (:meth:`EvolveConfig.episodes_per_generation_played`)
     plus the final pick of the best team (``population x final_episodes``),
@@ -183,7 +184,8 @@ def evolved_cost(path: Path) -> dict[str, Any] | None:
     except (OSError, ValueError):
         return None
     cost = {"env_steps": summary.get("env_steps"), "agent_steps": summary.get("agent_steps"),
-            "wall_seconds": summary.get("wall_seconds", summary.get("wall_seconds_this_session"))}
+            "wall_seconds": summary.get("wall_seconds", summary.get("wall_seconds_this_session")),
+            "cpu_seconds": summary.get("cpu_seconds")}
     if cost["env_steps"] is None:
         try:
             cfg = EvolveConfig.from_dict(json.loads((folder / "config.json").read_text()))

@@ -229,3 +229,57 @@ def test_cli_train(tmp_path, capsys):
     assert pursuit(args + ["--force"]) == 0
     assert pursuit(["baseline", "train", "ppo", "--timesteps", "10", "--out", str(tmp_path / "y"),
                     "--set", "nonsense=1"]) == 2
+
+
+# -- held-out evaluations during training (the learning curve) ----------------------------
+def test_held_out_evaluations_during_training_leave_the_training_unchanged(tmp_path):
+    kw = dict(seed=3, progress=False, tensorboard=False, n_worlds=2, n_steps=20, batch_size=200,
+              n_epochs=1, warm_start="none")
+    # one rollout = 2 worlds x 20 steps x 20 predators = 800 agent-steps; 3 rollouts
+    meta = sb3_agents.train("ppo", 2400, out=tmp_path / "ev", eval_every=800, eval_episodes=10, **kw)
+    plain = sb3_agents.train("ppo", 2400, out=tmp_path / "plain", **kw)
+    assert not (tmp_path / "plain" / "metrics.csv").exists()
+    assert meta["cpu_seconds"] > 0 and plain["cpu_seconds"] > 0
+    assert meta["eval"] == {"every": 800, "episodes": 10, "seed": sb3_agents.EVAL_SEED}
+    import csv
+
+    with open(tmp_path / "ev" / "metrics.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert tuple(rows[0]) == sb3_agents.METRICS_COLUMNS
+    # evaluated when rollouts 2 and 3 start (after 800 and 1600 steps) and at the end
+    assert [int(r["agent_steps"]) for r in rows] == [800, 1600, 2400]
+    assert [int(r["env_steps"]) for r in rows] == [40, 80, 120]
+    assert [int(r["iteration"]) for r in rows] == [1, 2, 3]
+    cpu = [float(r["cpu_seconds"]) for r in rows]
+    assert cpu == sorted(cpu) and cpu[-1] <= meta["cpu_seconds"]
+    # the last row is the saved model played on the same held-out episodes
+    cfg = PursuitConfig()
+    m = run_episodes(sb3_agents.load_policy(str(tmp_path / "ev"), cfg), cfg, 10,
+                     seed=sb3_agents.EVAL_SEED)
+    assert float(rows[-1]["eval_team_reward"]) == pytest.approx(m["team_reward"].mean(), abs=1e-4)
+    assert float(rows[-1]["eval_capture_rate"]) == pytest.approx(
+        (m["captured_steps"] > 0).mean(), abs=1e-4)
+    # evaluating consumed no random state of the training: the same weights
+    a, _ = sb3_agents.load_model(tmp_path / "ev")
+    b, _ = sb3_agents.load_model(tmp_path / "plain")
+    for (ka, va), (kb, vb) in zip(a.policy.state_dict().items(), b.policy.state_dict().items(),
+                                  strict=True):
+        assert ka == kb
+        np.testing.assert_array_equal(va.numpy(), vb.numpy())
+    with pytest.raises(ValueError, match="eval_every"):
+        sb3_agents.train("ppo", 10, out=tmp_path / "x", eval_every=-1, **kw)
+
+
+def test_cli_eval_every_is_for_sb3_only(tmp_path, capsys):
+    out = tmp_path / "cli"
+    assert pursuit(["baseline", "train", "dqn", "--timesteps", "400", "--out", str(out),
+                    "--n-worlds", "1", "--set", "learning_starts=100", "--eval-every", "200",
+                    "--eval-episodes", "4", "--no-progress"]) == 0
+    text = (out / "metrics.csv").read_text().splitlines()
+    assert text[0] == ",".join(sb3_agents.METRICS_COLUMNS) and len(text) == 1 + 2
+    assert pursuit(["baseline", "train", "dqn", "--timesteps", "10", "--out", str(tmp_path / "y"),
+                    "--eval-episodes", "4"]) == 2
+    assert "--eval-every" in capsys.readouterr().err
+    assert pursuit(["baseline", "train", "mappo", "--out", str(tmp_path / "z"),
+                    "--eval-every", "100"]) == 2
+    assert "--set eval_every" in capsys.readouterr().err

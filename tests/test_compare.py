@@ -21,7 +21,8 @@ def test_compare_writes_table_csv_and_plot(tmp_path):
     cfg = PursuitConfig()
     teams = {n: scripted.make_team(n, cfg) for n in ("random", "greedy")}
     rows = cmp.compare(teams, cfg, episodes=30, seed=9, out_dir=tmp_path / "c",
-                       costs={"greedy": {"env_steps": 1234, "wall_seconds": 5.5}})
+                       costs={"greedy": {"env_steps": 1234, "wall_seconds": 5.5,
+                                         "cpu_seconds": 9876.4}})
     assert [r["team"] for r in rows] == ["random", "greedy"]
     for f in ("compare.md", "compare.csv", "compare.png"):
         assert (tmp_path / "c" / f).stat().st_size > 0
@@ -39,8 +40,14 @@ def test_compare_writes_table_csv_and_plot(tmp_path):
     assert [t["team"] for t in table] == ["random", "greedy"]
     assert float(table[1]["team_reward"]) == pytest.approx(rows[1]["team_reward"])
     assert table[0]["env_steps"] == "" and table[1]["env_steps"] == "1234"
+    assert table[0]["cpu_seconds"] == "" and float(table[1]["cpu_seconds"]) == 9876.4
     md = (tmp_path / "c" / "compare.md").read_text()
     assert "| team | team reward |" in md and "| greedy |" in md and "1,234" in md
+    assert "| training wall s | training CPU s |" in md
+    greedy_row = next(line for line in md.splitlines() if line.startswith("| greedy |"))
+    assert greedy_row.endswith("| 1,234 | - | 6 | 9,876 |")  # env, agent-steps, wall, CPU
+    assert next(line for line in md.splitlines() if line.startswith("| random |")).endswith(
+        "| - | - | - | - |")
     with pytest.raises(ValueError, match="at least one team"):
         cmp.compare({}, cfg, 5, 0, tmp_path / "d")
 
@@ -85,6 +92,7 @@ def test_cli_compare_with_a_saved_model(tmp_path, capsys):
     assert [t["team"] for t in table] == ["greedy", "PPO"]
     assert int(table[1]["agent_steps"]) >= 400 and int(table[1]["env_steps"]) >= 20
     assert float(table[1]["wall_seconds"]) > 0
+    assert float(table[1]["cpu_seconds"]) > 0  # from the sidecar
     assert np.isfinite(float(table[1]["team_reward"]))
 
 
@@ -98,7 +106,7 @@ def test_compare_resolves_an_evolved_run_folder(tmp_path):
     run = tmp_path / "evo_total"
     run.mkdir()
     teams_mod.EvolvedTeam(genomes, spec, cfg).save(run / "team.npz")
-    (run / "summary.json").write_text('{"generations": 10, "wall_seconds_this_session": 2.5}')
+    (run / "summary.json").write_text('{"generations": 10, "wall_seconds_this_session": 2.5}')  # no CPU
     (run / "config.json").write_text(
         '{"method": "total", "generations": 10, "population": 20, "evaluation": "class", '
         '"episodes_per_generation": 1, "final_episodes": 50, '
@@ -110,7 +118,11 @@ def test_compare_resolves_an_evolved_run_folder(tmp_path):
     assert cost == {"env_steps": (10 * 20 + 20 * 50) * 20, "agent_steps": (10 * 20 + 20 * 50) * 400,
                     "wall_seconds": 2.5}
     rows = cmp.compare({label: policy}, cfg, 8, 0, tmp_path / "c", {label: cost})
-    assert rows[0]["env_steps"] == 24_000
+    assert rows[0]["env_steps"] == 24_000 and rows[0]["cpu_seconds"] is None
+    (run / "summary.json").write_text('{"env_steps": 10, "agent_steps": 200, "wall_seconds": 2.5, '
+                                      '"cpu_seconds": 4.75}')
+    assert registry.resolve(str(run), cfg).cost == {"env_steps": 10, "agent_steps": 200,
+                                                    "wall_seconds": 2.5, "cpu_seconds": 4.75}
     label2 = registry.resolve(f"GA={run / 'team.npz'}", cfg).label
     assert label2 == "GA"
 
