@@ -15,7 +15,7 @@ from typing import Any
 
 #: Flags that never conflict with a resumed run (they do not change its results).
 RESUME_FREE = {"resume", "generations", "checkpoint_every", "eval_episodes", "no_progress",
-               "no_gif", "help"}
+               "no_gif", "snapshot_every", "help"}
 _OPERATORS = ("crossover_rate", "mutation_rate", "mutation_unit", "crossover_points")
 _NETWORK = {"descriptors": "n_descriptors", "mapping": "mapping", "activation": "activation",
             "weight_scale": "weight_scale", "ties": "ties", "bias": "bias"}

@@ -109,6 +109,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                         f"{EvolveConfig.restarts} with --paper)")
     p.add_argument("--eval-episodes", type=_I(1, bounds.MAX_EPISODES), default=200,
                    help="held-out episodes for the best team's summary")
+    p.add_argument("--snapshot-every", type=_I(0, bounds.MAX_GENERATIONS), default=0,
+                   help="keep the best team every so many generations and at the last in "
+                        "OUT/snapshots/ (a learning curve's points; 0: none)")
     p.add_argument("--out", type=Path, default=Path("runs/evolve"), help="output folder")
     p.add_argument("--resume", type=Path, metavar="DIR",
                    help="continue the run in DIR with its saved configuration and target "
@@ -183,12 +186,12 @@ def cmd_evolve(a: argparse.Namespace) -> int:
     bounds.check_evolve(config, a.eval_episodes)
     out = a.resume or a.out
     res = evolve(config, out, resume=a.resume is not None, progress=not a.no_progress,
-                 eval_episodes=a.eval_episodes, gif=not a.no_gif)
+                 eval_episodes=a.eval_episodes, gif=not a.no_gif, snapshot_every=a.snapshot_every)
     h = res.summary["held_out"]
     print(f"best team on {h['episodes']} held-out episodes: team reward "
           f"{h['team_reward']['mean']:.1f}, capture rate {h['captured']['mean']:.0%}")
     print(f"wrote {out}/ (config.json, metrics.csv, team.npz, reward.png"
-          f"{'' if a.no_gif else ', best_episode.gif'})")
+          f"{'' if a.no_gif else ', best_episode.gif'}{', snapshots/' if a.snapshot_every else ''})")
     return 0
 
 

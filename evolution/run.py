@@ -7,7 +7,9 @@ generations), and at the end ``population.npz``, ``team.npz`` (the best team),
 ``config.restarts`` R > 1 the folder holds R runs evolved in lockstep
 (:mod:`evolution.restarts`): ``metrics.csv`` logs the mean over the restarts
 of each column, and the team, ``population.npz`` and the GIF are those of the
-restart picked by held-out fitness. ``resume=True``
+restart picked by held-out fitness. With ``snapshot_every`` the folder also
+keeps the run's best team every so many generations (``snapshots/``, see
+:class:`Snapshots`): the points of a learning curve. ``resume=True``
 continues from the checkpoint; the result is identical to an uninterrupted run.
 The folder's safety rules (one writer, results never overwritten, checkpoint
 on SIGINT / SIGTERM) are in :mod:`evolution.runfolder`.
@@ -30,6 +32,10 @@ from pursuit_env.atomic import atomic_savez, atomic_write_text
 from pursuit_env.evaluate import run_episodes, summarize
 
 CONFIG_FILE, METRICS_FILE, CHECKPOINT_FILE = "config.json", "metrics.csv", "checkpoint.npz"
+SNAPSHOT_DIR, CLOCK_FILE = "snapshots", "clock.json"
+#: Held-out episodes per genome that pick a snapshot's best team (the end of the run
+#: picks on ``final_episodes``; a snapshot is a curve's point, kept cheap).
+SNAPSHOT_EPISODES = 20
 
 
 @dataclass
@@ -63,6 +69,74 @@ class RunFolder(Reporter):
         evo.save_checkpoint(self.out / CHECKPOINT_FILE)
         atomic_write_text(self.out / METRICS_FILE, metrics_csv(mean_metrics(evo)[: evo.generation],
                                                                     evo.cost[: evo.generation]))
+
+
+class Snapshots(Reporter):
+    """The best team every ``every`` generations and at the last: ``snapshots/gen_GGGGGG.npz``.
+
+    Each snapshot is the team the run would return if it ended there, picked
+    the way the end of the run picks (:meth:`Evolution.final_fitness`, then
+    :func:`evolution.restarts.pick`) but on :data:`SNAPSHOT_EPISODES` held-out
+    episodes per genome; the pick changes no GA state, so a run gives the same
+    result with or without snapshots. A snapshot is a ``team.npz`` (``pursuit
+    eval`` plays it) whose metadata adds ``generation``, the training cost so
+    far (``env_steps``, ``agent_steps``) and the process's ``wall_seconds`` and
+    ``cpu_seconds`` since the run began, snapshot picks included. The clock
+    survives a resume: ``snapshots/clock.json``, written at every checkpoint,
+    holds the time spent up to the checkpoint the run resumes from.
+    """
+
+    def __init__(self, out: Path, every: int, total: int) -> None:
+        self.dir, self.every, self.total = out / SNAPSHOT_DIR, every, total
+        self.clock = (time.time(), time.process_time())
+        self.spent = (0.0, 0.0)
+
+    def start(self, evo: Evolution) -> None:  # noqa: D102
+        self.dir.mkdir(exist_ok=True)
+        self.clock = (time.time(), time.process_time())
+        self.spent = (0.0, 0.0)
+        if evo.generation:
+            try:
+                saved = json.loads((self.dir / CLOCK_FILE).read_text())
+                self.spent = (float(saved["wall_seconds"]), float(saved["cpu_seconds"]))
+            except (OSError, ValueError, KeyError, TypeError):
+                pass  # snapshots asked for only now: the clock starts at the resume
+
+    def seconds(self) -> tuple[float, float]:
+        """(wall, CPU) seconds since the run began (over every session)."""
+        return (self.spent[0] + time.time() - self.clock[0],
+                self.spent[1] + time.process_time() - self.clock[1])
+
+    def generation(self, evo: Evolution, row: np.ndarray) -> None:  # noqa: D102
+        g = evo.generation
+        if g % self.every and g != self.total:
+            return
+        teams, scores = evo.best_teams(evo.final_fitness(SNAPSHOT_EPISODES))
+        config = evo.config
+        team = EvolvedTeam(teams[restarts.pick(scores)], config.network, evo.env, seed=config.seed)
+        env_steps = int(evo.cost[:g, 1].sum())
+        wall, cpu = self.seconds()
+        team.save(self.dir / f"gen_{g:06d}.npz", method=config.method,
+                  evaluation=config.evaluation, generation=g, env_steps=env_steps,
+                  agent_steps=env_steps * evo.env.n_predators, wall_seconds=round(wall, 3),
+                  cpu_seconds=round(cpu, 3), pick_episodes=SNAPSHOT_EPISODES)
+
+    def checkpoint(self, evo: Evolution) -> None:  # noqa: D102
+        wall, cpu = self.seconds()
+        atomic_write_text(self.dir / CLOCK_FILE, json.dumps(
+            {"generation": evo.generation, "wall_seconds": round(wall, 3),
+             "cpu_seconds": round(cpu, 3)}) + "\n")
+
+
+def read_snapshots(out: str | Path) -> list[dict]:
+    """The metadata of a run folder's snapshots (:class:`Snapshots`), by generation, each
+    with its ``path``; ``[]`` if it has none."""
+    rows = []
+    for path in sorted((Path(out) / SNAPSHOT_DIR).glob("gen_*.npz")):
+        with np.load(path, allow_pickle=False) as z:
+            meta = json.loads(str(z["meta"]))
+        rows.append({**meta, "path": path})
+    return sorted(rows, key=lambda r: r["generation"])
 
 
 def mean_metrics(evo: Evolution) -> np.ndarray:
@@ -111,6 +185,7 @@ def evolve(
     eval_episodes: int = 200,
     gif: bool = True,
     stop_after: int | None = None,
+    snapshot_every: int = 0,
 ) -> EvolveResult:
     """Run one evolution (see module docstring).
 
@@ -124,21 +199,26 @@ def evolve(
         gif: write ``best_episode.gif``.
         stop_after: stop (after a checkpoint) once this generation is reached;
             for tests of interruption.
+        snapshot_every: keep the best team every so many generations and at
+            the last in ``out/snapshots`` (:class:`Snapshots`; 0: none).
 
     SIGINT and SIGTERM stop the run after the current generation with a
     checkpoint and raise :class:`~evolution.runfolder.RunInterrupted`.
     """
     bounds.check_evolve(config, eval_episodes)
+    if isinstance(snapshot_every, bool) or not isinstance(snapshot_every, int) or snapshot_every < 0:
+        raise ValueError(f"snapshot_every must be an integer >= 0, got {snapshot_every!r}")
     out = Path(out) if out is not None else None
     if out is not None and resume and not out.is_dir():
         raise ValueError(f"--resume {out}: no such folder")
     created = out is not None and not out.exists()
     with runfolder.StopSignals() as stop:
         if out is None:
-            return _evolve(config, None, False, progress, eval_episodes, gif, stop_after, stop)
+            return _evolve(config, None, False, progress, eval_episodes, gif, stop_after, stop, 0)
         try:
             with runfolder.locked(out):
-                return _evolve(config, out, resume, progress, eval_episodes, gif, stop_after, stop)
+                return _evolve(config, out, resume, progress, eval_episodes, gif, stop_after, stop,
+                               snapshot_every)
         except Exception:
             if created and out.is_dir() and [p.name for p in out.iterdir()] == [runfolder.LOCK_FILE]:
                 (out / runfolder.LOCK_FILE).unlink()  # a refused run leaves nothing behind
@@ -148,7 +228,7 @@ def evolve(
 
 def _evolve(config: EvolveConfig, out: Path | None, resume: bool, progress: bool,
             eval_episodes: int, gif: bool, stop_after: int | None,
-            stop: runfolder.StopSignals) -> EvolveResult:
+            stop: runfolder.StopSignals, snapshot_every: int) -> EvolveResult:
     if out is not None:
         prepare_output(out, resume)
         if resume:
@@ -170,7 +250,9 @@ def _evolve(config: EvolveConfig, out: Path | None, resume: bool, progress: bool
         reporters.append(ProgressBar(config.generations, f"evolve {config.method}"))
     if out is not None:
         reporters.append(RunFolder(out))
-    t0 = time.time()
+        if snapshot_every:
+            reporters.append(Snapshots(out, snapshot_every, config.generations))
+    t0, c0 = time.time(), time.process_time()
     run_generations(evo, config.generations, reporters, config.checkpoint_every, stop_after,
                     should_stop=lambda: stop.requested)
     if stop.requested:
@@ -201,7 +283,7 @@ def _evolve(config: EvolveConfig, out: Path | None, resume: bool, progress: bool
     summary = {"held_out": summarize(held_out), "generations": evo.generation,
                "episodes": int(cost[:, 0].sum()), "stages": stages,
                "env_steps": env_steps, "agent_steps": env_steps * evo.env.n_predators,
-               "wall_seconds": time.time() - t0,
+               "wall_seconds": time.time() - t0, "cpu_seconds": time.process_time() - c0,
                "restarts": restarts.summary(seeds, scores, picked)}
     method = evo.selection.summary(evo.state)  # per restart: e.g. an archive's coverage
     if method:
