@@ -80,7 +80,8 @@ class Snapshots(Reporter):
     episodes per genome; the pick changes no GA state, so a run gives the same
     result with or without snapshots. A snapshot is a ``team.npz`` (``pursuit
     eval`` plays it) whose metadata adds ``generation``, the training cost so
-    far (``env_steps``, ``agent_steps``) and the process's ``wall_seconds`` and
+    far (``env_steps``, ``agent_steps``: every restart's play, what the team
+    cost) and the process's ``wall_seconds`` and
     ``cpu_seconds`` since the run began, snapshot picks included. The clock
     survives a resume: ``snapshots/clock.json``, written at every checkpoint,
     holds the time spent up to the checkpoint the run resumes from.
@@ -114,12 +115,14 @@ class Snapshots(Reporter):
         teams, scores = evo.best_teams(evo.final_fitness(SNAPSHOT_EPISODES))
         config = evo.config
         team = EvolvedTeam(teams[restarts.pick(scores)], config.network, evo.env, seed=config.seed)
-        env_steps = int(evo.cost[:g, 1].sum())
+        # every restart's play: the cost of this team (``Evolution.cost`` counts one run)
+        env_steps = int(evo.cost[:g, 1].sum()) * len(evo.run_seeds)
         wall, cpu = self.seconds()
         team.save(self.dir / f"gen_{g:06d}.npz", method=config.method,
-                  evaluation=config.evaluation, generation=g, env_steps=env_steps,
-                  agent_steps=env_steps * evo.env.n_predators, wall_seconds=round(wall, 3),
-                  cpu_seconds=round(cpu, 3), pick_episodes=SNAPSHOT_EPISODES)
+                  evaluation=config.evaluation, generation=g, restarts=len(evo.run_seeds),
+                  env_steps=env_steps, agent_steps=env_steps * evo.env.n_predators,
+                  wall_seconds=round(wall, 3), cpu_seconds=round(cpu, 3),
+                  pick_episodes=SNAPSHOT_EPISODES)
 
     def checkpoint(self, evo: Evolution) -> None:  # noqa: D102
         wall, cpu = self.seconds()
@@ -283,6 +286,9 @@ def _evolve(config: EvolveConfig, out: Path | None, resume: bool, progress: bool
     summary = {"held_out": summarize(held_out), "generations": evo.generation,
                "episodes": int(cost[:, 0].sum()), "stages": stages,
                "env_steps": env_steps, "agent_steps": env_steps * evo.env.n_predators,
+               # ``env_steps`` is one restart's play; the team cost all of them
+               "env_steps_all_restarts": env_steps * len(seeds),
+               "agent_steps_all_restarts": env_steps * len(seeds) * evo.env.n_predators,
                "wall_seconds": time.time() - t0, "cpu_seconds": time.process_time() - c0,
                "restarts": restarts.summary(seeds, scores, picked)}
     method = evo.selection.summary(evo.state)  # per restart: e.g. an archive's coverage

@@ -167,12 +167,18 @@ def _evolved_name(spec: str) -> str:
     return p.parent.name if p.name == "team.npz" else (p.stem if p.suffix else p.name)
 
 
+def _times(v: Any, k: int) -> Any:
+    return v * k if isinstance(v, int) and not isinstance(v, bool) else v
+
+
 def evolved_cost(path: Path) -> dict[str, Any] | None:
     """Training cost of an evolved team from its run folder.
 
     ``summary.json`` records ``env_steps``, ``agent_steps``, ``wall_seconds``
     (older folders: ``wall_seconds_this_session``) and ``cpu_seconds`` (not
-    in older folders: then unknown). Without
+    in older folders: then unknown). The steps are those of every restart
+    (``env_steps_all_restarts``; older folders: ``env_steps`` x the restarts'
+    count), since the team is the best of them all. Without
     recorded steps they are derived from ``config.json``: the episodes the
     generations played (:meth:`EvolveConfig.episodes_per_generation_played`)
     plus the final pick of the best team (``population x final_episodes``),
@@ -183,7 +189,12 @@ def evolved_cost(path: Path) -> dict[str, Any] | None:
         summary = json.loads((folder / "summary.json").read_text())
     except (OSError, ValueError):
         return None
-    cost = {"env_steps": summary.get("env_steps"), "agent_steps": summary.get("agent_steps"),
+    # ``env_steps`` counts one restart's play; the team cost every restart's
+    count = summary.get("restarts", {}).get("count", 1) if isinstance(summary.get("restarts"), dict) else 1
+    scale = count if isinstance(count, int) and count > 1 else 1
+    cost = {"env_steps": summary.get("env_steps_all_restarts", _times(summary.get("env_steps"), scale)),
+            "agent_steps": summary.get("agent_steps_all_restarts",
+                                       _times(summary.get("agent_steps"), scale)),
             "wall_seconds": summary.get("wall_seconds", summary.get("wall_seconds_this_session")),
             "cpu_seconds": summary.get("cpu_seconds")}
     if cost["env_steps"] is None:
@@ -193,7 +204,7 @@ def evolved_cost(path: Path) -> dict[str, Any] | None:
             if cfg.evaluation == "class":
                 episodes = (int(summary.get("generations", cfg.generations))
                             * cfg.episodes_per_generation_played()
-                            + cfg.population * cfg.final_episodes)
+                            + cfg.population * cfg.final_episodes) * cfg.restarts
                 cost["env_steps"] = episodes * env.max_cycles
                 cost["agent_steps"] = episodes * env.max_cycles * env.n_predators
         except (OSError, ValueError, KeyError, TypeError):

@@ -123,6 +123,14 @@ def test_compare_resolves_an_evolved_run_folder(tmp_path):
                                       '"cpu_seconds": 4.75}')
     assert registry.resolve(str(run), cfg).cost == {"env_steps": 10, "agent_steps": 200,
                                                     "wall_seconds": 2.5, "cpu_seconds": 4.75}
+    # a run of 3 restarts: its team cost every restart's play (older folders: x the count)
+    (run / "summary.json").write_text('{"env_steps": 10, "agent_steps": 200, "wall_seconds": 2.5, '
+                                      '"restarts": {"count": 3}}')
+    assert registry.resolve(str(run), cfg).cost == {"env_steps": 30, "agent_steps": 600,
+                                                    "wall_seconds": 2.5}
+    (run / "summary.json").write_text('{"env_steps": 10, "agent_steps": 200, "restarts": {"count": 3}, '
+                                      '"env_steps_all_restarts": 31, "agent_steps_all_restarts": 620}')
+    assert registry.resolve(str(run), cfg).cost == {"env_steps": 31, "agent_steps": 620}
     label2 = registry.resolve(f"GA={run / 'team.npz'}", cfg).label
     assert label2 == "GA"
 

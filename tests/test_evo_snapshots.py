@@ -33,11 +33,12 @@ def test_snapshots_are_the_runs_picks_and_change_nothing(tmp_path):
     snaps = read_snapshots(tmp_path / "a")
     assert [s["generation"] for s in snaps] == [2, 4, 5]  # every 2 and the last
     per_gen = with_snaps.cost[:, 1]
-    for s in snaps:
-        assert s["env_steps"] == int(per_gen[: s["generation"]].sum())
+    for s in snaps:  # the cost of the team so far: both restarts' play
+        assert s["env_steps"] == 2 * int(per_gen[: s["generation"]].sum()) and s["restarts"] == 2
         assert s["agent_steps"] == s["env_steps"] * 20
         assert s["pick_episodes"] == SNAPSHOT_EPISODES and s["method"] == config.method
-    assert snaps[-1]["env_steps"] == with_snaps.summary["env_steps"]
+    assert snaps[-1]["env_steps"] == with_snaps.summary["env_steps_all_restarts"]
+    assert with_snaps.summary["env_steps_all_restarts"] == 2 * with_snaps.summary["env_steps"]
     cpu = [s["cpu_seconds"] for s in snaps]
     assert cpu == sorted(cpu) and cpu[0] > 0
     summary = json.loads((tmp_path / "a" / "summary.json").read_text())
