@@ -102,7 +102,9 @@ def _int_or_dash(v: Any) -> str:
 
 
 def _seconds_or_dash(v: Any) -> str:
-    return "-" if v is None else f"{float(v):,.0f}"
+    if v is None:
+        return "-"
+    return f"{float(v):.1f}" if float(v) < 10 else f"{float(v):,.0f}"  # tiny runs: not "0"
 
 
 def markdown_table(rows: list[dict[str, Any]], config: PursuitConfig, episodes: int,

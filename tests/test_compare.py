@@ -45,7 +45,7 @@ def test_compare_writes_table_csv_and_plot(tmp_path):
     assert "| team | team reward |" in md and "| greedy |" in md and "1,234" in md
     assert "| training wall s | training CPU s |" in md
     greedy_row = next(line for line in md.splitlines() if line.startswith("| greedy |"))
-    assert greedy_row.endswith("| 1,234 | - | 6 | 9,876 |")  # env, agent-steps, wall, CPU
+    assert greedy_row.endswith("| 1,234 | - | 5.5 | 9,876 |")  # env, agent-steps, wall, CPU
     assert next(line for line in md.splitlines() if line.startswith("| random |")).endswith(
         "| - | - | - | - |")
     with pytest.raises(ValueError, match="at least one team"):
