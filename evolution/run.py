@@ -104,7 +104,7 @@ class Snapshots(Reporter):
                 pass  # snapshots asked for only now: the clock starts at the resume
 
     def seconds(self) -> tuple[float, float]:
-        """(wall, CPU) seconds since the run began (over every session)."""
+        """(wall, CPU) seconds since the run began (over every resume)."""
         return (self.spent[0] + time.time() - self.clock[0],
                 self.spent[1] + time.process_time() - self.clock[1])
 
