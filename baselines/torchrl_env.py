@@ -38,6 +38,7 @@ Needs torch and torchrl (the ``marl`` extra).
 
 from __future__ import annotations
 
+import sys
 from typing import Any
 
 import numpy as np
@@ -84,6 +85,19 @@ def global_state(state: WorldState, config: PursuitConfig, mode: str = "prey_cen
     return out
 
 
+def _serial_core(config: PursuitConfig) -> BatchedPursuit:
+    """A core that steps every batch on the calling thread.
+
+    torch's OpenMP pool already uses the cores during training; numba's threaded
+    kernels would contend with it (both spin on one OpenMP runtime unless the
+    passive wait policy was set before torch loaded), which makes whole iterations
+    several times slower. The serial kernels play the same game.
+    """
+    core = BatchedPursuit(config)
+    core.parallel_min_worlds = sys.maxsize
+    return core
+
+
 class PursuitTorchEnv(EnvBase):
     """B pursuit worlds as one batched TorchRL env (see the module docstring).
 
@@ -115,7 +129,7 @@ class PursuitTorchEnv(EnvBase):
             raise ValueError(f"capture_bonus must be a finite number >= 0, got {capture_bonus!r}")
         super().__init__(device=device, batch_size=torch.Size([int(n_worlds)]))
         self.n_worlds = int(n_worlds)
-        self.core = BatchedPursuit(config or PursuitConfig())
+        self.core = _serial_core(config or PursuitConfig())
         self.config = self.core.config
         self.reward_mode = reward
         self.capture_bonus = bonus
@@ -163,7 +177,7 @@ class PursuitTorchEnv(EnvBase):
         changed = [k for k in keep if getattr(config, k) != getattr(old, k)]
         if changed:
             raise ValueError(f"a stage may not change {changed} (the env's shapes)")
-        self.core = BatchedPursuit(config)
+        self.core = _serial_core(config)
         self.config = config  # the running worlds go on under the new rules
 
     def hold(self, world: WorldState) -> None:
