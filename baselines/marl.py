@@ -536,6 +536,8 @@ def _plot(rows: list[dict[str, Any]], path: Path, title: str, stage_starts: list
                  label="capture rate %")
         ax2.set_ylabel("capture rate (%)")
         ax2.set_ylim(0, 100)
+        lines = ax.get_lines() + ax2.get_lines()
+        ax.legend(lines, [ln.get_label() for ln in lines], loc="lower right", fontsize=8)
     for k, s in enumerate(stage_starts):
         ax.axvline(s, color="grey", ls="--", lw=1)
         ax.text(s, ax.get_ylim()[1], f" stage {k + 2}", va="top", fontsize=8, color="grey")
