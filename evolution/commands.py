@@ -112,6 +112,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--eval-episodes", type=_I(1, bounds.MAX_EPISODES), default=HELD_OUT_EPISODES,
                    help=f"held-out episodes for the best team's score, from seed "
                         f"{HELD_OUT_SEED} (pursuit eval's defaults)")
+    p.add_argument("--snapshot-every", type=_I(0, bounds.MAX_GENERATIONS), default=0,
+                   help="keep the best team every so many generations and at the last in "
+                        "OUT/snapshots/ (a learning curve's points; 0: none)")
     p.add_argument("--out", type=Path, default=Path("runs/evolve"), help="output folder")
     p.add_argument("--resume", type=Path, metavar="DIR",
                    help="continue the run in DIR with its saved configuration and target "
@@ -209,7 +212,7 @@ def cmd_evolve(a: argparse.Namespace) -> int:
     bounds.check_evolve(config, a.eval_episodes)
     out = a.resume or a.out
     res = evolve(config, out, resume=a.resume is not None, progress=not a.no_progress,
-                 eval_episodes=a.eval_episodes, gif=not a.no_gif,
+                 eval_episodes=a.eval_episodes, gif=not a.no_gif, snapshot_every=a.snapshot_every,
                  warn=lambda msg: print(f"pursuit evolve: warning: {msg}", file=sys.stderr,
                                         flush=True))
     h = res.summary["held_out"]
@@ -217,7 +220,7 @@ def cmd_evolve(a: argparse.Namespace) -> int:
           f"as pursuit eval scores it): team reward {h['team_reward']['mean']:.1f}, "
           f"capture rate {h['captured']['mean']:.0%}")
     print(f"wrote {out}/ (config.json, metrics.csv, team.npz, reward.png"
-          f"{'' if a.no_gif else ', best_episode.gif'})")
+          f"{'' if a.no_gif else ', best_episode.gif'}{', snapshots/' if a.snapshot_every else ''})")
     return 0
 
 
