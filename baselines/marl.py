@@ -43,11 +43,11 @@ from baselines.curriculum import Stage, parse_curriculum, stage_steps
 from baselines.marl_policy import ALGOS, MarlTeam, save_policy
 from pursuit_env.atomic import atomic_savefig, atomic_write_csv, atomic_write_text
 from pursuit_env.config import PursuitConfig
-from pursuit_env.evaluate import run_episodes, summarize
+from pursuit_env.evaluate import HELD_OUT_EPISODES, HELD_OUT_SEED, run_episodes, summarize
 
-#: Held-out evaluation of the trainers: the seed of ``pursuit eval`` (never a training seed's
-#: worlds: training worlds are drawn from the run's own seed).
-EVAL_SEED = 12345
+#: Held-out evaluation of the trainers: ``pursuit eval``'s seed (the toolkit's one protocol);
+#: training worlds are drawn from the run's own seed.
+EVAL_SEED = HELD_OUT_SEED
 CHECKPOINT = "checkpoint.pt"
 ON_POLICY = ("mappo", "ippo")
 
@@ -109,7 +109,7 @@ class MarlConfig:
     act: str | None = None
     eval_every: int = 25
     eval_episodes: int = 200
-    final_episodes: int = 1000
+    final_episodes: int = HELD_OUT_EPISODES
     checkpoint_seconds: float = 60.0
     threads: int = 1
     game: dict[str, Any] = field(default_factory=dict)

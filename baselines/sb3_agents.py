@@ -38,7 +38,7 @@ from baselines.vec_env import VEC_ROUTES, make_vec_env
 from pursuit_env.atomic import atomic_write_csv, atomic_write_text
 from pursuit_env.config import PursuitConfig
 from pursuit_env.core import WorldState
-from pursuit_env.evaluate import TeamPolicy
+from pursuit_env.evaluate import HELD_OUT_SEED, TeamPolicy
 from pursuit_env.rng import GOLDEN, mix_array
 
 ALGOS = ("ppo", "dqn")
@@ -170,7 +170,7 @@ class TeamMetricsCallback(BaseCallback):
 
 #: Held-out evaluation during training (``eval_every``): the seed of ``pursuit eval`` and of the
 #: MARL trainers' own evaluations, so the learning curves of every method meet the same episodes.
-EVAL_SEED = 12345
+EVAL_SEED = HELD_OUT_SEED
 #: Columns of ``metrics.csv`` (the MARL trainers' names for the same quantities).
 METRICS_COLUMNS = ("iteration", "env_steps", "agent_steps", "wall_seconds", "cpu_seconds",
                    "eval_team_reward", "eval_capture_rate")

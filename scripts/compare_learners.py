@@ -22,7 +22,7 @@ other unfinished folder is trained again. Then:
   default beside every RL method, one line (mean) and band (min to max) over
   the seeds. The points: the GA's snapshots (``pursuit evolve
   --snapshot-every``) played here on ``--curve-episodes`` episodes of seed
-  12345; the SB3 runs' evaluations during training (``--eval-every``) and the
+  777; the SB3 runs' evaluations during training (``--eval-every``) and the
   MARL runs' own (``metrics.csv``), on episodes of the same seed. RLlib PPO logs
   no curve: its final score is one marker.
 """
@@ -50,10 +50,11 @@ if str(ROOT) not in sys.path:  # run from a checkout without installing
 from baselines.compare import EVAL_SEED, compare  # noqa: E402
 from pursuit_env.atomic import atomic_savefig, atomic_write_csv, atomic_write_text  # noqa: E402
 from pursuit_env.config import PursuitConfig  # noqa: E402
+from pursuit_env.evaluate import HELD_OUT_SEED  # noqa: E402
 
 #: Seed of the learning curves' held-out episodes: the seed the MARL trainers and the SB3
 #: ``--eval-every`` evaluations play (``baselines.sb3_agents.EVAL_SEED``).
-CURVE_SEED = 12345
+CURVE_SEED = HELD_OUT_SEED
 CURVE_COLUMNS = ("learner", "seed", "env_steps", "agent_steps", "wall_seconds", "cpu_seconds",
                  "eval_team_reward", "eval_capture_rate")
 
