@@ -97,6 +97,7 @@ def test_readme_shows_both_torch_routes_beside_the_first_two_commands():
     assert bash[0].strip() == ("python3 -m venv .venv && . .venv/bin/activate && pip install -e . "
                                "&& pursuit evolve --out runs/quickstart")
     assert bash[1].strip().startswith("python3 -m venv .venv && . .venv/bin/activate && "
-                                      "pip install torch==2.13.0 && pip install -e \".[rl,")
+                                      "pip install torch==2.13.0 && pip install \"torch==2.13.0\" "
+                                      "-e \".[rl,")
     # PyTorch's documented CPU-only route for an ordinary machine, right after them.
     assert bash[2].strip() == "pip install torch --index-url https://download.pytorch.org/whl/cpu"
