@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from evolution import _kernels as K
+from evolution import layout as K
 from evolution.network import NetworkSpec, decode
 from pursuit_env import render
 from pursuit_env.atomic import atomic_savefig, atomic_write

@@ -17,8 +17,11 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from evolution import _kernels as K
-from evolution.network import MAPPINGS, Networks, NetworkSpec, brain, decode
+from evolution import decision as D
+from evolution import decoding as DC
+from evolution import episodes as K
+from evolution.layout import N_INPUT, N_NODES, PARALLEL_MIN
+from evolution.network import Networks, NetworkSpec, brain, decode, decode_spec
 from pursuit_env import kernels as PK
 from pursuit_env import rng as R
 from pursuit_env.config import PursuitConfig
@@ -29,7 +32,7 @@ BEHAVIOUR_COLUMNS = ("team_reward", "capture_rate", "adjacent")
 
 
 #: Results of a batch of episodes, one entry per world: the kernels' own
-#: :class:`evolution._kernels.Episodes` (robot_reward (W, N); team_reward,
+#: :class:`evolution.episodes.Episodes` (robot_reward (W, N); team_reward,
 #: captured_steps, capture_events, first_capture, adjacent_steps (W,)).
 EpisodeBatch = K.Episodes
 
@@ -53,10 +56,10 @@ def play(
     if frozen is None:
         frozen = np.zeros((n_worlds, n), np.bool_)
     out = _empty_batch(n_worlds, n)
-    kernel = K.run_episodes if n_worlds >= K.PARALLEL_MIN else K.run_episodes_serial
-    kernel(np.ascontiguousarray(net_of, np.int64), np.ascontiguousarray(world_rng, np.uint64),
-           np.ascontiguousarray(frozen, np.bool_), nets.kernel_view(), brain(spec),
-           PK.rules(env), out)
+    kernel = K.run_episodes if n_worlds >= PARALLEL_MIN else K.run_episodes_serial
+    lineup = K.Lineup(np.ascontiguousarray(net_of, np.int64),
+                      np.ascontiguousarray(world_rng, np.uint64), np.ascontiguousarray(frozen, np.bool_))
+    kernel(lineup, nets.kernel_view(), brain(spec), PK.rules(env), out)
     return out
 
 
@@ -95,8 +98,8 @@ class NetworkStore:
         self.src = np.zeros((n_slots, cap), np.int64)
         self.dst = np.zeros((n_slots, cap), np.int64)
         self.w = np.zeros((n_slots, cap), np.float64)
-        self.soff = np.zeros((n_slots, K.N_NODES + 1), np.int64)
-        self.cache = np.full((n_slots, K.CACHE_SIZE), -1, np.int64)
+        self.soff = np.zeros((n_slots, N_NODES + 1), np.int64)
+        self.cache = np.full((n_slots, D.CACHE_SIZE), -1, np.int64)
 
     def sync(self, bits: np.ndarray, slots: np.ndarray) -> None:
         """Bring ``slots`` (distinct) up to date with genomes ``bits`` (n_slots, L)."""
@@ -108,15 +111,14 @@ class NetworkStore:
         else:
             a, b = bits, self.stored
         differ = np.empty(len(slots), np.bool_)
-        find = K.rows_differ if len(slots) >= K.PARALLEL_MIN else K.rows_differ_serial
+        find = DC.rows_differ if len(slots) >= PARALLEL_MIN else DC.rows_differ_serial
         find(slots, a, b, differ)
         slots = slots[differ]
         if not len(slots):
             return
-        kernel = K.sync_networks if len(slots) >= K.PARALLEL_MIN else K.sync_networks_serial
-        kernel(slots, bits, self.stored,
-               self.spec.n_descriptors, MAPPINGS[self.spec.mapping], self.spec.bias, self.fold,
-               float(self.spec.weight_scale), self.src, self.dst, self.w, self.soff, self.cache)
+        kernel = DC.sync_networks if len(slots) >= PARALLEL_MIN else DC.sync_networks_serial
+        kernel(slots, bits, self.stored, decode_spec(self.spec, self.fold),
+               DC.Edges(self.src, self.dst, self.w, self.soff), self.cache)
 
     def play(self, slots: np.ndarray, episodes: int, world_rng: np.ndarray, env: PursuitConfig
              ) -> EpisodeBatch:
@@ -129,12 +131,12 @@ class NetworkStore:
         n_worlds = len(net_of)
         out = _empty_batch(n_worlds, n)
         frozen = np.zeros((n_worlds, n), np.bool_)
-        kernel = (K.run_class_episodes if n_worlds >= K.PARALLEL_MIN
+        kernel = (K.run_class_episodes if n_worlds >= PARALLEL_MIN
                   else K.run_class_episodes_serial)
         previous = numba.set_parallel_chunksize(1)  # genomes one at a time (see the kernel)
         try:
-            kernel(episodes, net_of, np.ascontiguousarray(world_rng, np.uint64), frozen,
-                   K.Nets(self.soff, self.dst.reshape(-1), self.w.reshape(-1)), brain(self.spec),
+            kernel(episodes, K.Lineup(net_of, np.ascontiguousarray(world_rng, np.uint64), frozen),
+                   D.Nets(self.soff, self.dst.reshape(-1), self.w.reshape(-1)), brain(self.spec),
                    PK.rules(env), out, self.cache)
         finally:
             numba.set_parallel_chunksize(previous)
@@ -143,7 +145,7 @@ class NetworkStore:
 
 def check_compatible(env: PursuitConfig, spec: NetworkSpec) -> None:
     """The descriptor network has 32 inputs: the game must give at most 32 bits."""
-    if env.obs_dim > K.N_INPUT or env.n_sensor_bits > 16:
+    if env.obs_dim > N_INPUT or env.n_sensor_bits > 16:
         raise ValueError(
             f"the descriptor network has 32 inputs; sensor_range must be <= 2 "
             f"(got {env.sensor_range}, {env.obs_dim} observation bits)"

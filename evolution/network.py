@@ -24,7 +24,9 @@ from typing import Any
 
 import numpy as np
 
-from evolution import _kernels as K
+from evolution import decision as D
+from evolution import decoding
+from evolution import layout as K
 
 ACTIVATIONS = {"identity": K.ACT_IDENTITY, "tanh": K.ACT_TANH, "relu": K.ACT_RELU,
                "step": K.ACT_STEP}
@@ -124,9 +126,9 @@ class Networks:
     def __len__(self) -> int:
         return len(self.ptr) - 1
 
-    def kernel_view(self) -> K.Nets:
-        """The arrays the compiled decision reads (``evolution._kernels.Nets``)."""
-        return K.Nets(self.soff, self.dst, self.w)
+    def kernel_view(self) -> D.Nets:
+        """The arrays the compiled decision reads (:class:`evolution.decision.Nets`)."""
+        return D.Nets(self.soff, self.dst, self.w)
 
     def matrix(self, g: int, n_nodes: int = K.N_NODES) -> np.ndarray:
         """Dense (59, 59) weight matrix ``m[from, to]`` of network ``g``."""
@@ -136,9 +138,15 @@ class Networks:
         return m
 
 
-def brain(spec: NetworkSpec) -> K.Brain:
+def brain(spec: NetworkSpec) -> D.Brain:
     """The compiled decision rule of ``spec``: activation code and tie rule."""
-    return K.Brain(ACTIVATIONS[spec.activation], spec.ties == "random")
+    return D.Brain(ACTIVATIONS[spec.activation], spec.ties == "random")
+
+
+def decode_spec(spec: NetworkSpec, fold_copy: bool = False) -> decoding.DecodeSpec:
+    """The compiled decoding's :class:`~evolution.decoding.DecodeSpec` of ``spec``."""
+    return decoding.DecodeSpec(int(spec.n_descriptors), int(MAPPINGS[spec.mapping]),
+                               bool(spec.bias), bool(fold_copy), float(spec.weight_scale))
 
 
 def decode(genomes: np.ndarray, spec: NetworkSpec, fold_copy: bool = False,
@@ -153,8 +161,7 @@ def decode(genomes: np.ndarray, spec: NetworkSpec, fold_copy: bool = False,
     g = np.ascontiguousarray(genomes, dtype=np.uint8).reshape(-1, genomes.shape[-1])
     if g.shape[1] != spec.genome_bits:
         raise ValueError(f"genomes have {g.shape[1]} bits, spec needs {spec.genome_bits}")
-    ptr, soff, src, dst, w = K.decode_population(g, spec.n_descriptors, MAPPINGS[spec.mapping],
-                                           spec.bias, fold_copy, float(spec.weight_scale), prune)
+    ptr, soff, src, dst, w = decoding.decode_population(g, decode_spec(spec, fold_copy), prune)
     return Networks(ptr, soff, src, dst, w)
 
 

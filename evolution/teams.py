@@ -15,7 +15,8 @@ from typing import Any
 import numpy as np
 from numba import njit, prange
 
-from evolution import _kernels as K
+from evolution import decision as K
+from evolution import layout as L
 from evolution.network import NetworkSpec, brain, decode
 from pursuit_env import kernels as PK
 from pursuit_env import rng as R
@@ -47,7 +48,7 @@ def check_team_fits(genomes: np.ndarray, trained_on: PursuitConfig, game: Pursui
 @njit(cache=True, parallel=True)
 def _act(obs, robot_net, nets, brain, rng, n_bits, out):
     for b in prange(obs.shape[0]):
-        vals = np.zeros(K.N_NODES, np.float64)
+        vals = np.zeros(L.N_NODES, np.float64)
         memo = K.new_tanh_memo()
         for i in range(obs.shape[1]):
             code = PK.code_of_obs(obs, b, i, n_bits)
@@ -76,9 +77,9 @@ class EvolvedTeam:
         genomes = np.atleast_2d(raw.astype(np.uint8))
         if genomes.shape[0] not in (1, env.n_predators):
             raise ValueError(f"a team has 1 or {env.n_predators} genomes, got {genomes.shape[0]}")
-        if env.obs_dim > K.N_INPUT:
+        if env.obs_dim > L.N_INPUT:
             raise ValueError(f"the game gives {env.obs_dim} inputs, the networks take at most "
-                             f"{K.N_INPUT} (sensor_range / observation)")
+                             f"{L.N_INPUT} (sensor_range / observation)")
         self.genomes, self.spec, self.env = genomes, spec, env
         # Decode without folding: the policy reads the first 16 bits only and the
         # copy's edges are folded onto them below, exact for paper32.

@@ -26,40 +26,13 @@ import numpy as np
 
 from pursuit_env import kernels as K
 from pursuit_env import validate as V
+from pursuit_env import world as WORLD
 from pursuit_env.config import PursuitConfig
 from pursuit_env.geometry import PREDATOR, PREY
 
 
-@dataclass
-class WorldState:
-    """State of B worlds. Index 0 of every array is the world.
-
-    Attributes:
-        predators: (B, N, 2) int64 cells ``(row, col)``.
-        prey: (B, M, 2) int64 cells.
-        grid: (B, H, W) int8 occupancy: 0 empty, 1 predator, 2 prey.
-        t: (B,) steps taken since reset.
-        rng: (B,) uint64 SplitMix64 state of each world's generator.
-        encircled: (B, M) bool, each prey's status after the last step.
-        team_reward: (B,) float64 sum of all predators' rewards this episode.
-        captured_steps: (B,) steps at which some prey was encircled.
-        capture_events: (B,) times a prey went from free to encircled.
-        first_capture: (B,) step of the first capture, -1 if none yet.
-        prey_memory: (B, M) int64, a register each prey's policy may keep
-            between steps (``prey_policy="linear"``: its heading; else -1).
-    """
-
-    predators: np.ndarray
-    prey: np.ndarray
-    grid: np.ndarray
-    t: np.ndarray
-    rng: np.ndarray
-    encircled: np.ndarray
-    team_reward: np.ndarray
-    captured_steps: np.ndarray
-    capture_events: np.ndarray
-    first_capture: np.ndarray
-    prey_memory: np.ndarray
+class _WorldStateMethods:
+    """What every world record can do (the fields come from :data:`pursuit_env.world.FIELDS`)."""
 
     @property
     def n_worlds(self) -> int:
@@ -68,13 +41,20 @@ class WorldState:
 
     def copy(self) -> WorldState:
         """A deep copy (arrays copied)."""
-        return WorldState(**{f.name: getattr(self, f.name).copy() for f in dataclasses.fields(self)})
+        return WorldState(**{name: getattr(self, name).copy() for name in WORLD.NAMES})
 
     def world(self, b: int) -> WorldState:
         """World ``b`` alone, as a batch of one (a copy)."""
-        return WorldState(
-            **{f.name: getattr(self, f.name)[b : b + 1].copy() for f in dataclasses.fields(self)}
-        )
+        return WorldState(**{name: getattr(self, name)[b : b + 1].copy() for name in WORLD.NAMES})
+
+
+#: State of B worlds, one array per field of :data:`pursuit_env.world.FIELDS` (index 0 of
+#: every array is the world).
+WorldState = dataclasses.make_dataclass(
+    "WorldState", [(f.name, np.ndarray) for f in WORLD.FIELDS], bases=(_WorldStateMethods,))
+WorldState.__module__ = __name__
+WorldState.__doc__ = ("State of B worlds. Index 0 of every array is the world.\n\n"
+                      "    Attributes:\n" + WORLD.field_docs())
 
 
 @dataclass
@@ -187,21 +167,10 @@ class BatchedPursuit:
             raise ValueError(f"rng must be a non-empty 1-D uint64 array, got {rng.dtype} {rng.shape}")
         b, n, m = rng.shape[0], cfg.n_predators, cfg.n_prey
         h, w = cfg.shape
-        state = WorldState(
-            predators=np.zeros((b, n, 2), np.int64),
-            prey=np.zeros((b, m, 2), np.int64),
-            grid=np.zeros((b, h, w), np.int8),
-            t=np.zeros(b, np.int64),
-            rng=rng,
-            encircled=np.zeros((b, m), np.bool_),
-            team_reward=np.zeros(b, np.float64),
-            captured_steps=np.zeros(b, np.int64),
-            capture_events=np.zeros(b, np.int64),
-            first_capture=np.full(b, -1, np.int64),
-            prey_memory=np.full((b, m), -1, np.int64),
-        )
+        state = WorldState(**WORLD.new_arrays(b, n, m, h, w))
+        state.rng = rng
         if predators is None and prey is None:
-            K.start_worlds(np.ones(b, np.bool_), K.world(state), self.rules)
+            K.start_worlds(np.ones(b, np.bool_), WORLD.view(state), self.rules)
             return self._own(state)
         if predators is None or prey is None:
             raise ValueError("options 'predators' and 'prey' must be given together")
@@ -216,7 +185,7 @@ class BatchedPursuit:
         state.grid[:, p[:, 0], p[:, 1]] = PREDATOR
         if m:
             state.grid[:, q[:, 0], q[:, 1]] = PREY
-        K.begin_episodes(K.world(state), self.rules)
+        K.begin_episodes(WORLD.view(state), self.rules)
         return self._own(state)
 
     def _own(self, state: WorldState) -> WorldState:
@@ -245,7 +214,7 @@ class BatchedPursuit:
         if done.shape != (state.n_worlds,) or done.dtype.kind not in "biu":
             raise ValueError(f"done must be a ({state.n_worlds},) boolean array, got {done.dtype} "
                              f"{done.shape}")
-        K.start_worlds(done.astype(np.bool_), K.world(state), self.rules)
+        K.start_worlds(done.astype(np.bool_), WORLD.view(state), self.rules)
 
     # -- observe ---------------------------------------------------------------
     def observe(self, state: WorldState, out: np.ndarray | None = None, validate: bool = True
@@ -265,7 +234,7 @@ class BatchedPursuit:
         elif validate:
             V.check_out(out, shape)
         kernel = K.observe_batch if state.n_worlds >= self.parallel_min_worlds else K.observe_batch_serial
-        kernel(K.world(state), self.rules, out)
+        kernel(WORLD.view(state), self.rules, out)
         return out
 
     # -- step ------------------------------------------------------------------
@@ -305,7 +274,7 @@ class BatchedPursuit:
         rewards = np.empty((s.n_worlds, cfg.n_predators), np.float32)
         adjacent = np.empty((s.n_worlds, cfg.n_predators), np.bool_)
         kernel = K.step_batch if s.n_worlds >= self.parallel_min_worlds else K.step_batch_serial
-        n_enc = kernel(a, K.world(s), self.rules, rewards, adjacent)
+        n_enc = kernel(a, WORLD.view(s), self.rules, rewards, adjacent)
         self._own(s)
         terminated = (n_enc > 0) if cfg.end_on_capture else np.zeros(s.n_worlds, np.bool_)
         truncated = (s.t >= cfg.max_cycles) & ~terminated

@@ -3,8 +3,9 @@
 Everything here is a numba ``njit`` function over three small bundles of
 arrays, so that a kernel takes a handful of arguments, not two dozen:
 
-- :class:`World` -- the state of B worlds (a view of a
-  :class:`~pursuit_env.core.WorldState`, the grid as flat rows of cells);
+- :class:`~pursuit_env.world.World` -- the state of B worlds (a view of a
+  :class:`~pursuit_env.core.WorldState`, the grid as flat rows of cells), built
+  with the record from the one schema :data:`pursuit_env.world.FIELDS`;
 - :class:`Rules` -- everything fixed by a :class:`~pursuit_env.PursuitConfig`:
   the :class:`~pursuit_env.geometry.Geometry` tables, the reward weights, the
   move order, the prey policy, the observation layout, the episode length.
@@ -46,44 +47,16 @@ from pursuit_env.geometry import (  # noqa: F401 - re-exported: the kernels' voc
 )
 from pursuit_env.prey import PREY_POLICIES, move_prey, start_prey
 from pursuit_env.rng import randint, seed_worlds  # noqa: F401 - re-exported
+from pursuit_env.world import World, new_world, view  # noqa: F401 - re-exported: the state bundle
 
 if TYPE_CHECKING:
     from pursuit_env.config import PursuitConfig
-    from pursuit_env.core import WorldState
 
 ensure_fresh()
 
 OBS_PAPER32, OBS_SENSORS16 = 0, 1
 #: Observation layout name -> kernel code.
 OBSERVATIONS = {"paper32": OBS_PAPER32, "sensors16": OBS_SENSORS16}
-
-
-class World(NamedTuple):
-    """B worlds' state as the kernels see it (views, never copies).
-
-    Attributes:
-        grid: (B, H*W) int8 cell codes.
-        pred: (B, N, 2) int64 predator cells ``(row, col)``.
-        prey: (B, M, 2) int64 prey cells.
-        rng: (B,) uint64 each world's generator.
-        t: (B,) steps since placement.
-        encircled: (B, M) bool.
-        team_reward: (B,) float64; captured_steps, capture_events: (B,) int64;
-        first_capture: (B,) int64 (-1: none yet).
-        prey_memory: (B, M) int64, one register per prey kept by its policy.
-    """
-
-    grid: np.ndarray
-    pred: np.ndarray
-    prey: np.ndarray
-    rng: np.ndarray
-    t: np.ndarray
-    encircled: np.ndarray
-    team_reward: np.ndarray
-    captured_steps: np.ndarray
-    capture_events: np.ndarray
-    first_capture: np.ndarray
-    prey_memory: np.ndarray
 
 
 class Rules(NamedTuple):
@@ -149,13 +122,6 @@ def rules(config: PursuitConfig) -> Rules:
     )
 
 
-def world(state: WorldState) -> World:
-    """The :class:`World` view of a :class:`~pursuit_env.core.WorldState`."""
-    return World(flat_grid(state.grid), state.predators, state.prey, state.rng, state.t,
-                 state.encircled, state.team_reward, state.captured_steps,
-                 state.capture_events, state.first_capture, state.prey_memory)
-
-
 @njit(cache=True)
 def new_scratch(n, rules):  # noqa: ANN001, ANN201
     """A :class:`Scratch` for ``n`` predators in the game of ``rules``."""
@@ -217,7 +183,7 @@ def place_world(b, w, rules, cells):  # noqa: ANN001, ANN201
     """
     g = w.grid
     hw = g.shape[1]
-    n, m = w.pred.shape[1], w.prey.shape[1]
+    n, m = w.predators.shape[1], w.prey.shape[1]
     for i in range(hw):
         cells[i] = i
     g[b, :] = EMPTY
@@ -228,8 +194,8 @@ def place_world(b, w, rules, cells):  # noqa: ANN001, ANN201
         cells[j] = tmp
         x = cells[i]
         if i < n:
-            w.pred[b, i, 0] = rules.rc[x, 0]
-            w.pred[b, i, 1] = rules.rc[x, 1]
+            w.predators[b, i, 0] = rules.rc[x, 0]
+            w.predators[b, i, 1] = rules.rc[x, 1]
             g[b, x] = PREDATOR
         else:
             w.prey[b, i - n, 0] = rules.rc[x, 0]
@@ -260,7 +226,7 @@ def start_world(b, w, rules, cells):  # noqa: ANN001, ANN201
 def start_worlds(mask, w, rules):  # noqa: ANN001, ANN201
     """Place at random and restart every world ``b`` with ``mask[b]``."""
     cells = np.empty(w.grid.shape[1], dtype=np.int64)
-    for b in range(w.pred.shape[0]):
+    for b in range(w.predators.shape[0]):
         if mask[b]:
             start_world(b, w, rules, cells)
 
@@ -268,7 +234,7 @@ def start_worlds(mask, w, rules):  # noqa: ANN001, ANN201
 @njit(cache=True)
 def begin_episodes(w, rules):  # noqa: ANN001, ANN201
     """:func:`begin_episode` for every world (agents placed by the caller)."""
-    for b in range(w.pred.shape[0]):
+    for b in range(w.predators.shape[0]):
         begin_episode(b, w, rules)
 
 
@@ -324,21 +290,21 @@ def code_of_obs(obs, b, i, n_bits):  # noqa: ANN001, ANN201
 def observe_world(b, w, rules, out):  # noqa: ANN001, ANN201
     """Observations of world ``b``'s predators into ``out[b]`` (N, D)."""
     dup = rules.observation == OBS_PAPER32
-    for i in range(w.pred.shape[1]):
-        sense_bits(w.grid, b, cell_of(w.pred, b, i, rules.width), rules.ray, out, i, dup)
+    for i in range(w.predators.shape[1]):
+        sense_bits(w.grid, b, cell_of(w.predators, b, i, rules.width), rules.ray, out, i, dup)
 
 
 @njit(cache=True, parallel=True)
 def observe_batch(w, rules, out):  # noqa: ANN001, ANN201
     """Observations of every predator of every world into ``out`` (B, N, D)."""
-    for b in prange(w.pred.shape[0]):
+    for b in prange(w.predators.shape[0]):
         observe_world(b, w, rules, out)
 
 
 @njit(cache=True)
 def observe_batch_serial(w, rules, out):  # noqa: ANN001, ANN201
     """:func:`observe_batch` on one thread (small batches: no thread start-up)."""
-    for b in range(w.pred.shape[0]):
+    for b in range(w.predators.shape[0]):
         observe_world(b, w, rules, out)
 
 
@@ -352,7 +318,7 @@ def move_predators(b, w, actions, rules, order):  # noqa: ANN001, ANN201
     ``order`` is a scratch int array of length N. With ``rules.random_order``
     a fresh uniform permutation is drawn from the world's generator every step.
     """
-    g, pred = w.grid, w.pred
+    g, pred = w.grid, w.predators
     n = pred.shape[1]
     for i in range(n):
         order[i] = i
@@ -383,7 +349,7 @@ def score_world(b, w, actions, rules, rewards, adjacent):  # noqa: ANN001, ANN20
     """
     width = rules.width
     h = w.grid.shape[1] // width
-    pred, prey = w.pred, w.prey
+    pred, prey = w.predators, w.prey
     total = 0.0
     for i in range(pred.shape[1]):
         r, c = pred[b, i, 0], pred[b, i, 1]
@@ -433,8 +399,9 @@ def step_world(b, actions, w, rules, s, rewards, adjacent):  # noqa: ANN001, ANN
 # No NRT: without the runtime numba emits no atomic reference counting for the
 # arrays the inlined step takes, which otherwise costs a large part of a step.
 @njit(cache=True, _nrt=False)
-def _step_worlds(lo, hi, actions, w, rules, s, rewards, adjacent, n_enc):  # noqa: ANN001, ANN202
-    for b in range(lo, hi):
+def _step_block(k, actions, w, rules, s, rewards, adjacent, n_enc):  # noqa: ANN001, ANN202
+    """Step the worlds of block ``k`` (``STEP_BLOCK`` worlds from ``k * STEP_BLOCK``)."""
+    for b in range(k * STEP_BLOCK, min(w.predators.shape[0], (k + 1) * STEP_BLOCK)):
         n_enc[b] = step_world(b, actions[b], w, rules, s, rewards, adjacent)
 
 
@@ -445,21 +412,21 @@ STEP_BLOCK = 16
 @njit(cache=True, parallel=True)
 def step_batch(actions, w, rules, rewards, adjacent):  # noqa: ANN001, ANN201
     """Step every world of the batch; ``actions`` is (B, N). Returns n encircled (B,)."""
-    n_worlds, n = w.pred.shape[0], w.pred.shape[1]
+    n_worlds, n = w.predators.shape[0], w.predators.shape[1]
     n_enc = np.zeros(n_worlds, dtype=np.int64)
     # Worlds are independent (each has its own generator), so the parallel loop
     # gives the same result on any number of threads.
     for k in prange((n_worlds + STEP_BLOCK - 1) // STEP_BLOCK):
-        s = new_scratch(n, rules)
-        _step_worlds(k * STEP_BLOCK, min(n_worlds, (k + 1) * STEP_BLOCK), actions, w, rules, s,
-                     rewards, adjacent, n_enc)
+        _step_block(k, actions, w, rules, new_scratch(n, rules), rewards, adjacent, n_enc)
     return n_enc
 
 
 @njit(cache=True)
 def step_batch_serial(actions, w, rules, rewards, adjacent):  # noqa: ANN001, ANN201
     """:func:`step_batch` on one thread (small batches: no thread start-up)."""
-    n_worlds, n = w.pred.shape[0], w.pred.shape[1]
+    n_worlds, n = w.predators.shape[0], w.predators.shape[1]
     n_enc = np.zeros(n_worlds, dtype=np.int64)
-    _step_worlds(0, n_worlds, actions, w, rules, new_scratch(n, rules), rewards, adjacent, n_enc)
+    s = new_scratch(n, rules)
+    for k in range((n_worlds + STEP_BLOCK - 1) // STEP_BLOCK):
+        _step_block(k, actions, w, rules, s, rewards, adjacent, n_enc)
     return n_enc

@@ -16,25 +16,10 @@ import numpy as np
 from numba import njit
 
 from pursuit_env.config import PursuitConfig
+from pursuit_env.world import FIELDS, shape_of
 
 #: Largest seed accepted (seeds are 63-bit: a larger one would wrap round to another).
 MAX_SEED = 2**63 - 1
-
-# field -> (dtype, shape builder from (B, N, M, H, W))
-_FIELDS: dict[str, tuple[type, Any]] = {
-    "predators": (np.int64, lambda b, n, m, h, w: (b, n, 2)),
-    "prey": (np.int64, lambda b, n, m, h, w: (b, m, 2)),
-    "grid": (np.int8, lambda b, n, m, h, w: (b, h, w)),
-    "t": (np.int64, lambda b, n, m, h, w: (b,)),
-    "rng": (np.uint64, lambda b, n, m, h, w: (b,)),
-    "encircled": (np.bool_, lambda b, n, m, h, w: (b, m)),
-    "team_reward": (np.float64, lambda b, n, m, h, w: (b,)),
-    "captured_steps": (np.int64, lambda b, n, m, h, w: (b,)),
-    "capture_events": (np.int64, lambda b, n, m, h, w: (b,)),
-    "first_capture": (np.int64, lambda b, n, m, h, w: (b,)),
-    "prey_memory": (np.int64, lambda b, n, m, h, w: (b, m)),
-}
-
 
 def check_seed(seed: Any, name: str = "seed") -> int:
     """A seed as an int in ``0..2**63 - 1``; anything else is a ValueError naming ``name``."""
@@ -66,7 +51,7 @@ def check_out(out: Any, shape: tuple[int, ...]) -> None:
 def check_fields(state: Any, config: PursuitConfig) -> int:
     """Every array of ``state`` of the dtype, shape and layout ``config``'s game needs;
     returns the number of worlds B."""
-    fields = [f for f in _FIELDS if not hasattr(state, f)]
+    fields = [f.name for f in FIELDS if not hasattr(state, f.name)]
     if fields:
         raise ValueError(f"state must be a WorldState, missing {fields}")
     pred = state.predators
@@ -74,8 +59,8 @@ def check_fields(state: Any, config: PursuitConfig) -> int:
         raise ValueError("state.predators must be a (B, N, 2) array with B >= 1")
     b, n, m = pred.shape[0], config.n_predators, config.n_prey
     h, w = config.shape
-    for name, (dtype, shape) in _FIELDS.items():
-        check_array(f"state.{name}", getattr(state, name), dtype, shape(b, n, m, h, w))
+    for f in FIELDS:
+        check_array(f"state.{f.name}", getattr(state, f.name), f.dtype, shape_of(f, b, n, m, h, w))
     return b
 
 

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from evolution import _kernels as K
+from evolution import layout as K
 from evolution.network import decode, forward_reference
 from evolution.teams import EvolvedTeam
 

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from evolution import _kernels as K
+from evolution import layout as K
 from evolution.commands import CMAES_POPULATION, config_from_args
 from evolution.network import NetworkSpec, decode
 from evolution.run import evolve

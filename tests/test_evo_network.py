@@ -9,7 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from evolution import _kernels as K
+from evolution import decision as K
+from evolution import layout as L
 from evolution.network import (
     NetworkSpec,
     decode,
@@ -128,18 +129,16 @@ def test_fold_copy_moves_duplicate_inputs():
 def forward_compiled(genome, spec, inputs16, prune=True):
     nets = decode(genome[None], spec, fold_copy=True, prune=prune)
     code = sum(int(b) << i for i, b in enumerate(inputs16))
-    vals = np.zeros(K.N_NODES)
+    vals = np.zeros(L.N_NODES)
     K.forward(
         code,
         0,
-        nets.soff,
-        nets.dst,
-        nets.w,
+        nets.kernel_view(),
         {"identity": 0, "tanh": 1, "relu": 2, "step": 3}[spec.activation],
         vals,
         K.new_tanh_memo(),
     )
-    return vals[K.OUTPUT0 : K.BIAS]
+    return vals[L.OUTPUT0 : L.BIAS]
 
 
 def test_forward_on_hand_set_weights():

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from evolution import _kernels as K
 from evolution.selection import Operators
+from evolution.selection import operators as K
 from pursuit_env import rng as PK
 
 L = 2000

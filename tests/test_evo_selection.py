@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from evolution import _kernels as K
 from evolution import selection
 from evolution.selection import GAState, Operators
+from evolution.selection import operators as K
 from evolution.selection.tournament_2d import torus_shape
 from pursuit_env import rng as PK
 

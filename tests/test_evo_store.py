@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from evolution import _kernels as K
+from evolution import layout as K
 from evolution.evaluate import Evaluator, NetworkStore, play
 from evolution.network import NetworkSpec, decode, random_genomes
 from evolution.trainer import Evolution, EvolveConfig, derived_seed

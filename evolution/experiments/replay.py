@@ -3,7 +3,7 @@
 ``evolution.evaluate.play`` runs whole episodes in one fused kernel and returns
 only their metrics. The behaviour-stage analysis needs every position at every
 step, so this module drives :class:`pursuit_env.core.BatchedPursuit` itself,
-with the same compiled decision (``evolution._kernels.decide``) and the
+with the same compiled decision (``evolution.decision.decide``) and the
 same per-world random draws in the same order as ``play``. A replay is
 therefore the very episode ``play`` scores for the same world generator:
 same placement, same ties, same move orders, same reward.
@@ -16,7 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from evolution import _kernels as K
+from evolution import decision as K
+from evolution import layout as L
 from evolution.network import NetworkSpec, brain, decode
 from pursuit_env import kernels as PK
 from pursuit_env import rng as R
@@ -53,14 +54,14 @@ class Trajectories:
 @njit(cache=True)
 def _team_actions(world, rules, net_of, nets, brain, frozen, actions):  # noqa: ANN001, ANN202
     n_worlds, n = net_of.shape
-    vals = np.zeros(K.N_NODES, np.float64)
+    vals = np.zeros(L.N_NODES, np.float64)
     memo = K.new_tanh_memo()
     for b in range(n_worlds):
         for i in range(n):
             if frozen[b, i]:
                 actions[b, i] = 0
                 continue
-            code = PK.sense_code(world.grid, b, PK.cell_of(world.pred, b, i, rules.width), rules.ray)
+            code = PK.sense_code(world.grid, b, PK.cell_of(world.predators, b, i, rules.width), rules.ray)
             actions[b, i] = K.decide(code, net_of[b, i], nets, brain, vals, memo, world.rng, b)
 
 
@@ -93,7 +94,7 @@ def replay(teams: np.ndarray, net_of: np.ndarray, world_rng: np.ndarray, env: Pu
     pred[:, 0], prey[:, 0], enc[:, 0] = state.predators, state.prey, state.encircled
     a = np.zeros((b, n), np.int64)
     for t in range(t_max):
-        _team_actions(PK.world(state), core.rules, net_of, nets.kernel_view(), brain(spec),
+        _team_actions(PK.view(state), core.rules, net_of, nets.kernel_view(), brain(spec),
                       frozen, a)
         acts[:, t] = a
         core.step(state, a, inplace=True, validate=False)

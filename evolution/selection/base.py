@@ -8,6 +8,7 @@ from typing import ClassVar
 import numpy as np
 
 from evolution.network import NetworkSpec
+from evolution.selection.operators import KernelOperators
 
 MUTATION_UNITS = ("bit", "descriptor")
 CROSSOVER_POINTS = ("bit", "descriptor")
@@ -56,10 +57,12 @@ class Operators:
             raise ValueError(f"crossover_points must be one of {CROSSOVER_POINTS}, "
                              f"got {self.crossover_points!r}")
 
-    def kernel_args(self) -> tuple[float, float, bool, bool]:
-        """``(cp, mp, at_descriptor, unit_descriptor)`` for the compiled operators."""
-        return (float(self.crossover_rate), float(self.mutation_rate),
-                self.crossover_points == "descriptor", self.mutation_unit == "descriptor")
+    def kernel_args(self) -> KernelOperators:
+        """The :class:`~evolution.selection.operators.KernelOperators` bundle the compiled
+        operators take."""
+        return KernelOperators(float(self.crossover_rate), float(self.mutation_rate),
+                               self.crossover_points == "descriptor",
+                               self.mutation_unit == "descriptor")
 
 
 @dataclass

@@ -56,7 +56,7 @@ import math
 import numpy as np
 from threadpoolctl import ThreadpoolController
 
-from evolution import _kernels as K
+from evolution import layout as K
 from evolution.network import NetworkSpec
 from evolution.selection.base import GAState, Selection, register
 from pursuit_env import rng as PK

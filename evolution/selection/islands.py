@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from evolution import _kernels as K
+from evolution.selection import operators as K
 from evolution.selection.base import GAState, Selection, register
 from evolution.selection.tournament_2d import _draw, torus_shape
 
@@ -59,7 +59,7 @@ class Islands(Selection):
         for i in range(self.n_islands):
             K.tournament_replace(state.population, np.ascontiguousarray(groups[:, i]),
                                  np.ascontiguousarray(fit[:, i]), state.rng,
-                                 *self.operators.kernel_args(), chosen)
+                                 self.operators.kernel_args(), chosen)
             state.fitness[rows, chosen[:, 2]] = np.nan
             state.fitness[rows, chosen[:, 3]] = np.nan
         state.generation += 1

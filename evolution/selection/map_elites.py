@@ -54,7 +54,7 @@ import importlib.util
 import numpy as np
 from numba import njit
 
-from evolution import _kernels as K
+from evolution.selection import operators as K
 from evolution.selection.base import GAState, Selection, register
 from pursuit_env import rng as PK
 
@@ -79,7 +79,7 @@ def ribs_missing() -> bool:
 
 
 @njit(cache=True)
-def _emit(pop, first, pool, cells, n_cells, rng, cp, mp, at_descriptor, unit_descriptor):  # noqa: ANN202
+def _emit(pop, first, pool, cells, n_cells, rng, ops):  # noqa: ANN202
     """Fill ``pop[r, first[r]:]`` with children of pairs drawn from ``pool[r, cells[r, :n_cells[r]]]``."""
     length = pop.shape[2]
     c1 = np.empty(length, np.uint8)
@@ -89,7 +89,7 @@ def _emit(pop, first, pool, cells, n_cells, rng, cp, mp, at_descriptor, unit_des
         while k < pop.shape[1]:
             i1 = cells[r, PK.randint(rng, r, n_cells[r])]
             i2 = cells[r, PK.randint(rng, r, n_cells[r])]
-            K.breed(pool, rng, r, i1, i2, cp, mp, at_descriptor, unit_descriptor, c1, c2)
+            K.breed(pool, rng, r, i1, i2, ops, c1, c2)
             pop[r, k] = c1
             k += 1
             if k < pop.shape[1]:
@@ -233,7 +233,7 @@ class MapElites(Selection):
         if empty.any():
             pool = np.where(empty[:, None, None], x["queue_solution"], pool)
         _emit(state.population, first, pool, cells, n_cells, state.rng,
-              *self.operators.kernel_args())
+              self.operators.kernel_args())
         return slots
 
     def score(self, state: GAState, asked: np.ndarray, evaluation) -> np.ndarray:  # noqa: ANN001

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from evolution import _kernels as K
+from evolution.selection import operators as K
 from evolution.selection.base import GAState, Selection, register
 
 
@@ -29,7 +29,7 @@ class TotalCompetition(Selection):
         full = np.empty_like(state.fitness)
         np.put_along_axis(full, asked, fitness, axis=1)
         elite = full.max(axis=1)
-        K.total_generation(state.population, full, state.rng, *self.operators.kernel_args())
+        K.total_generation(state.population, full, state.rng, self.operators.kernel_args())
         state.fitness[:] = np.nan
         state.fitness[:, 0] = elite
         state.generation += 1

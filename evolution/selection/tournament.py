@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from evolution import _kernels as K
+from evolution.selection import operators as K
 from evolution.selection.base import GAState, Selection
 
 
@@ -42,7 +42,7 @@ class Tournament(Selection):
         chosen = np.empty((len(groups), 4), np.int64)
         np.put_along_axis(state.fitness, asked, fitness, axis=1)
         K.tournament_replace(state.population, groups, fitness.reshape(-1, 4, 4), state.rng,
-                             *self.operators.kernel_args(), chosen)
+                             self.operators.kernel_args(), chosen)
         rows = np.arange(len(groups))
         state.fitness[rows, chosen[:, 2]] = np.nan
         state.fitness[rows, chosen[:, 3]] = np.nan

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from evolution import _kernels as K
+from evolution.selection import operators as K
 from evolution.selection.base import GAState, register
 from evolution.selection.tournament import Tournament
 

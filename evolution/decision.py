@@ -1,0 +1,207 @@
+"""The compiled decision: a decoded network's forward pass and the action it picks.
+
+:func:`decide` is the one decision rule of every network-driven robot (the GA's
+episodes, evolved teams, replays): a sparse forward pass over the edges of the set
+input bits (:func:`forward`), the largest outputs as a tie mask
+(:func:`output_mask`), and a tie rule (:func:`pick`). Networks come as the
+:class:`Nets` bundle, the decision rule as :class:`Brain`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from llvmlite import ir
+from numba import njit
+from numba.extending import intrinsic
+
+from evolution.layout import ACT_RELU, ACT_STEP, ACT_TANH, BIAS, HIDDEN0, N_OUTPUT, OUTPUT0
+from pursuit_env.rng import randint
+
+
+@intrinsic
+def _cttz(typingctx, x):
+    """LLVM's count-trailing-zeros of a (non-zero) integer."""
+
+    def codegen(context, builder, signature, args):
+        return builder.cttz(args[0], ir.Constant(ir.IntType(1), 1))
+
+    return x(x), codegen
+
+
+@njit(cache=True, inline="always")
+def _lowest_bit(x) -> int:
+    """Index of the lowest set bit of ``x > 0``."""
+    return _cttz(np.int64(x))
+
+
+TANH_MEMO_BITS = 10
+
+
+@njit(cache=True)
+def new_tanh_memo() -> np.ndarray:
+    """An empty memo for :func:`forward`: (2, 2**TANH_MEMO_BITS) keys (NaN) and values."""
+    return np.full((2, 1 << TANH_MEMO_BITS), np.nan)
+
+
+@njit(cache=True, inline="always")
+def _tanh(x, memo):
+    """``math.tanh(x)`` through a direct-mapped memo (keys ``memo[0]``, values ``memo[1]``).
+
+    Exact: a hit returns what ``math.tanh`` gave for the very same ``x``. It
+    pays because hidden pre-activations are sums of a few weights from a small
+    grid (integer magnitudes times the weight scale), so the same values recur
+    in every network, and libm's tanh costs more than a lookup.
+    """
+    if not (-1e12 < x < 1e12):  # also NaN: no memo
+        return math.tanh(x)
+    k = np.uint64(np.int64(x * 65536.0)) * np.uint64(0x9E3779B97F4A7C15)
+    slot = np.int64(k >> np.uint64(64 - TANH_MEMO_BITS))
+    if memo[0, slot] == x:
+        return memo[1, slot]
+    y = math.tanh(x)
+    memo[0, slot] = x
+    memo[1, slot] = y
+    return y
+
+
+@njit(cache=True, inline="always")
+def _activate(x, act, memo):
+    if act == ACT_TANH:
+        return _tanh(x, memo)
+    if act == ACT_RELU:
+        return x if x > 0.0 else 0.0
+    if act == ACT_STEP:
+        return 1.0 if x > 0.0 else 0.0
+    return x
+
+
+@njit(cache=True, _nrt=False)
+def forward(code, g, nets, act, vals, memo) -> None:
+    """Evaluate network ``g`` of :class:`Nets` ``nets`` on packed input bits ``code``; fill ``vals``.
+
+    ``memo`` is a tanh memo (:func:`new_tanh_memo`), one per thread.
+
+    ``vals`` (N_NODES,) receives the hidden nodes' pre-activations and the raw
+    output sums (outputs are linear: the action is their argmax). Inputs are
+    binary, so only the edges of the set bits (and the bias) are visited; then
+    each hidden node, in increasing number, is activated once all its inputs
+    are in (feed-forward: they all come from lower numbers) and sends its value
+    on. A hidden node with no incoming edge has act(0) = 0 for every
+    activation offered.
+    """
+    soff, dst, w = nets.soff, nets.dst, nets.w
+    for i in range(HIDDEN0, BIAS):
+        vals[i] = 0.0
+    vals[BIAS] = 1.0
+    for e in range(soff[g, BIAS], soff[g, BIAS + 1]):
+        vals[dst[e]] += w[e]
+    bits = code
+    while bits:  # the set input bits, lowest first (the summation order is fixed)
+        f = _lowest_bit(bits)
+        bits &= bits - 1
+        for e in range(soff[g, f], soff[g, f + 1]):
+            vals[dst[e]] += w[e]
+    for h in range(HIDDEN0, OUTPUT0):
+        lo, hi = soff[g, h], soff[g, h + 1]
+        if lo == hi or vals[h] == 0.0:
+            continue  # act(0) = 0 for every activation offered
+        x = _activate(vals[h], act, memo)
+        if x != 0.0:
+            for e in range(lo, hi):
+                vals[dst[e]] += w[e] * x
+
+
+@njit(cache=True, inline="always")
+def output_mask(vals) -> int:
+    """Bit ``k`` set for every output ``k`` that holds the largest value."""
+    best = vals[OUTPUT0]
+    for k in range(1, N_OUTPUT):
+        best = max(best, vals[OUTPUT0 + k])
+    mask = 0
+    for k in range(N_OUTPUT):
+        if vals[OUTPUT0 + k] == best:
+            mask |= 1 << k
+    return mask
+
+
+# For each tie mask: how many outputs are tied, and the j-th tied output
+# (table lookups instead of data-dependent loops in the hottest code).
+TIE_COUNT = np.array([bin(m).count("1") for m in range(1 << N_OUTPUT)], np.int64)
+TIE_OUTPUT = np.zeros((1 << N_OUTPUT, N_OUTPUT), np.int64)
+for _m in range(1, 1 << N_OUTPUT):
+    _tied = [k for k in range(N_OUTPUT) if (_m >> k) & 1]
+    TIE_OUTPUT[_m, : len(_tied)] = _tied
+
+
+@njit(cache=True, inline="always")
+def pick(mask, random_ties, rng, b) -> int:
+    """The action from a tie mask: the lowest tied output, or a uniform one.
+
+    A random draw is made only when there is a real tie and ``random_ties``.
+    """
+    n_tied = TIE_COUNT[mask]
+    j = randint(rng, b, n_tied) if (random_ties and n_tied > 1) else 0
+    return TIE_OUTPUT[mask, j]
+
+
+@njit(cache=True, inline="always")
+def choose_action(vals, random_ties, rng, b) -> int:
+    """Index of the largest output; ties to the lowest or uniformly at random."""
+    return pick(output_mask(vals), random_ties, rng, b)
+
+
+CACHE_BITS = 10
+CACHE_SIZE = 1 << CACHE_BITS
+MASK_BITS = N_OUTPUT  # a cache entry is ``code << MASK_BITS | tie mask``; -1 is empty
+
+
+@njit(cache=True, inline="always")
+def cache_slot(code) -> int:
+    """Slot of sensor ``code`` in a direct-mapped action cache (multiplicative hash)."""
+    return ((code * 0x9E3779B1) & 0xFFFFFFFF) >> (32 - CACHE_BITS)
+
+
+class Nets(NamedTuple):
+    """Decoded networks as the kernels read them (see ``evolution.network.Networks``).
+
+    Attributes:
+        soff: (G, N_NODES + 1) offsets of each source node's edges.
+        dst: (E,) edge destinations. w: (E,) edge weights.
+    """
+
+    soff: np.ndarray
+    dst: np.ndarray
+    w: np.ndarray
+
+
+class Brain(NamedTuple):
+    """How a network's outputs become an action.
+
+    Attributes:
+        act: hidden activation code (``ACT_*``).
+        random_ties: ties between the largest outputs go uniformly at random
+            (else to the lowest index).
+    """
+
+    act: int
+    random_ties: bool
+
+
+@njit(cache=True, inline="always")
+def decide_mask(code, g, nets, act, vals, memo) -> int:
+    """Tie mask of network ``g``'s largest outputs for sensor ``code`` (see :func:`output_mask`)."""
+    forward(code, g, nets, act, vals, memo)
+    return output_mask(vals)
+
+
+@njit(cache=True, inline="always")
+def decide(code, g, nets, brain, vals, memo, rng, b) -> int:
+    """The action network ``g`` takes on sensor ``code``: the one decision rule of every
+    network-driven robot (the GA's episodes, evolved teams, replays).
+
+    ``vals`` (N_NODES,) and ``memo`` are scratch; a tie draw comes from ``rng[b]``.
+    """
+    return pick(decide_mask(code, g, nets, brain.act, vals, memo), brain.random_ties, rng, b)
