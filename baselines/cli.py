@@ -13,7 +13,8 @@ import json
 from pathlib import Path
 from typing import Any
 
-from pursuit_env.cli_args import UsageError, add_game_args, game_options, int_in
+from pursuit_common.cli_args import UsageError, int_in
+from pursuit_env.cli_args import add_game_args, game_options
 from pursuit_env.config import PursuitConfig
 
 

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from pursuit_env.atomic import atomic_write_text
+from pursuit_common.atomic import atomic_write_text
 from pursuit_env.config import PursuitConfig
 from pursuit_env.core import WorldState
 from pursuit_env.evaluate import TeamPolicy

@@ -34,7 +34,7 @@ from baselines.curriculum import Stage, parse_curriculum, stage_steps
 from baselines.policies import policy_kwargs
 from baselines.schedules import LinearSchedules
 from baselines.vec_env import VEC_ROUTES, make_vec_env
-from pursuit_env.atomic import atomic_write_text
+from pursuit_common.atomic import atomic_write_text
 from pursuit_env.config import PursuitConfig
 from pursuit_env.core import WorldState
 from pursuit_env.evaluate import TeamPolicy

@@ -10,8 +10,8 @@ import numpy as np
 
 from evolution import layout as K
 from evolution.network import NetworkSpec, decode
+from pursuit_common.atomic import atomic_savefig, atomic_write
 from pursuit_env import render
-from pursuit_env.atomic import atomic_savefig, atomic_write
 from pursuit_env.config import PursuitConfig
 from pursuit_env.core import BatchedPursuit
 from pursuit_env.evaluate import TeamPolicy

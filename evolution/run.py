@@ -26,7 +26,7 @@ from evolution import artifacts, bounds, restarts, runfolder
 from evolution.loop import ProgressBar, Reporter, run_generations
 from evolution.teams import TEAM_FILE, EvolvedTeam
 from evolution.trainer import METRIC_COLUMNS, Evolution, EvolveConfig
-from pursuit_env.atomic import atomic_savez, atomic_write_text
+from pursuit_common.atomic import atomic_savez, atomic_write_text
 from pursuit_env.evaluate import run_episodes, summarize
 
 CONFIG_FILE, METRICS_FILE, CHECKPOINT_FILE = "config.json", "metrics.csv", "checkpoint.npz"

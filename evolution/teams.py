@@ -18,9 +18,9 @@ from numba import njit, prange
 from evolution import decision as K
 from evolution import layout as L
 from evolution.network import NetworkSpec, brain, decode
+from pursuit_common.atomic import atomic_savez
 from pursuit_env import kernels as PK
 from pursuit_env import rng as R
-from pursuit_env.atomic import atomic_savez
 from pursuit_env.config import PursuitConfig
 from pursuit_env.core import WorldState
 

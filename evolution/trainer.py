@@ -21,8 +21,8 @@ from evolution import curriculum, selection
 from evolution.evaluate import EVALUATIONS, Evaluator
 from evolution.network import NetworkSpec, random_genomes
 from evolution.selection import GAState, Operators
+from pursuit_common.atomic import atomic_savez
 from pursuit_env import rng as R
-from pursuit_env.atomic import atomic_savez
 from pursuit_env.config import PursuitConfig
 
 METRIC_COLUMNS = ("team_reward", "captured_steps", "capture_events", "best_fitness",

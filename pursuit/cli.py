@@ -15,7 +15,8 @@ import json
 import sys
 from pathlib import Path
 
-from pursuit_env.cli_args import OneLineParser, UsageError, add_game_args, game_options, int_in
+from pursuit_common.cli_args import OneLineParser, UsageError, int_in
+from pursuit_env.cli_args import add_game_args, game_options
 
 MAX_EPISODES = 10_000_000  # episodes of one evaluation
 MAX_EVAL_SEED = 2**63 - 1  # seeds are 63-bit

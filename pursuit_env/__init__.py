@@ -16,6 +16,10 @@ from pursuit_env import threads as _threads
 
 _threads.configure()  # before numba starts its thread pool (see pursuit_env.threads)
 
+from pursuit_common.numba_cache import register as _register_numba_cache  # noqa: E402
+
+_register_numba_cache(__name__, __file__)  # before any kernel of this package loads its cache
+
 import gymnasium  # noqa: E402
 from pettingzoo import AECEnv  # noqa: E402
 from pettingzoo.utils import parallel_to_aec, wrappers  # noqa: E402

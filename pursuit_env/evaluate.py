@@ -15,9 +15,9 @@ from typing import Any
 
 import numpy as np
 
+from pursuit_common.stats import mean_ci
 from pursuit_env.config import PursuitConfig
 from pursuit_env.core import BatchedPursuit, WorldState
-from pursuit_env.stats import mean_ci
 
 TeamPolicy = Callable[[np.ndarray, WorldState], np.ndarray]
 
@@ -77,7 +77,7 @@ def run_episodes(
 def summarize(metrics: dict[str, np.ndarray]) -> dict[str, Any]:
     """Mean and 95% CI of each metric in :data:`METRICS`, plus the episode count.
 
-    CIs are Student-t intervals (``pursuit_env.stats.mean_ci``); ``captured``
+    CIs are Student-t intervals (``pursuit_common.stats.mean_ci``); ``captured``
     is the fraction of episodes with a capture.
     """
     out: dict[str, Any] = {"episodes": int(len(metrics["team_reward"]))}

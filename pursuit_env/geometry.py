@@ -18,10 +18,6 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from pursuit_env._numba_cache import ensure_fresh
-
-ensure_fresh()
-
 EMPTY = np.int8(0)
 PREDATOR = np.int8(1)
 PREY = np.int8(2)

@@ -31,7 +31,6 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 from numba import njit, prange
 
-from pursuit_env._numba_cache import ensure_fresh
 from pursuit_env.geometry import (  # noqa: F401 - re-exported: the kernels' vocabulary
     DC,
     DR,
@@ -52,7 +51,6 @@ from pursuit_env.world import World, new_world, view  # noqa: F401 - re-exported
 if TYPE_CHECKING:
     from pursuit_env.config import PursuitConfig
 
-ensure_fresh()
 
 OBS_PAPER32, OBS_SENSORS16 = 0, 1
 #: Observation layout name -> kernel code.

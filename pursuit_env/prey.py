@@ -28,11 +28,8 @@ from __future__ import annotations
 
 from numba import njit
 
-from pursuit_env._numba_cache import ensure_fresh
 from pursuit_env.geometry import EMPTY, PREDATOR, PREY, cell_of, torus_dist
 from pursuit_env.rng import randint
-
-ensure_fresh()
 
 PAPER, RANDOM_TIES, RANDOM_WALK, LINEAR, STATIONARY = 0, 1, 2, 3, 4
 

@@ -19,10 +19,6 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from pursuit_env._numba_cache import ensure_fresh
-
-ensure_fresh()
-
 GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 M1 = np.uint64(0xBF58476D1CE4E5B9)
 M2 = np.uint64(0x94D049BB133111EB)

@@ -4,7 +4,7 @@ import os
 
 import pytest
 
-from pursuit_env.atomic import atomic_savefig, atomic_write, atomic_write_text
+from pursuit_common.atomic import atomic_savefig, atomic_write, atomic_write_text
 
 
 def test_failed_write_keeps_the_old_file(tmp_path):

@@ -13,7 +13,7 @@ from evolution.experiments.configs import EXPERIMENTS, Setting, run_seed, settin
 from evolution.experiments.sweep import Sweep, SweepSpec
 from evolution.trainer import EvolveConfig
 from pursuit.cli import main as pursuit
-from pursuit_env import stats
+from pursuit_common import stats
 
 TINY = dict(runs=3, generations=12, chunk_runs=2, snapshots=3, checkpoint_every=4)
 PICK = ["2d_cp0.6_mp0.03", "random_cp0.6_mp0.03"]

@@ -8,7 +8,8 @@ import stat
 import pytest
 
 from evolution.experiments.executors import local_ray_options
-from pursuit_env import atomic, threads
+from pursuit_common import atomic
+from pursuit_env import threads
 
 
 @pytest.mark.parametrize("umask, want", [(0o022, 0o644), (0o077, 0o600), (0o002, 0o664)])

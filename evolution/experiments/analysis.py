@@ -46,8 +46,8 @@ from evolution.experiments.configs import (
 )
 from evolution.experiments.replay_reports import ReplayReports, _save, _write_csv
 from evolution.trainer import METRIC_COLUMNS, EvolveConfig
-from pursuit_env import stats
-from pursuit_env.atomic import atomic_savez, atomic_write_text
+from pursuit_common import stats
+from pursuit_common.atomic import atomic_savez, atomic_write_text
 
 FINAL_SHARE = 0.05
 N_BLOCKS = 200

@@ -103,7 +103,7 @@ class _ChunkCheckpoint(Reporter):
         self.paths, self.stacked, self.wall, self.big_g = paths, stacked, wall, big_g
 
     def checkpoint(self, ev: Any) -> None:  # noqa: D102
-        from pursuit_env.atomic import atomic_savez
+        from pursuit_common.atomic import atomic_savez
 
         if ev.generation >= self.big_g:
             return

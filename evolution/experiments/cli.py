@@ -24,7 +24,7 @@ from typing import Any
 from evolution.bounds import MAX_EPISODES, MAX_EVOLVE_SEED, MAX_GENERATIONS
 from evolution.experiments.configs import EXPERIMENT_BASE, EXPERIMENTS, settings_for
 from evolution.experiments.executors import EXECUTORS
-from pursuit_env.cli_args import int_in
+from pursuit_common.cli_args import int_in
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -147,6 +147,6 @@ def _record_timing(out: Path, args: argparse.Namespace, facts: dict[str, Any], w
 
 
 def _write_timing(out: Path, timing: dict[str, Any]) -> None:
-    from pursuit_env.atomic import atomic_write_text
+    from pursuit_common.atomic import atomic_write_text
 
     atomic_write_text(out / "timing.json", json.dumps(timing, indent=1) + "\n")

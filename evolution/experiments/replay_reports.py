@@ -16,8 +16,8 @@ import numpy as np
 from evolution.experiments.chunk import unpack
 from evolution.experiments.configs import BASE_CP, BASE_MP
 from evolution.trainer import EvolveConfig
-from pursuit_env import stats
-from pursuit_env.atomic import atomic_savefig, atomic_write_csv
+from pursuit_common import stats
+from pursuit_common.atomic import atomic_savefig, atomic_write_csv
 
 
 class ReplayReports:

@@ -31,7 +31,7 @@ from evolution.experiments import executors
 from evolution.experiments.chunk import CHUNK_VERSION, ChunkTask
 from evolution.experiments.configs import Setting, run_seed
 from evolution.trainer import EvolveConfig
-from pursuit_env.atomic import atomic_savez, atomic_write_text
+from pursuit_common.atomic import atomic_savez, atomic_write_text
 
 SWEEP_VERSION = 1
 
