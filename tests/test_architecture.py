@@ -1,8 +1,13 @@
 """The layering and self-containment rules of the code base, checked on its source.
 
-- Dependencies go one way: ``pursuit_env`` <- ``evolution`` <- ``baselines`` <-
-  ``pursuit`` (the command and the team registry).
+- The packages form a fork: ``pursuit_common`` (non-game helpers) at the bottom, the
+  game ``pursuit_env`` on it, ``evolution`` and ``baselines`` each on the game and
+  neither importing the other, ``pursuit`` (the command and the team registry) on top.
 - Outside ``pursuit_env`` nothing imports a private ``pursuit_env._*`` module.
+- No numba kernel under ``evolution/`` or ``pursuit_env/`` takes more than
+  ``MAX_KERNEL_ARGS`` arguments (bundles, not loose arrays), no file there is longer
+  than ``MAX_FILE_LINES`` lines, and the world's fields are listed once
+  (``pursuit_env.world.FIELDS``).
 - The repository stands alone: no file refers to the steering folder "shared", and the
   user-facing text (README, docs) does not narrate development history.
 """
@@ -16,7 +21,16 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-LAYERS = ("pursuit_env", "evolution", "baselines", "pursuit")  # each may import only earlier ones
+#: package -> the project packages it may import.
+ALLOWED = {
+    "pursuit_common": set(),
+    "pursuit_env": {"pursuit_common"},
+    "evolution": {"pursuit_common", "pursuit_env"},
+    "baselines": {"pursuit_common", "pursuit_env"},
+    "pursuit": {"pursuit_common", "pursuit_env", "evolution", "baselines"},
+}
+MAX_KERNEL_ARGS = 8
+MAX_FILE_LINES = 450
 SKIP_DIRS = {".git", ".venv", ".venv-ci", "__pycache__", "runs", "sweeps", ".hypothesis",
              ".pytest_cache", ".ruff_cache", "build", "dist"}
 
@@ -41,16 +55,79 @@ def _top(name: str) -> str:
     return name.split(".", 1)[0]
 
 
-@pytest.mark.parametrize("layer", LAYERS)
-def test_dependencies_point_down_the_layers(layer):
-    higher = set(LAYERS[LAYERS.index(layer) + 1:])
-    bad = [(p.relative_to(ROOT).as_posix(), name) for p in _python_files(ROOT / layer)
-           for name in _imports(p) if _top(name) in higher]
-    assert not bad, f"{layer} must not import {sorted(higher)}: {bad}"
+@pytest.mark.parametrize("package", sorted(ALLOWED))
+def test_packages_form_a_fork(package):
+    others = set(ALLOWED) - ALLOWED[package] - {package}
+    bad = [(p.relative_to(ROOT).as_posix(), name) for p in _python_files(ROOT / package)
+           for name in _imports(p) if _top(name) in others]
+    assert not bad, f"{package} may import only {sorted(ALLOWED[package])}: {bad}"
+
+
+def _kernels(path: Path) -> list[ast.FunctionDef]:
+    tree = ast.parse(path.read_text(), filename=str(path))
+    return [f for f in ast.walk(tree) if isinstance(f, ast.FunctionDef)
+            and any("njit" in ast.unparse(d) for d in f.decorator_list)]
+
+
+@pytest.mark.parametrize("package", ["pursuit_env", "evolution"])
+def test_kernels_take_bundles_not_loose_arrays(package):
+    files = _python_files(ROOT / package)
+    found = [f for p in files for f in _kernels(p)]
+    assert len(found) > 20, "the scan finds the kernels"
+    bad = [(p.relative_to(ROOT).as_posix(), f.name, len(f.args.args)) for p in files
+           for f in _kernels(p) if len(f.args.args) > MAX_KERNEL_ARGS]
+    assert not bad, f"kernels over {MAX_KERNEL_ARGS} arguments: {bad}"
+
+
+@pytest.mark.parametrize("package", ["pursuit_env", "evolution"])
+def test_files_stay_short(package):
+    bad = [(p.relative_to(ROOT).as_posix(), n) for p in _python_files(ROOT / package)
+           if (n := len(p.read_text().splitlines())) > MAX_FILE_LINES]
+    assert not bad, f"files over {MAX_FILE_LINES} lines: {bad}"
+
+
+def test_the_world_schema_builds_record_checks_and_kernel_bundle():
+    import dataclasses
+
+    import numpy as np
+
+    from pursuit_env import PursuitConfig, validate, world
+    from pursuit_env.core import BatchedPursuit, WorldState
+
+    assert tuple(f.name for f in dataclasses.fields(WorldState)) == world.NAMES
+    assert world.World._fields == world.NAMES
+    state = BatchedPursuit(PursuitConfig()).reset(seed=0, n_worlds=3)
+    kernel_view = world.view(state)
+    assert kernel_view.grid.shape == (3, 100)
+    fresh = world.new_world(2, 20, 1, 100)  # the compiled allocator the GA's scratch uses
+    for f, arr in zip(world.FIELDS, fresh):
+        assert arr.dtype == np.dtype(f.dtype), f.name
+    validate.check_fields(state, PursuitConfig())
+    # Written once: no other module builds a world field by field (keyword arguments,
+    # string literals or positional arguments naming more than half the fields).
+    names = set(world.NAMES)
+    bad = []
+    for folder in ("pursuit_env", "evolution", "baselines", "pursuit"):
+        for p in _python_files(ROOT / folder):
+            if p.name == "world.py":
+                continue
+            for node in ast.walk(ast.parse(p.read_text())):
+                spelled = set()
+                if isinstance(node, ast.Call):
+                    spelled = {k.arg for k in node.keywords} & names
+                    fn = ast.unparse(node.func)
+                    if fn.endswith(("World", "WorldState")) and len(node.args) > len(names) // 2:
+                        spelled = names
+                elif isinstance(node, ast.Tuple | ast.List | ast.Dict | ast.Set):
+                    items = node.keys if isinstance(node, ast.Dict) else node.elts
+                    spelled = {c.value for c in items if isinstance(c, ast.Constant)} & names
+                if len(spelled) > len(names) // 2:
+                    bad.append((p.relative_to(ROOT).as_posix(), node.lineno))
+    assert not bad, f"the world's fields spelled out outside pursuit_env/world.py: {bad}"
 
 
 def test_nothing_outside_pursuit_env_imports_its_private_modules():
-    files = [p for folder in ("evolution", "baselines", "pursuit", "tests", "benchmarks",
+    files = [p for folder in ("pursuit_common", "evolution", "baselines", "pursuit", "tests", "benchmarks",
                               "scripts", "examples") for p in _python_files(ROOT / folder)]
     private = re.compile(r"^pursuit_env\._")
     bad = [(p.relative_to(ROOT).as_posix(), name) for p in files for name in _imports(p)
