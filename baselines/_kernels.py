@@ -10,9 +10,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-# The core's direction tables and SplitMix64 mixer: one definition of each.
+# The core's direction tables, torus distance and SplitMix64 mixer: one definition of each.
 from pursuit_env.geometry import DC as _DC
 from pursuit_env.geometry import DR as _DR
+from pursuit_env.geometry import torus_dist
 from pursuit_env.rng import GOLDEN as _GOLDEN
 from pursuit_env.rng import M2 as _M2
 from pursuit_env.rng import mix as _mix
@@ -71,13 +72,6 @@ def _greedy_kernel(obs, prey_bit, keys, t, out):
 
 
 @njit(cache=True, inline="always")
-def _tdist(r1, c1, r2, c2, h, w):
-    dr = abs(r1 - r2)
-    dc = abs(c1 - c2)
-    return min(dr, h - dr) + min(dc, w - dc)
-
-
-@njit(cache=True, inline="always")
 def _signed(delta, size):
     """Shortest signed torus offset (ties: positive)."""
     d = delta % size
@@ -105,7 +99,7 @@ def _assign_world(b, pred, prey, h, w, target, rank, order, dist, taken, nearest
     for i in range(n):
         best = 1 << 60
         for j in range(m):
-            dd = _tdist(pred[b, i, 0], pred[b, i, 1], prey[b, j, 0], prey[b, j, 1], h, w)
+            dd = torus_dist(pred[b, i, 0], pred[b, i, 1], prey[b, j, 0], prey[b, j, 1], h, w)
             if dd < best:
                 best = dd
                 owner[i] = j
@@ -135,7 +129,7 @@ def _assign_world(b, pred, prey, h, w, target, rank, order, dist, taken, nearest
                 if taken[d]:
                     continue
                 tr, tc = (pr + _DR[d]) % h, (pc + _DC[d]) % w
-                dd = _tdist(pred[b, i, 0], pred[b, i, 1], tr, tc, h, w)
+                dd = torus_dist(pred[b, i, 0], pred[b, i, 1], tr, tc, h, w)
                 if dd < best:
                     best = dd
                     best_d = d

@@ -13,6 +13,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from baselines import scripted
 from pursuit_common.cli_args import UsageError, int_in
 from pursuit_env.cli_args import add_game_args, game_options
 from pursuit_env.config import PursuitConfig
@@ -114,7 +115,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                     help="train stage by stage: a name (none, random-ties), a JSON list of stages "
                          "such as '[{\"fraction\": 0.4, \"game\": {\"prey_policy\": \"random_ties\"}}, "
                          "{\"fraction\": 0.6}]', or a file holding one (default: none)")
-    tr.add_argument("--warm-start", choices=("none", "greedy", "distributed"), default=None,
+    tr.add_argument("--warm-start", choices=("none", *scripted.TEACHERS), default=None,
                     help="PPO: imitate this scripted team (behaviour cloning) before RL; "
                          "none trains from scratch (default: greedy)")
     tr.add_argument("--set", action="append", metavar="KEY=VALUE",

@@ -27,6 +27,9 @@ its own numpy generator.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
+
 import numpy as np
 
 from baselines._kernels import (  # noqa: F401 - the action codes are re-exported
@@ -45,8 +48,6 @@ from pursuit_env.config import PursuitConfig
 from pursuit_env.core import WorldState
 from pursuit_env.evaluate import TeamPolicy
 from pursuit_env.kernels import sensor_index
-
-SCRIPTED_TEAMS = ("random", "greedy", "distributed")
 
 UNASSIGNED_RULES = ("greedy", "stay", "random")
 ORDERS = ("farthest", "nearest")
@@ -172,30 +173,74 @@ def make_distributed(config: PursuitConfig, seed: int = 0, unassigned: str = "gr
     return distributed_team
 
 
-def make_team(name: str, config: PursuitConfig, seed: int = 0) -> TeamPolicy:
-    """The scripted team ``name`` (one of :data:`SCRIPTED_TEAMS`) for ``config``.
+def _distributed_variant(config: PursuitConfig, seed: int, variant: str) -> TeamPolicy:
+    """``distributed[:<opt>[:<opt>]]``: each ``<opt>`` an order or a rule for the unassigned."""
+    kw: dict[str, str] = {}
+    for opt in (variant.split(":") if variant else []):
+        key = "order" if opt in ORDERS else "unassigned" if opt in UNASSIGNED_RULES else None
+        if key is None or key in kw:
+            raise ValueError(
+                f"bad distributed variant {'distributed:' + variant!r}: options are an order "
+                f"{ORDERS} and/or a rule for predators without a position {UNASSIGNED_RULES}, "
+                "each at most once"
+            )
+        kw[key] = opt
+    return make_distributed(config, seed, **kw)
 
-    ``distributed`` also takes variants ``distributed:<opt>[:<opt>]`` where each
+
+def _no_variant(make: Callable[[PursuitConfig, int], TeamPolicy]
+                ) -> Callable[[PursuitConfig, int, str], TeamPolicy]:
+    def build(config: PursuitConfig, seed: int, variant: str) -> TeamPolicy:
+        if variant:
+            raise ValueError(f"scripted team {make.__name__[5:]!r} takes no variant, got {variant!r}")
+        return make(config, seed)
+
+    return build
+
+
+@dataclass(frozen=True)
+class ScriptedTeam:
+    """One registered scripted team.
+
+    Attributes:
+        build: ``build(config, seed, variant) -> TeamPolicy``; ``variant`` is what follows
+            ``name:`` in a team spec (``""`` for none).
+        rule: one line on what it does (the docs' and ``--help``'s tables).
+        teacher: a sensible team to imitate (``pursuit train --warm-start``).
+    """
+
+    build: Callable[[PursuitConfig, int, str], TeamPolicy]
+    rule: str
+    teacher: bool = True
+
+
+#: The scripted teams, name -> :class:`ScriptedTeam`: the one list the team specs
+#: (``pursuit.teams``), ``--warm-start`` and the tests read. A new team is one entry here
+#: (and its factory).
+SCRIPTED_TEAMS: dict[str, ScriptedTeam] = {
+    "random": ScriptedTeam(_no_variant(make_random), "uniform over the 5 actions", teacher=False),
+    "greedy": ScriptedTeam(_no_variant(make_greedy),
+                           "EAT beside a prey, else toward the nearest prey in sight"),
+    "distributed": ScriptedTeam(_distributed_variant,
+                                "the paper's capture-position protocol (global positions)"),
+}
+
+#: The scripted teams worth imitating (``pursuit train --warm-start``).
+TEACHERS: tuple[str, ...] = tuple(n for n, t in SCRIPTED_TEAMS.items() if t.teacher)
+
+
+def make_team(name: str, config: PursuitConfig, seed: int = 0) -> TeamPolicy:
+    """The scripted team ``name`` (a key of :data:`SCRIPTED_TEAMS`, optionally
+    ``name:variant``) for ``config``.
+
+    ``distributed`` takes variants ``distributed:<opt>[:<opt>]`` where each
     ``<opt>`` is an order (``farthest``, ``nearest``) or a rule for predators
     without a position (``greedy``, ``stay``, ``random``); see
     :func:`make_distributed`. Example: ``distributed:nearest``.
     """
     if not isinstance(config, PursuitConfig):
         raise ValueError(f"config must be a PursuitConfig, got {type(config).__name__}")
-    if name == "random":
-        return make_random(config, seed)
-    if name == "greedy":
-        return make_greedy(config, seed)
-    head, _, rest = str(name).partition(":")
-    if head == "distributed":
-        kw: dict[str, str] = {}
-        for opt in (rest.split(":") if rest else []):
-            key = "order" if opt in ORDERS else "unassigned" if opt in UNASSIGNED_RULES else None
-            if key is None or key in kw:
-                raise ValueError(
-                    f"bad distributed variant {name!r}: options are an order {ORDERS} and/or "
-                    f"a rule for predators without a position {UNASSIGNED_RULES}, each at most once"
-                )
-            kw[key] = opt
-        return make_distributed(config, seed, **kw)
-    raise ValueError(f"unknown scripted team {name!r}; allowed: {', '.join(SCRIPTED_TEAMS)}")
+    head, _, variant = str(name).partition(":")
+    if head not in SCRIPTED_TEAMS:
+        raise ValueError(f"unknown scripted team {name!r}; allowed: {', '.join(SCRIPTED_TEAMS)}")
+    return SCRIPTED_TEAMS[head].build(config, seed, variant)

@@ -15,10 +15,11 @@ from typing import Any
 import numpy as np
 import torch
 
+from baselines import scripted
 from pursuit_env.config import PursuitConfig
 from pursuit_env.core import BatchedPursuit
 
-WARM_STARTS = ("none", "greedy", "distributed")
+WARM_STARTS = ("none", *scripted.TEACHERS)
 
 
 def demonstrations(team: str, config: PursuitConfig, episodes: int, seed: int = 0,
@@ -31,10 +32,8 @@ def demonstrations(team: str, config: PursuitConfig, episodes: int, seed: int = 
     its world's mean reward (``"team"``). Episodes use the seeds
     ``(seed, 0..episodes-1)`` of the core's seed sequence.
     """
-    from baselines import scripted
-
     if team not in scripted.SCRIPTED_TEAMS:
-        raise ValueError(f"team must be one of {scripted.SCRIPTED_TEAMS}, got {team!r}")
+        raise ValueError(f"team must be one of {tuple(scripted.SCRIPTED_TEAMS)}, got {team!r}")
     if reward not in ("own", "team"):
         raise ValueError(f"reward must be one of ('own', 'team'), got {reward!r}")
     policy = scripted.make_team(team, config, seed)

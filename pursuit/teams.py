@@ -5,9 +5,9 @@ A *team spec* is a string, optionally prefixed ``LABEL=``:
 =========================  ====================================================
 spec                       team
 =========================  ====================================================
-``random``                 uniformly random actions
-``greedy``, ``distributed``  scripted teams (``baselines.scripted``), with
-``distributed:...``        variants (see :func:`baselines.scripted.make_team`)
+a scripted team's name     ``random``, ``greedy``, ``distributed``, ...: every key
+(``NAME[:VARIANT]``)       of ``baselines.scripted.SCRIPTED_TEAMS``, with variants
+                           such as ``distributed:nearest`` (``make_team``)
 ``PATH.zip`` or a folder   a saved Stable-Baselines3 model (needs the ``rl``
 with ``model.zip``         extra); label: its algorithm; cost from its sidecar
 a folder with              a saved RLlib PPO policy (``baselines.rllib_agents``;
@@ -34,7 +34,7 @@ from baselines import scripted
 from evolution.teams import EvolvedTeam, check_team_fits
 from evolution.trainer import EvolveConfig
 from pursuit_env.config import PursuitConfig
-from pursuit_env.evaluate import TeamPolicy, random_policy
+from pursuit_env.evaluate import TeamPolicy
 
 
 @dataclass
@@ -86,8 +86,6 @@ def resolve(spec: str, config: PursuitConfig | None = None, seed: int = 0,
         raise ValueError(f"empty team spec {spec!r}")
     cfg = config or PursuitConfig()
     head = body.split(":", 1)[0]
-    if body == "random":
-        return Team(label or "random", random_policy(seed), cfg)
     if head in scripted.SCRIPTED_TEAMS:
         return Team(label or body, scripted.make_team(body, cfg, seed), cfg)
     path = Path(body)
@@ -122,7 +120,7 @@ def resolve(spec: str, config: PursuitConfig | None = None, seed: int = 0,
             team = EvolvedTeam(team.genomes, team.spec, config, seed)
         return Team(label or f"evolved:{_evolved_name(body)}", team, team.env,
                     evolved_cost(path))
-    names = ", ".join(dict.fromkeys(("random", *scripted.SCRIPTED_TEAMS)))
+    names = ", ".join(scripted.SCRIPTED_TEAMS)
     raise ValueError(f"unknown team {body!r}: give one of {names}, an SB3 .zip model, "
                      f"or an evolved run folder / team.npz")
 

@@ -130,7 +130,8 @@ def test_greedy_sensor_range_3():
 
 # -- contracts -------------------------------------------------------------------------
 def test_team_names_and_errors():
-    assert scripted.SCRIPTED_TEAMS == ("random", "greedy", "distributed")
+    assert tuple(scripted.SCRIPTED_TEAMS) == ("random", "greedy", "distributed")
+    assert scripted.TEACHERS == ("greedy", "distributed")
     cfg = PursuitConfig()
     with pytest.raises(ValueError, match="random, greedy, distributed"):
         scripted.make_team("nope", cfg)
