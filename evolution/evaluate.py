@@ -87,7 +87,8 @@ class NetworkStore:
 
     Args:
         spec: the genome-to-network rules.
-        fold: fold inputs 16..31 onto 0..15 (``observation="paper32"``).
+        fold: fold the copy of the sensor bits onto the bits (an observation mode that
+            repeats them, ``PursuitConfig.observation_mode.duplicated``).
         n_slots: population slots (runs x population size).
     """
 
@@ -201,7 +202,7 @@ class Evaluator:
         self.env, self.spec, self.evaluation = env, spec, evaluation
         self.episodes, self.same_episodes = episodes, same_episodes
         self.capture_bonus = float(capture_bonus)
-        self.fold = env.observation == "paper32"
+        self.fold = env.observation_mode.duplicated
         self._store: NetworkStore | None = None
 
     def _store_for(self, n_slots: int) -> NetworkStore:

@@ -46,12 +46,12 @@ def check_team_fits(genomes: np.ndarray, trained_on: PursuitConfig, game: Pursui
 
 
 @njit(cache=True, parallel=True)
-def _act(obs, robot_net, nets, brain, rng, n_bits, out):
+def _act(obs, robot_net, nets, brain, rng, where, out):
     for b in prange(obs.shape[0]):
         vals = np.zeros(L.N_NODES, np.float64)
         memo = K.new_tanh_memo()
         for i in range(obs.shape[1]):
-            code = PK.code_of_obs(obs, b, i, n_bits)
+            code = PK.code_of_obs(obs, b, i, where)
             out[b, i] = K.decide(code, robot_net[i], nets, brain, vals, memo, rng, b)
 
 
@@ -81,9 +81,10 @@ class EvolvedTeam:
             raise ValueError(f"the game gives {env.obs_dim} inputs, the networks take at most "
                              f"{L.N_INPUT} (sensor_range / observation)")
         self.genomes, self.spec, self.env = genomes, spec, env
-        # Decode without folding: the policy reads the first 16 bits only and the
-        # copy's edges are folded onto them below, exact for paper32.
-        self.nets = decode(genomes, spec, fold_copy=env.observation == "paper32", prune=True)
+        # The policy reads the sensor bits once (wherever the mode puts them); a mode that
+        # repeats them has the copy's edges folded onto the original bits, which is exact.
+        self.nets = decode(genomes, spec, fold_copy=env.observation_mode.duplicated, prune=True)
+        self._where = np.ascontiguousarray(PK.sensor_index(env).reshape(-1))
         self.robot_net = (np.zeros(env.n_predators, np.int64) if genomes.shape[0] == 1
                           else np.arange(env.n_predators, dtype=np.int64))
         self.seed = seed
@@ -101,7 +102,7 @@ class EvolvedTeam:
             self._rng = R.seed_worlds(self.seed, b, 0)
         out = np.empty(obs.shape[:2], np.int64)
         _act(np.ascontiguousarray(obs, np.float32), self.robot_net, self.nets.kernel_view(),
-             brain(self.spec), self._rng, self.env.n_sensor_bits, out)
+             brain(self.spec), self._rng, self._where, out)
         return out
 
     def save(self, path: str | Path, **meta: Any) -> None:

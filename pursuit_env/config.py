@@ -11,10 +11,12 @@ import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
+from pursuit_env.observations import OBSERVATIONS as _OBSERVATION_MODES
+from pursuit_env.observations import Observation
 from pursuit_env.prey import PREY_POLICIES as _PREY_CODES
 
 MOVE_ORDERS = ("random", "index")
-OBSERVATIONS = ("paper32", "sensors16")
+OBSERVATIONS = tuple(_OBSERVATION_MODES)
 PREY_POLICIES = tuple(_PREY_CODES)
 # The deprecated option ``prey_ties`` and the prey policy each of its values means.
 PREY_TIES = {"priority": "paper", "random": "random_ties"}
@@ -164,7 +166,12 @@ class PursuitConfig:
     @property
     def obs_dim(self) -> int:
         """Length of one predator's observation vector."""
-        return self.n_sensor_bits * (2 if self.observation == "paper32" else 1)
+        return _OBSERVATION_MODES[self.observation].dim(self.n_sensor_bits)
+
+    @property
+    def observation_mode(self) -> Observation:
+        """The registered :class:`~pursuit_env.observations.Observation` of ``observation``."""
+        return _OBSERVATION_MODES[self.observation]
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON form, accepted back by :meth:`from_dict`."""

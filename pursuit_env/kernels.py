@@ -17,10 +17,8 @@ functions loop over worlds. The GA's fused episode kernel (``evolution``)
 calls the same per-world functions, so the PettingZoo env, the GA, replays,
 the scripted teams and the RL baselines all play exactly one game.
 
-Sensor bits (:func:`sense_bits`, :func:`sense_code`): for a sensor range R,
-bit ``d * R + k - 1`` is "a predator ``k`` cells away in direction ``d``"
-(left, right, up, down), bit ``4R + d * R + k - 1`` the same for prey;
-:func:`sensor_bit` names a bit.
+The sensing kernels and the observation modes are in
+:mod:`pursuit_env.observations` (re-exported here).
 """
 
 from __future__ import annotations
@@ -44,6 +42,15 @@ from pursuit_env.geometry import (  # noqa: F401 - re-exported: the kernels' voc
     torus_dist,
     wrap,
 )
+from pursuit_env.observations import (  # noqa: F401 - re-exported: the kernels' vocabulary
+    OBSERVATIONS,
+    code_of_obs,
+    observe_world,
+    sense_bits,
+    sense_code,
+    sensor_bit,
+    sensor_index,
+)
 from pursuit_env.prey import PREY_POLICIES, move_prey, start_prey
 from pursuit_env.rng import randint, seed_worlds  # noqa: F401 - re-exported
 from pursuit_env.world import World, new_world, view  # noqa: F401 - re-exported: the state bundle
@@ -52,9 +59,6 @@ if TYPE_CHECKING:
     from pursuit_env.config import PursuitConfig
 
 
-OBS_PAPER32, OBS_SENSORS16 = 0, 1
-#: Observation layout name -> kernel code.
-OBSERVATIONS = {"paper32": OBS_PAPER32, "sensors16": OBS_SENSORS16}
 
 
 class Rules(NamedTuple):
@@ -72,7 +76,8 @@ class Rules(NamedTuple):
         w_adj, w_eat: the weights of f1 and f2.
         max_cycles: steps per episode.
         end_on_capture: an episode ends at the first capture.
-        observation: a code of :data:`OBSERVATIONS`.
+        observation: the code of the observation mode (``pursuit_env.observations``).
+        obs_copies: how many times the sensor block is written into an observation.
     """
 
     nbr: np.ndarray
@@ -89,6 +94,7 @@ class Rules(NamedTuple):
     max_cycles: int
     end_on_capture: bool
     observation: int
+    obs_copies: int
 
 
 class Scratch(NamedTuple):
@@ -116,7 +122,8 @@ def rules(config: PursuitConfig) -> Rules:
         w_eat=float(config.reward_eat),
         max_cycles=int(config.max_cycles),
         end_on_capture=bool(config.end_on_capture),
-        observation=int(OBSERVATIONS[config.observation]),
+        observation=int(OBSERVATIONS[config.observation].code),
+        obs_copies=int(OBSERVATIONS[config.observation].copies),
     )
 
 
@@ -125,28 +132,6 @@ def new_scratch(n, rules):  # noqa: ANN001, ANN201
     """A :class:`Scratch` for ``n`` predators in the game of ``rules``."""
     return Scratch(np.zeros(n, np.int64), np.zeros(rules.prey_ray.shape[1], np.int64),
                    np.zeros(rules.rc.shape[0], np.int64))
-
-
-def sensor_bit(kind: str, direction: int, k: int, sensor_range: int) -> int:
-    """Index of one sensor bit: ``kind`` ``"predator"`` or ``"prey"``, ``direction``
-    0..3 (left, right, up, down), distance ``k`` in 1..R."""
-    if kind not in ("predator", "prey") or not 0 <= direction < 4 or not 1 <= k <= sensor_range:
-        raise ValueError(f"sensor_bit: kind predator/prey, direction 0..3, k 1..{sensor_range}")
-    return (4 * sensor_range if kind == "prey" else 0) + direction * sensor_range + k - 1
-
-
-def sensor_index(config: PursuitConfig) -> np.ndarray:
-    """Where each sensor bit sits in a predator's observation vector, (2, 4, R) int64:
-    ``[kind][direction][k - 1]``, kind 0 predator, 1 prey. Policies that read
-    observations (the scripted teams) look bits up here instead of assuming a layout."""
-    r = config.sensor_range
-    idx = np.empty((2, 4, r), np.int64)
-    for kind, name in enumerate(("predator", "prey")):
-        for d in range(4):
-            for k in range(1, r + 1):
-                # Both layouts put the 8R sensor bits first (paper32 appends a copy).
-                idx[kind, d, k - 1] = sensor_bit(name, d, k, r)
-    return idx
 
 
 # -- placement ---------------------------------------------------------------------
@@ -237,59 +222,6 @@ def begin_episodes(w, rules):  # noqa: ANN001, ANN201
 
 
 # -- sensing -----------------------------------------------------------------------
-
-
-@njit(cache=True, inline="always")
-def sense_bits(g, b, x, ray, out, i, dup):  # noqa: ANN001, ANN201
-    """Write the ``8 * R`` sensor bits of a robot on flat cell ``x`` into ``out[b, i]``.
-
-    ``out`` is the (B, N, D) observation array. With ``dup`` the block is
-    copied right after itself (the paper's 32 inputs). Indexes ``out``
-    directly: a per-robot array view costs a reference count update each.
-    """
-    nr = ray.shape[1]
-    for j in range(nr):
-        v = g[b, ray[x, j]]
-        # Cell codes 0 / 1 / 2: bit 0 is "predator", bit 1 is "prey".
-        out[b, i, j] = v & 1
-        out[b, i, j + nr] = v >> 1
-    if dup:
-        for j in range(2 * nr):
-            out[b, i, 2 * nr + j] = out[b, i, j]
-
-
-@njit(cache=True, inline="always")
-def sense_code(g, b, x, ray):  # noqa: ANN001, ANN201
-    """The ``8 * R`` sensor bits of a robot on flat cell ``x`` packed into an int.
-
-    Bit ``i`` of the result is sensor bit ``i`` of :func:`sense_bits`.
-    """
-    nr = ray.shape[1]
-    code = 0
-    for j in range(nr):
-        # Branch-free: the cells a robot sees are unpredictable.
-        v = np.int64(g[b, ray[x, j]])
-        code |= ((v & 1) << j) | ((v >> 1) << (nr + j))
-    return code
-
-
-@njit(cache=True, inline="always")
-def code_of_obs(obs, b, i, n_bits):  # noqa: ANN001, ANN201
-    """The packed sensor code of ``obs[b, i]`` (its first ``n_bits`` entries, > 0.5 set):
-    the inverse of :func:`sense_bits`, for policies that are handed observations."""
-    code = 0
-    for k in range(n_bits):
-        if obs[b, i, k] > 0.5:
-            code |= 1 << k
-    return code
-
-
-@njit(cache=True, inline="always")
-def observe_world(b, w, rules, out):  # noqa: ANN001, ANN201
-    """Observations of world ``b``'s predators into ``out[b]`` (N, D)."""
-    dup = rules.observation == OBS_PAPER32
-    for i in range(w.predators.shape[1]):
-        sense_bits(w.grid, b, cell_of(w.predators, b, i, rules.width), rules.ray, out, i, dup)
 
 
 @njit(cache=True, parallel=True)

@@ -36,7 +36,7 @@ def responses(team: EvolvedTeam, robot: int = 0) -> list[tuple[str, list[str]]]:
         x = np.zeros(K.N_INPUT)
         if bit is not None:
             x[bit] = 1.0
-            if team.env.observation == "paper32":
+            if team.env.observation_mode.duplicated:
                 x[n + bit] = 1.0
         out = forward_reference(m, x, team.spec.activation, team.spec.bias)
         best = [ACTIONS[i] for i in np.flatnonzero(np.isclose(out, out.max()))]

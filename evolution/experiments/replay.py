@@ -83,7 +83,7 @@ def replay(teams: np.ndarray, net_of: np.ndarray, world_rng: np.ndarray, env: Pu
         raise ValueError(f"net_of has {n} robots per world, the game has {env.n_predators}")
     if frozen is None:
         frozen = np.zeros((b, n), np.bool_)
-    nets = decode(np.asarray(teams, np.uint8), spec, env.observation == "paper32", prune=True)
+    nets = decode(np.asarray(teams, np.uint8), spec, env.observation_mode.duplicated, prune=True)
     core = BatchedPursuit(env)
     state = core.start(np.array(world_rng, np.uint64).copy())
     t_max, m = env.max_cycles, env.n_prey

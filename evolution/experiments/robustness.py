@@ -64,7 +64,7 @@ def measure(team: np.ndarray, env: PursuitConfig, spec: NetworkSpec,
         raise ValueError(f"a team is (1, L) or ({n}, L) genomes, got shape {team.shape}")
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
-    nets = decode(team, spec, env.observation == "paper32", prune=True)
+    nets = decode(team, spec, env.observation_mode.duplicated, prune=True)
     per_robot = np.zeros(n, np.int64) if team.shape[0] == 1 else np.arange(n)
     net_of = np.broadcast_to(per_robot, (episodes, n)).copy()
     world = PK.seed_worlds(int(seed), episodes, 0)

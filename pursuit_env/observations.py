@@ -1,0 +1,142 @@
+"""Observation modes: what a predator's input vector holds. The one place that defines them.
+
+``PursuitConfig(observation=...)`` picks a mode by name from :data:`OBSERVATIONS`;
+each :class:`Observation` says how the vector is laid out, and every reader asks
+it (the config's ``obs_dim``, the GA's folding of duplicated inputs, the policies'
+:func:`sensor_index`) instead of testing the mode's name.
+
+==============  ============================================================
+``"paper32"``   the 8R sensor bits, then an exact copy (the paper's 32 inputs
+                at sensor range 2) -- the default
+``"sensors16"`` the 8R sensor bits alone
+==============  ============================================================
+
+Sensor bits (:func:`sense_bits`, :func:`sense_code`): for a sensor range R,
+bit ``d * R + k - 1`` is "a predator ``k`` cells away in direction ``d``"
+(left, right, up, down), bit ``4R + d * R + k - 1`` the same for prey;
+:func:`sensor_bit` names a bit, :func:`sensor_index` finds it in a mode's vector.
+
+To add a mode: an entry in :data:`OBSERVATIONS` (the next code); a layout that
+is not copies of the sensor block also needs a branch in :func:`observe_world`.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+from numba import njit
+
+from pursuit_env.geometry import cell_of
+
+if TYPE_CHECKING:
+    from pursuit_env.config import PursuitConfig
+
+
+class Observation(NamedTuple):
+    """One observation mode.
+
+    Attributes:
+        code: what the kernels dispatch on (``Rules.observation``).
+        copies: the 8R sensor bits are written this many times back to back.
+        sensor_start: index of the first sensor bit in the vector.
+        doc: one line for the tables.
+    """
+
+    code: int
+    copies: int
+    sensor_start: int
+    doc: str
+
+    @property
+    def duplicated(self) -> bool:
+        """The vector repeats the sensor block exactly (a network may fold the copy's
+        inputs onto the original bits: ``evolution.network.decode(fold_copy=...)``)."""
+        return self.copies > 1
+
+    def dim(self, n_sensor_bits: int) -> int:
+        """Length of the vector for ``n_sensor_bits`` sensor bits."""
+        return self.sensor_start + n_sensor_bits * self.copies
+
+
+#: Name -> :class:`Observation` of every observation mode.
+OBSERVATIONS: dict[str, Observation] = {
+    "paper32": Observation(0, 2, 0, "the sensor bits, then an exact copy (the paper's 32 inputs)"),
+    "sensors16": Observation(1, 1, 0, "the sensor bits alone"),
+}
+
+
+def sensor_bit(kind: str, direction: int, k: int, sensor_range: int) -> int:
+    """Index of one sensor bit: ``kind`` ``"predator"`` or ``"prey"``, ``direction``
+    0..3 (left, right, up, down), distance ``k`` in 1..R."""
+    if kind not in ("predator", "prey") or not 0 <= direction < 4 or not 1 <= k <= sensor_range:
+        raise ValueError(f"sensor_bit: kind predator/prey, direction 0..3, k 1..{sensor_range}")
+    return (4 * sensor_range if kind == "prey" else 0) + direction * sensor_range + k - 1
+
+
+def sensor_index(config: PursuitConfig) -> np.ndarray:
+    """Where each sensor bit sits in a predator's observation vector, (2, 4, R) int64:
+    ``[kind][direction][k - 1]``, kind 0 predator, 1 prey. Policies that read
+    observations (the scripted teams) look bits up here instead of assuming a layout."""
+    r = config.sensor_range
+    start = OBSERVATIONS[config.observation].sensor_start
+    idx = np.empty((2, 4, r), np.int64)
+    for kind, name in enumerate(("predator", "prey")):
+        for d in range(4):
+            for k in range(1, r + 1):
+                idx[kind, d, k - 1] = start + sensor_bit(name, d, k, r)
+    return idx
+
+
+@njit(cache=True, inline="always")
+def sense_bits(g, b, x, ray, out, i, copies):  # noqa: ANN001, ANN201
+    """Write the ``8 * R`` sensor bits of a robot on flat cell ``x`` into ``out[b, i]``.
+
+    ``out`` is the (B, N, D) observation array. The block is written ``copies``
+    times back to back (2: the paper's 32 inputs). Indexes ``out`` directly: a
+    per-robot array view costs a reference count update each.
+    """
+    nr = ray.shape[1]
+    for j in range(nr):
+        v = g[b, ray[x, j]]
+        # Cell codes 0 / 1 / 2: bit 0 is "predator", bit 1 is "prey".
+        out[b, i, j] = v & 1
+        out[b, i, j + nr] = v >> 1
+    for c in range(1, copies):
+        for j in range(2 * nr):
+            out[b, i, c * 2 * nr + j] = out[b, i, j]
+
+
+@njit(cache=True, inline="always")
+def sense_code(g, b, x, ray):  # noqa: ANN001, ANN201
+    """The ``8 * R`` sensor bits of a robot on flat cell ``x`` packed into an int.
+
+    Bit ``i`` of the result is sensor bit ``i`` of :func:`sense_bits`.
+    """
+    nr = ray.shape[1]
+    code = 0
+    for j in range(nr):
+        # Branch-free: the cells a robot sees are unpredictable.
+        v = np.int64(g[b, ray[x, j]])
+        code |= ((v & 1) << j) | ((v >> 1) << (nr + j))
+    return code
+
+
+@njit(cache=True, inline="always")
+def code_of_obs(obs, b, i, where):  # noqa: ANN001, ANN201
+    """The packed sensor code of ``obs[b, i]``: bit ``k`` set when entry ``where[k]`` is
+    > 0.5, ``where`` the flat :func:`sensor_index` (``sensor_index(config).reshape(-1)``).
+    The inverse of :func:`sense_bits`, for policies that are handed observations."""
+    code = 0
+    for k in range(where.shape[0]):
+        if obs[b, i, where[k]] > 0.5:
+            code |= 1 << k
+    return code
+
+
+@njit(cache=True, inline="always")
+def observe_world(b, w, rules, out):  # noqa: ANN001, ANN201
+    """Observations of world ``b``'s predators into ``out[b]`` (N, D)."""
+    for i in range(w.predators.shape[1]):
+        sense_bits(w.grid, b, cell_of(w.predators, b, i, rules.width), rules.ray, out, i,
+                   rules.obs_copies)
