@@ -75,11 +75,11 @@ def test_tiny_sweep_end_to_end_writes_every_file(tmp_path):
     rc = pursuit(["experiment", "all", "--runs", "2", "--generations", "12", "--out", str(out),
                   "--workers", "1", "--configs", "2d_cp0.6_mp0.03,random_cp0.6_mp0.03,"
                   "2d_cp0.3_mp0.03,total_cp0.6_mp0.03", "--snapshots", "2",
-                  "--stage-episodes", "3", "--robust-episodes", "4", "--no-progress",
+                  "--phase-episodes", "3", "--robust-episodes", "4", "--no-progress",
                   "--checkpoint-every", "5"])
     assert rc == 0
     for f in ("sweep.json", "timing.json", "runs.npz", "curves.csv", "fig9.png", "fig10.png",
-              "fig11.png", "table4.md", "table4.csv", "stages.csv", "stages.png",
+              "fig11.png", "table4.md", "table4.csv", "phases.csv", "phases.png",
               "robustness.csv", "robustness.png", "summary.json"):
         assert (out / f).exists() and (out / f).stat().st_size > 0, f
     assert len(list((out / "chunks").rglob("*.npz"))) == 4
@@ -91,8 +91,8 @@ def test_tiny_sweep_end_to_end_writes_every_file(tmp_path):
     assert "| 2-D area (2D-AVR) |" in md and "| 48" in md and "Mann-Whitney" in md
     with np.load(out / "runs.npz") as z:
         assert z["2d_cp0.6_mp0.03/blocks"].shape[:1] == (2,)
-    # the stage file has one row per snapshot (generation 0, 6, 12) per configuration
-    assert len((out / "stages.csv").read_text().strip().splitlines()) == 1 + 4 * 3
+    # the phase file has one row per snapshot (generation 0, 6, 12) per configuration
+    assert len((out / "phases.csv").read_text().strip().splitlines()) == 1 + 4 * 3
     # robustness: k = 0..5 for 4 configurations plus the hand-made reference
     assert len((out / "robustness.csv").read_text().strip().splitlines()) == 1 + 5 * 6
     # Started again: nothing to redo, same chunks, different settings are refused.

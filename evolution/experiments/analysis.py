@@ -10,7 +10,7 @@ Files written into the sweep folder (all small enough to commit):
 ``fig9.png`` ...      the paper's Figs. 9-11: reward against generation, one
                       line per method or rate, smoothed, 95% CI bands
 ``table4.md/.csv``    Table 4 beside the paper's numbers, plus rank tests
-``stages.csv/.png``   behaviour-stage shares of replayed snapshot teams
+``phases.csv/.png``   behaviour phase shares of replayed snapshot teams
 ``robustness.csv/.png``  captures of the final teams with k robots frozen
 ``summary.json``      the numbers above in one place, wall times, throughput
 
@@ -92,16 +92,16 @@ class Analysis(ReplayReports):
 
     Args:
         sweep: a :class:`evolution.experiments.sweep.Sweep` whose chunks are done.
-        stage_episodes: episodes replayed per snapshot team for the stages.
+        phase_episodes: episodes replayed per snapshot team for the behaviour phases.
         robust_episodes: episodes per k for the robustness measurement.
         robust_ks: numbers of frozen robots.
     """
 
-    def __init__(self, sweep: Any, stage_episodes: int = 20, robust_episodes: int = 100,
+    def __init__(self, sweep: Any, phase_episodes: int = 20, robust_episodes: int = 100,
                  robust_ks: tuple[int, ...] = (0, 1, 2, 3, 4, 5)) -> None:
         self.sweep = sweep
         self.out = Path(sweep.out)
-        self.stage_episodes, self.robust_episodes = stage_episodes, robust_episodes
+        self.phase_episodes, self.robust_episodes = phase_episodes, robust_episodes
         self.robust_ks = tuple(robust_ks)
         self.data = {s.name: sweep.load(s) for s in sweep.settings}
         self.settings = {s.name: s for s in sweep.settings}
@@ -323,15 +323,15 @@ class Analysis(ReplayReports):
         self.summary["table4"] = rows
         return md
 
-    # -- stages -------------------------------------------------------------------
-    def write_all(self, timing: dict[str, Any] | None = None, stages: bool = True,
+    # -- phases -------------------------------------------------------------------
+    def write_all(self, timing: dict[str, Any] | None = None, phases: bool = True,
                   robustness: bool = True) -> dict[str, Any]:
         """Every output; returns the summary (also ``summary.json``)."""
         self.write_curves()
         self.summary["figures"] = self.write_figures()
         self.write_table4()
-        if stages:
-            self.write_stages()
+        if phases:
+            self.write_phases()
         if robustness:
             self.write_robustness()
         sp = self.sweep.spec

@@ -72,7 +72,7 @@ class ChunkTask:
 
 
 class _Snapshots(Reporter):
-    """The best team every ``snapshot_every`` generations and at the end (stage analysis)."""
+    """The best team every ``snapshot_every`` generations and at the end (behaviour-phase analysis)."""
 
     def __init__(self, task: ChunkTask, snaps: dict) -> None:
         self.every, self.episodes, self.snaps = max(1, int(task.snapshot_every)), \

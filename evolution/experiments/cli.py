@@ -1,5 +1,5 @@
 """``pursuit experiment {fig9,fig10,fig11,table4,table4-mean,all}``: the paper's
-experiments as one resumable sweep, then its figures, tables, stages and robustness.
+experiments as one resumable sweep, then its figures, tables, behaviour phases and robustness.
 ``table4-mean`` is Table 4's configurations with a 10-episode mean fitness.
 
 Example (the full program, see ``docs/experiments.md``)::
@@ -51,14 +51,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--checkpoint-every", type=int_in(0, MAX_GENERATIONS), default=500,
                    help="generations between checkpoints (default 500)")
     p.add_argument("--snapshots", type=int_in(1, 10_000), default=20,
-                   help="best-team snapshots per run for the stage analysis (default 20)")
+                   help="best-team snapshots per run for the behaviour-phase analysis (default 20)")
     p.add_argument("--base", default=None,
                    help="JSON file of EvolveConfig fields to use instead of the defaults "
                         "(method and operator rates are set per configuration), or a "
                         "sweep.json to reuse that sweep's base")
     p.add_argument("--configs", default=None,
                    help="comma-separated configuration names: run only these")
-    p.add_argument("--stage-episodes", type=int_in(1, MAX_EPISODES), default=20,
+    p.add_argument("--phase-episodes", type=int_in(1, MAX_EPISODES), default=20,
                    help="episodes replayed per snapshot team (default 20)")
     p.add_argument("--robust-episodes", type=int_in(1, MAX_EPISODES), default=100,
                    help="episodes per number of frozen robots (default 100)")
@@ -93,7 +93,7 @@ def main(args: argparse.Namespace) -> int:
     """Run (or resume) the sweep, then write every analysis output."""
     from evolution.experiments.sweep import Sweep, SweepSpec, default_chunk_runs
 
-    for name in ("runs", "generations", "workers", "threads", "stage_episodes",
+    for name in ("runs", "generations", "workers", "threads", "phase_episodes",
                  "robust_episodes", "snapshots"):
         if getattr(args, name) < 1:
             raise ValueError(f"--{name.replace('_', '-')} must be >= 1")
@@ -115,13 +115,13 @@ def main(args: argparse.Namespace) -> int:
     from evolution.experiments.analysis import Analysis
 
     t1 = time.time()
-    an = Analysis(sweep, stage_episodes=args.stage_episodes, robust_episodes=args.robust_episodes)
-    an.write_all(timing, stages=True, robustness=True)
+    an = Analysis(sweep, phase_episodes=args.phase_episodes, robust_episodes=args.robust_episodes)
+    an.write_all(timing, phases=True, robustness=True)
     timing["analysis_s"] = time.time() - t1
     _write_timing(Path(args.out), timing)
     print((Path(args.out) / "table4.md").read_text())
     print(f"wrote {args.out}: curves.csv, runs.npz, {', '.join(an.summary['figures'])}, "
-          f"table4.md/.csv, stages.csv/.png, robustness.csv/.png, summary.json "
+          f"table4.md/.csv, phases.csv/.png, robustness.csv/.png, summary.json "
           f"(analysis {timing['analysis_s']:.1f} s)", file=sys.stderr)
     return 0
 

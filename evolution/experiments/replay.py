@@ -1,7 +1,7 @@
 """Replay evolved teams step by step and keep the trajectories.
 
 ``evolution.evaluate.play`` runs whole episodes in one fused kernel and returns
-only their metrics. The behaviour-stage analysis needs every position at every
+only their metrics. The behaviour phase analysis needs every position at every
 step, so this module drives :class:`pursuit_env.core.BatchedPursuit` itself,
 with the same compiled decision (``evolution.decision.decide``) and the
 same per-world random draws in the same order as ``play``. A replay is

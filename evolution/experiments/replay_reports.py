@@ -21,22 +21,22 @@ from pursuit_common.atomic import atomic_savefig, atomic_write_csv
 
 
 class ReplayReports:
-    """``write_stages`` and ``write_robustness`` of a sweep's :class:`Analysis`."""
+    """``write_phases`` and ``write_robustness`` of a sweep's :class:`Analysis`."""
 
     data: dict[str, Any]
     out: Path
     summary: dict[str, Any]
-    stage_episodes: int
+    phase_episodes: int
     robust_ks: Any
     robust_episodes: int
     settings: dict[str, Any]
 
-    def write_stages(self, criteria: Any = None, seed: int = 12345) -> None:
-        """Classify replayed episodes of every snapshot team; ``stages.csv/.png``."""
+    def write_phases(self, criteria: Any = None, seed: int = 12345) -> None:
+        """Classify replayed episodes of every snapshot team; ``phases.csv/.png``."""
+        from evolution.experiments.phases import PHASES, PhaseCriteria, classify
         from evolution.experiments.replay import replay_teams
-        from evolution.experiments.stages import STAGES, StageCriteria, classify
 
-        criteria = criteria or StageCriteria()
+        criteria = criteria or PhaseCriteria()
         rows = []
         per_config = {}
         for name, d in self.data.items():
@@ -45,39 +45,39 @@ class ReplayReports:
             teams = unpack(d["snap_teams"], d["genome_bits"])  # (R, S, T, L)
             gens = d["snap_generations"]
             r, n_snap = teams.shape[:2]
-            e = self.stage_episodes
+            e = self.phase_episodes
             flat = teams.reshape(r * n_snap, *teams.shape[2:])
             feats = []
             step = max(1, 4096 // e)  # worlds per replay batch
             for lo in range(0, len(flat), step):
                 tr = replay_teams(flat[lo:lo + step], e, seed, env, spec)
                 feats.append(classify(tr, criteria))
-            stage = np.concatenate([f.stage for f in feats]).reshape(r, n_snap, e)
+            phase = np.concatenate([f.phase for f in feats]).reshape(r, n_snap, e)
             looped = np.concatenate([f.looped for f in feats]).reshape(r, n_snap, e)
             appr = np.concatenate([f.approach for f in feats]).reshape(r, n_snap, e)
             hold = np.concatenate([f.hold for f in feats]).reshape(r, n_snap, e)
             shares = np.zeros((len(gens), 3))
             loops2 = np.zeros(len(gens))
             for si, g in enumerate(gens):
-                st, lp = stage[:, si].ravel(), looped[:, si].ravel()
+                st, lp = phase[:, si].ravel(), looped[:, si].ravel()
                 shares[si] = [(st == k).mean() for k in (1, 2, 3)]
                 s2 = st == 2
                 loops2[si] = lp[s2].mean() if s2.any() else 0.0
                 rows.append({"config": name, "generation": int(g), "episodes": int(st.size),
-                             **{f"stage{k}_share": round(float(shares[si, k - 1]), 4)
+                             **{f"phase{k}_share": round(float(shares[si, k - 1]), 4)
                                 for k in (1, 2, 3)},
-                             "stage2_looping_share": round(float(loops2[si]), 4),
+                             "phase2_looping_share": round(float(loops2[si]), 4),
                              "looping_share_all": round(float(lp.mean()), 4),
                              "mean_d4_second_half": round(float(appr[:, si].mean()), 4),
                              "mean_hold": round(float(hold[:, si].mean()), 4)})
             per_config[name] = (gens, shares, loops2)
-        _write_csv(self.out / "stages.csv", rows)
-        self.summary["stages"] = {
+        _write_csv(self.out / "phases.csv", rows)
+        self.summary["phases"] = {
             "criteria": {"approach_d4": criteria.approach_d4, "hold_steps": criteria.hold_steps,
                          "loop_radius": criteria.loop_radius, "loop_share": criteria.loop_share},
-            "episodes_per_snapshot_team": self.stage_episodes,
-            "final": {n: {"stage_shares": per_config[n][1][-1].round(4).tolist(),
-                          "stage2_looping": round(float(per_config[n][2][-1]), 4)}
+            "episodes_per_snapshot_team": self.phase_episodes,
+            "final": {n: {"phase_shares": per_config[n][1][-1].round(4).tolist(),
+                          "phase2_looping": round(float(per_config[n][2][-1]), 4)}
                       for n in per_config},
         }
         import matplotlib
@@ -93,9 +93,9 @@ class ReplayReports:
         colors = ("#bbbbbb", "#f0a030", "#2070c0")
         for ax, name in zip(axes.flat, names):
             gens, shares, loops2 = per_config[name]
-            ax.stackplot(gens, 100 * shares.T, colors=colors, labels=STAGES, alpha=0.9)
+            ax.stackplot(gens, 100 * shares.T, colors=colors, labels=PHASES, alpha=0.9)
             ax.plot(gens, 100 * shares[:, 0] + 100 * shares[:, 1] * loops2, "k--", lw=0.9,
-                    label="stage 2 below this line: looping")
+                    label="phase 2 below this line: looping")
             ax.set_title(name, fontsize=9)
             ax.set_ylim(0, 100)
             ax.grid(alpha=0.3)
@@ -106,9 +106,9 @@ class ReplayReports:
         for ax in axes[:, 0]:
             ax.set_ylabel("episodes (%)")
         axes.flat[0].legend(fontsize=7, loc="center right")
-        fig.suptitle(f"Behaviour stages of each run's best team ({self._scale_note()}, "
-                     f"{self.stage_episodes} episodes per team)")
-        _save(fig, self.out / "stages.png")
+        fig.suptitle(f"behaviour phases of each run's best team ({self._scale_note()}, "
+                     f"{self.phase_episodes} episodes per team)")
+        _save(fig, self.out / "phases.png")
 
     # -- robustness ---------------------------------------------------------------
     def write_robustness(self, seed: int = 777) -> None:

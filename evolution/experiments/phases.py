@@ -1,4 +1,5 @@
-"""The paper's three behaviour stages, each a measurable criterion on one episode.
+"""The paper's three behaviour stages (Sec. 4.2), here called *behaviour phases* (the
+word "stage" names a curriculum step), each a measurable criterion on one episode.
 
 The paper (Sec. 4.2) sees (1) robots that "didn't intend to approach or to
 catch (or encircle) the prey", (2) robots that "could catch the prey in front
@@ -22,14 +23,14 @@ Measured on a recorded episode (``replay.Trajectories``; prey 0):
                state is the unordered set of offsets. An episode *loops* when
                this share is at least 0.25.
 
-Stages (:class:`StageCriteria` holds the thresholds):
+Phases (:class:`PhaseCriteria` holds the thresholds):
 
 1. **no approach**: no encirclement at all, and mean d4 over the second half
    above ``approach_d4``.
 2. **approach, no stable capture**: approaches (d4 at most ``approach_d4``) or
    encircles the prey at some step, but never holds it ``hold_steps``
    consecutive steps. The loop measure says how many of these episodes repeat
-   a joint state ("caught in loops"); it is reported beside the stage shares.
+   a joint state ("caught in loops"); it is reported beside the phase shares.
 3. **stable encirclement**: the prey is encircled ``hold_steps`` or more
    consecutive steps.
 
@@ -48,12 +49,12 @@ import numpy as np
 
 from evolution.experiments.replay import Trajectories
 
-STAGES = ("no approach", "approach, no stable capture", "stable encirclement")
+PHASES = ("no approach", "approach, no stable capture", "stable encirclement")
 
 
 @dataclass(frozen=True)
-class StageCriteria:
-    """Thresholds of the stage classification.
+class PhaseCriteria:
+    """Thresholds of the phase classification.
 
     Attributes:
         approach_d4: mean distance of the 4 nearest predators (second half of
@@ -80,7 +81,7 @@ class StageCriteria:
 
 @dataclass
 class EpisodeFeatures:
-    """Per-episode measures (arrays of length B) and the stage of each episode."""
+    """Per-episode measures (arrays of length B) and the phase of each episode."""
 
     d4: np.ndarray          # (B, T + 1) closeness over time
     approach: np.ndarray    # (B,) mean d4 over the second half
@@ -88,7 +89,7 @@ class EpisodeFeatures:
     encircled_steps: np.ndarray  # (B,)
     loop_share: np.ndarray  # (B,) share of steps repeating an earlier joint state
     looped: np.ndarray      # (B,) loop_share >= criteria.loop_share
-    stage: np.ndarray       # (B,) 1, 2 or 3
+    phase: np.ndarray       # (B,) 1, 2 or 3
 
 
 def closeness(tr: Trajectories, k: int = 4) -> np.ndarray:
@@ -134,22 +135,22 @@ def loop_share(tr: Trajectories, radius: int = 2) -> np.ndarray:
     return (repeat & counted).sum(axis=1) / max(1, t1 - 1)
 
 
-def classify(tr: Trajectories, criteria: StageCriteria | None = None) -> EpisodeFeatures:
-    """Measure every episode of ``tr`` and give its stage (1, 2 or 3)."""
-    c = criteria or StageCriteria()
+def classify(tr: Trajectories, criteria: PhaseCriteria | None = None) -> EpisodeFeatures:
+    """Measure every episode of ``tr`` and give its phase (1, 2 or 3)."""
+    c = criteria or PhaseCriteria()
     d4 = closeness(tr)
     t = d4.shape[1] - 1
     approach = d4[:, t // 2 + 1:].mean(axis=1)
     enc = tr.encircled[:, 1:, 0]
     hold = longest_run(enc)
-    stage = np.where(hold >= c.hold_steps, 3,
+    phase = np.where(hold >= c.hold_steps, 3,
                      np.where((approach <= c.approach_d4) | (hold > 0), 2, 1))
     loops = loop_share(tr, c.loop_radius)
     return EpisodeFeatures(d4=d4, approach=approach, hold=hold,
                            encircled_steps=enc.sum(axis=1), loop_share=loops,
-                           looped=loops >= c.loop_share, stage=stage.astype(np.int64))
+                           looped=loops >= c.loop_share, phase=phase.astype(np.int64))
 
 
-def stage_shares(stage: np.ndarray) -> np.ndarray:
-    """Share of stages 1, 2, 3 along the last axis: (..., 3)."""
-    return np.stack([(stage == s).mean(axis=-1) for s in (1, 2, 3)], axis=-1)
+def phase_shares(phase: np.ndarray) -> np.ndarray:
+    """Share of phases 1, 2, 3 along the last axis: (..., 3)."""
+    return np.stack([(phase == s).mean(axis=-1) for s in (1, 2, 3)], axis=-1)

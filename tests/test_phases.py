@@ -1,18 +1,18 @@
-"""Behaviour-stage criteria on hand-made trajectories, and the replay itself."""
+"""Behaviour-phase criteria on hand-made trajectories, and the replay itself."""
 
 import numpy as np
 import pytest
 
 from evolution.evaluate import play
-from evolution.experiments.replay import Trajectories, replay, replay_teams
-from evolution.experiments.stages import (
-    StageCriteria,
+from evolution.experiments.phases import (
+    PhaseCriteria,
     classify,
     closeness,
     longest_run,
     loop_share,
-    stage_shares,
+    phase_shares,
 )
+from evolution.experiments.replay import Trajectories, replay, replay_teams
 from evolution.network import NetworkSpec, decode, random_genomes
 from pursuit_env import rng as PK
 from pursuit_env.config import PursuitConfig
@@ -55,33 +55,33 @@ def test_closeness_wraps_around_the_torus():
     assert d[0, 0] == pytest.approx((1 + 1 + 5 + 9) / 4)
 
 
-def test_far_team_is_stage_1():
+def test_far_team_is_phase_1():
     f = classify(make([FAR] * (T + 1)))
-    assert f.stage.tolist() == [1]
+    assert f.phase.tolist() == [1]
     assert f.hold.tolist() == [0]
 
 
-def test_approaching_team_without_capture_is_stage_2():
+def test_approaching_team_without_capture_is_phase_2():
     f = classify(make([FAR] * 3 + [CLOSE] * 4))
     assert f.approach[0] == pytest.approx(1.25)
-    assert f.stage.tolist() == [2]
-    # Looser threshold than the team's closeness: no approach, so stage 1.
-    assert classify(make([FAR] * 3 + [CLOSE] * 4), StageCriteria(approach_d4=1.2)).stage[0] == 1
+    assert f.phase.tolist() == [2]
+    # Looser threshold than the team's closeness: no approach, so phase 1.
+    assert classify(make([FAR] * 3 + [CLOSE] * 4), PhaseCriteria(approach_d4=1.2)).phase[0] == 1
 
 
-def test_brief_encirclement_is_stage_2_and_held_one_is_stage_3():
+def test_brief_encirclement_is_phase_2_and_held_one_is_phase_3():
     brief = make([FAR, FAR, RING, RING, FAR, FAR, FAR])        # encircled 2 steps
     held = make([FAR, FAR, RING, RING, RING, FAR, FAR])        # 3 steps
     f = classify(cat(brief, held))
     assert f.hold.tolist() == [2, 3]
     assert f.encircled_steps.tolist() == [2, 3]
-    assert f.stage.tolist() == [2, 3]
-    assert classify(held, StageCriteria(hold_steps=4)).stage[0] == 2
+    assert f.phase.tolist() == [2, 3]
+    assert classify(held, PhaseCriteria(hold_steps=4)).phase[0] == 2
 
 
-def test_stage_shares():
+def test_phase_shares():
     st = np.array([[1, 1, 2, 3], [3, 3, 3, 3]])
-    np.testing.assert_allclose(stage_shares(st), [[0.5, 0.25, 0.25], [0, 0, 1]])
+    np.testing.assert_allclose(phase_shares(st), [[0.5, 0.25, 0.25], [0, 0, 1]])
 
 
 def test_longest_run():
