@@ -34,7 +34,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from pursuit_env import rng as K
 from pursuit_env.config import PursuitConfig
-from pursuit_env.core import BatchedPursuit, WorldState
+from pursuit_env.core import BatchedPursuit, WorldState, world_info
 
 SEED_SCHEMES = ("sequence", "concat")
 VEC_ROUTES = ("native", "supersuit")
@@ -152,12 +152,9 @@ class PursuitVecEnv(VecEnv):
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         if done_w.any():
             ended = np.flatnonzero(done_w)
-            metrics = self.core.metrics(state)
             for b in ended:
-                m = {"team_reward": float(metrics["team_reward"][b]),
-                     "captured_steps": int(metrics["captured_steps"][b]),
-                     "capture_events": int(metrics["capture_events"][b]),
-                     "first_capture_step": int(metrics["first_capture_step"][b])}
+                m = world_info(state, b)
+                del m["encircled"]  # the episode's metrics only (as SB3's monitor reads them)
                 for i in range(n):
                     info = infos[b * n + i]
                     info.update(m)

@@ -76,6 +76,22 @@ class StepOutput:
     truncated: np.ndarray
 
 
+#: The world's keys of an env's info dict (``world_info``), after the agent's own ``adjacent``.
+WORLD_INFO_KEYS = ("encircled", "team_reward", "captured_steps", "capture_events",
+                   "first_capture_step")
+
+
+def world_info(state: WorldState, b: int = 0, encircled: bool | None = None) -> dict[str, Any]:
+    """World ``b``'s part of an info dict (:data:`WORLD_INFO_KEYS`), as Python scalars: any
+    prey encircled (``encircled`` if given), the episode's metrics so far. The one builder
+    of the envs' and the vector env's info."""
+    return {"encircled": bool(state.encircled[b].any()) if encircled is None else encircled,
+            "team_reward": float(state.team_reward[b]),
+            "captured_steps": int(state.captured_steps[b]),
+            "capture_events": int(state.capture_events[b]),
+            "first_capture_step": int(state.first_capture[b])}
+
+
 def _as_cells(name: str, value: Any, count: int, shape: tuple[int, int]) -> np.ndarray:
     """Validate a list of ``count`` cells ``[row, col]`` inside a grid of ``shape``."""
     try:

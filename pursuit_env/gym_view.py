@@ -26,8 +26,8 @@ import numpy as np
 from gymnasium import spaces
 
 from pursuit_env import render as _render
-from pursuit_env.core import BatchedPursuit
-from pursuit_env.parallel import adjacent_to_prey, show_frame
+from pursuit_env.core import BatchedPursuit, world_info
+from pursuit_env.parallel import adjacent_to_prey
 
 TeammatePolicy = Callable[[np.ndarray], np.ndarray]
 
@@ -84,11 +84,7 @@ class PursuitGymEnv(gym.Env):
 
     def _info(self, adjacent: bool) -> dict[str, Any]:
         """The learner's info: the ParallelEnv's keys (INFO_KEYS), same types."""
-        w = self.world
-        return {"adjacent": adjacent, "encircled": bool(w.encircled[0].any()),
-                "team_reward": float(w.team_reward[0]), "captured_steps": int(w.captured_steps[0]),
-                "capture_events": int(w.capture_events[0]),
-                "first_capture_step": int(w.first_capture[0])}
+        return {"adjacent": adjacent, **world_info(self.world)}
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
         """Act for the learner; teammates act from their own observations."""
@@ -110,18 +106,9 @@ class PursuitGymEnv(gym.Env):
 
     def render(self) -> str | np.ndarray | None:
         """ansi text, an RGB array of the world, or (``human``) draw it in a window."""
-        if self.render_mode is None:
-            gym.logger.warn("render() called without a render_mode; pass render_mode=...")
-            return None
-        if self.world is None:
-            raise RuntimeError("render() called before reset()")
-        if self.render_mode == "ansi":
-            return _render.ansi(self.world)
-        img = _render.rgb_array(self.world)
-        if self.render_mode == "rgb_array":
-            return img
-        self._window = show_frame(self._window, img, self.metadata["render_fps"])
-        return None
+        out, self._window = _render.render(self.render_mode, self.world, self._window,
+                                           self.metadata["render_fps"])
+        return out
 
     def close(self) -> None:
         """Close the render window, if any."""

@@ -42,11 +42,11 @@ from pettingzoo import ParallelEnv
 
 from pursuit_env import render as _render
 from pursuit_env.config import PursuitConfig
-from pursuit_env.core import BatchedPursuit, WorldState
+from pursuit_env.core import WORLD_INFO_KEYS, BatchedPursuit, WorldState, world_info
+from pursuit_env.render import show_frame  # noqa: F401 - re-exported
 
 #: The info keys of every agent, from ``reset`` on (see the module docstring).
-INFO_KEYS = ("adjacent", "encircled", "team_reward", "captured_steps", "capture_events",
-             "first_capture_step")
+INFO_KEYS = ("adjacent", *WORLD_INFO_KEYS)
 # numpy's integer scalars that the fast path of step() takes (converted to int).
 _NP_INTS = frozenset({np.int64, np.int32, np.int16, np.int8, np.uint8, np.uint16, np.uint32,
                       np.uint64, np.intp})
@@ -188,12 +188,8 @@ class PursuitParallelEnv(ParallelEnv):
 
     def _infos(self, agents: list[str], adjacent: list[bool], encircled: bool) -> dict[str, dict]:
         """Every agent's info dict: its ``adjacent`` flag, then the world's keys (INFO_KEYS)."""
-        w = self.world
-        tr, cs = float(w.team_reward[0]), int(w.captured_steps[0])
-        ce, fc = int(w.capture_events[0]), int(w.first_capture[0])
-        return {a: {"adjacent": x, "encircled": encircled, "team_reward": tr, "captured_steps": cs,
-                    "capture_events": ce, "first_capture_step": fc}
-                for a, x in zip(agents, adjacent)}
+        world = world_info(self.world, encircled=encircled)
+        return {a: {"adjacent": x, **world} for a, x in zip(agents, adjacent)}
 
     def _adjacent_now(self) -> list[bool]:
         """Per live agent: 4-adjacent to a prey in the current world (the f1 test)."""
@@ -276,23 +272,9 @@ class PursuitParallelEnv(ParallelEnv):
 
     def render(self) -> str | np.ndarray | None:
         """Draw the world per ``render_mode`` (ansi text, RGB array, or a window)."""
-        if self.render_mode is None:
-            import gymnasium
-
-            gymnasium.logger.warn("render() called without a render_mode; pass render_mode=...")
-            return None
-        if self.world is None:
-            raise RuntimeError("render() called before reset()")
-        if self.render_mode == "ansi":
-            return _render.ansi(self.world)
-        img = _render.rgb_array(self.world)
-        if self.render_mode == "rgb_array":
-            return img
-        self._show(img)
-        return None
-
-    def _show(self, img: np.ndarray) -> None:
-        self._window = show_frame(self._window, img, metadata["render_fps"])
+        out, self._window = _render.render(self.render_mode, self.world, self._window,
+                                           metadata["render_fps"])
+        return out
 
     def close(self) -> None:
         """Close the render window, if any."""
@@ -309,24 +291,3 @@ def adjacent_to_prey(world: WorldState) -> np.ndarray:
     near = np.roll(prey, 1, 0) | np.roll(prey, -1, 0) | np.roll(prey, 1, 1) | np.roll(prey, -1, 1)
     p = world.predators[0]
     return near[p[:, 0], p[:, 1]]
-
-
-def show_frame(window: Any, img: np.ndarray, fps: int) -> tuple[Any, Any]:
-    """Draw ``img`` in a matplotlib window; ``window`` is ``None`` (open one) or the
-    ``(figure, image)`` pair this returned before. Returns that pair.
-
-    matplotlib picks a GUI backend when a screen exists and Agg otherwise, so
-    ``human`` rendering never fails on a headless machine.
-    """
-    import matplotlib.pyplot as plt
-
-    if window is None:
-        fig, ax = plt.subplots(figsize=(4, 4))
-        ax.set_axis_off()
-        window = (fig, ax.imshow(img))
-    else:
-        window[1].set_data(img)
-    window[0].canvas.draw_idle()
-    if plt.get_backend().lower() != "agg":
-        plt.pause(1.0 / fps)
-    return window

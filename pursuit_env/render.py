@@ -1,10 +1,13 @@
-"""Drawing a world: a text grid (ansi) and an RGB image (rgb_array).
+"""Drawing a world: a text grid (ansi), an RGB image (rgb_array), a window (human).
 
-Both read one world of a :class:`~pursuit_env.core.WorldState`; nothing here
-knows the rules beyond what the grid holds.
+All read one world of a :class:`~pursuit_env.core.WorldState`; nothing here
+knows the rules beyond what the grid holds. :func:`render` is the ``render()``
+of both envs (the PettingZoo one and the Gymnasium view).
 """
 
 from __future__ import annotations
+
+from typing import Any
 
 import numpy as np
 
@@ -55,3 +58,43 @@ def rgb_array(state: WorldState, b: int = 0, cell: int = 24) -> np.ndarray:
         colour = ENCIRCLED_RGB if state.encircled[b, m] else PREY_RGB
         img[r * cell : (r + 1) * cell, c * cell : (c + 1) * cell][square] = colour
     return img
+
+
+def show_frame(window: Any, img: np.ndarray, fps: int) -> tuple[Any, Any]:
+    """Draw ``img`` in a matplotlib window; ``window`` is ``None`` (open one) or the
+    ``(figure, image)`` pair this returned before. Returns that pair.
+
+    matplotlib picks a GUI backend when a screen exists and Agg otherwise, so
+    ``human`` rendering never fails on a headless machine.
+    """
+    import matplotlib.pyplot as plt
+
+    if window is None:
+        fig, ax = plt.subplots(figsize=(4, 4))
+        ax.set_axis_off()
+        window = (fig, ax.imshow(img))
+    else:
+        window[1].set_data(img)
+    window[0].canvas.draw_idle()
+    if plt.get_backend().lower() != "agg":
+        plt.pause(1.0 / fps)
+    return window
+
+
+def render(mode: str | None, state: WorldState | None, window: Any, fps: int
+           ) -> tuple[str | np.ndarray | None, Any]:
+    """An env's ``render()`` for ``render_mode`` ``mode`` on world 0 of ``state``:
+    ``(ansi text, RGB array or None, the window)``; ``window`` as for :func:`show_frame`."""
+    if mode is None:
+        import gymnasium
+
+        gymnasium.logger.warn("render() called without a render_mode; pass render_mode=...")
+        return None, window
+    if state is None:
+        raise RuntimeError("render() called before reset()")
+    if mode == "ansi":
+        return ansi(state), window
+    img = rgb_array(state)
+    if mode == "rgb_array":
+        return img, window
+    return None, show_frame(window, img, fps)

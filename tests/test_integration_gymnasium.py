@@ -111,5 +111,7 @@ def test_render_before_reset_is_a_clear_error(mode):
 
 
 def test_bad_render_mode_names_the_allowed_ones():
-    with pytest.raises(ValueError, match=r"render_mode must be None or one of .*'human'.*got 'video'"):
+    # gymnasium.make warns about the unknown mode before the env refuses it.
+    with pytest.warns(UserWarning, match="render_mode='video'"), \
+            pytest.raises(ValueError, match=r"render_mode must be None or one of .*'human'.*got 'video'"):
         gymnasium.make(ENV_ID, render_mode="video", **SMALL)
