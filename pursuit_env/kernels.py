@@ -78,6 +78,7 @@ class Rules(NamedTuple):
         end_on_capture: an episode ends at the first capture.
         observation: the code of the observation mode (``pursuit_env.observations``).
         obs_copies: how many times the sensor block is written into an observation.
+        obs_start: where in the observation the first sensor bit goes.
     """
 
     nbr: np.ndarray
@@ -95,6 +96,7 @@ class Rules(NamedTuple):
     end_on_capture: bool
     observation: int
     obs_copies: int
+    obs_start: int
 
 
 class Scratch(NamedTuple):
@@ -124,6 +126,7 @@ def rules(config: PursuitConfig) -> Rules:
         end_on_capture=bool(config.end_on_capture),
         observation=int(OBSERVATIONS[config.observation].code),
         obs_copies=int(OBSERVATIONS[config.observation].copies),
+        obs_start=int(OBSERVATIONS[config.observation].sensor_start),
     )
 
 

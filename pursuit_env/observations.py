@@ -16,8 +16,11 @@ bit ``d * R + k - 1`` is "a predator ``k`` cells away in direction ``d``"
 (left, right, up, down), bit ``4R + d * R + k - 1`` the same for prey;
 :func:`sensor_bit` names a bit, :func:`sensor_index` finds it in a mode's vector.
 
-To add a mode: an entry in :data:`OBSERVATIONS` (the next code); a layout that
-is not copies of the sensor block also needs a branch in :func:`observe_world`.
+To add a mode: an entry in :data:`OBSERVATIONS` (the next code, how many copies
+of the sensor block, where the block starts). A mode with other inputs too (a
+``sensor_start`` above 0, or entries after the copies) writes them in a branch
+of :func:`observe_world` on ``rules.observation``: every entry of the vector must
+be written, the buffer is not cleared.
 """
 
 from __future__ import annotations
@@ -89,22 +92,23 @@ def sensor_index(config: PursuitConfig) -> np.ndarray:
 
 
 @njit(cache=True, inline="always")
-def sense_bits(g, b, x, ray, out, i, copies):  # noqa: ANN001, ANN201
+def sense_bits(g, b, x, ray, out, i, copies, start):  # noqa: ANN001, ANN201
     """Write the ``8 * R`` sensor bits of a robot on flat cell ``x`` into ``out[b, i]``.
 
     ``out`` is the (B, N, D) observation array. The block is written ``copies``
-    times back to back (2: the paper's 32 inputs). Indexes ``out`` directly: a
-    per-robot array view costs a reference count update each.
+    times back to back from index ``start`` (2 from 0: the paper's 32 inputs).
+    Indexes ``out`` directly: a per-robot array view costs a reference count
+    update each.
     """
     nr = ray.shape[1]
     for j in range(nr):
         v = g[b, ray[x, j]]
         # Cell codes 0 / 1 / 2: bit 0 is "predator", bit 1 is "prey".
-        out[b, i, j] = v & 1
-        out[b, i, j + nr] = v >> 1
+        out[b, i, start + j] = v & 1
+        out[b, i, start + j + nr] = v >> 1
     for c in range(1, copies):
         for j in range(2 * nr):
-            out[b, i, c * 2 * nr + j] = out[b, i, j]
+            out[b, i, start + c * 2 * nr + j] = out[b, i, start + j]
 
 
 @njit(cache=True, inline="always")
@@ -139,4 +143,4 @@ def observe_world(b, w, rules, out):  # noqa: ANN001, ANN201
     """Observations of world ``b``'s predators into ``out[b]`` (N, D)."""
     for i in range(w.predators.shape[1]):
         sense_bits(w.grid, b, cell_of(w.predators, b, i, rules.width), rules.ray, out, i,
-                   rules.obs_copies)
+                   rules.obs_copies, rules.obs_start)
