@@ -1,5 +1,5 @@
-"""``pursuit baseline train``, and the ``--config`` game file every command that
-plays a team accepts.
+"""``pursuit baseline train``, and the ``--config`` game file that it and ``pursuit compare``
+accept (``pursuit eval`` takes the game flags alone).
 
 torch / Stable-Baselines3 are imported only when a command needs them, so the
 rest of the ``pursuit`` CLI works without the ``rl`` extra.

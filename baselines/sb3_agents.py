@@ -9,7 +9,7 @@ experience and drives all of them at evaluation time.
 - :func:`load_policy` -- a saved model as a :data:`~pursuit_env.evaluate.TeamPolicy`.
 
 Threads (:func:`limit_threads`). torch runs on one thread per process, the
-fastest setting on this project's 2-core machine for these small networks.
+fastest setting on a 2-core machine for these small networks.
 numba's parallel kernels are also held to one thread while a model trains or
 plays: numba's ``omp`` threading layer and torch share one OpenMP runtime, and
 their two thread pools spin against each other on 2 cores. Measured here

@@ -160,9 +160,42 @@ def test_no_file_refers_to_a_shared_folder():
     assert not bad, f"files citing {needle}: {bad}"
 
 
+#: Phrases that narrate how the software was developed rather than say what it does
+#: (history belongs in CHANGELOG.md).
+HISTORY = re.compile("|".join([
+    r"\bsession\b", r"\bcalibration\b", r"\bearlier (run|runs|version|kernels)\b",
+    r"\bformer (default|version|kernels)\b", r"\bprevious (kernels|default|version|run)\b",
+    r"\bslower kernels\b", r"\b\d+-minute target\b", r"\bthis (2-core )?machine\b",
+    r"\bthe issue\b", r"\bused to\b", r"\bno longer\b", r"\bthe old option\b",
+    r"\bwas (re)?run (again|before)\b", r"\bround[2-8]\.(md|jsonl|png)\b",
+]), re.IGNORECASE)
+
+
+def _user_docs() -> list[Path]:
+    return [ROOT / "README.md", ROOT / "results" / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
+
+
 def test_readme_and_docs_do_not_narrate_development():
-    words = re.compile(r"\b(session|calibration)\b", re.IGNORECASE)
-    docs = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
-    bad = [(p.relative_to(ROOT).as_posix(), m.group(0)) for p in docs
-           for m in [words.search(p.read_text())] if m]
+    bad = [(p.relative_to(ROOT).as_posix(), m.group(0)) for p in _user_docs()
+           for m in HISTORY.finditer(p.read_text())]
     assert not bad, bad
+
+
+def test_the_history_guard_catches_history():
+    for text in ("an earlier run with slower kernels took 95 min", "the former default",
+                 "95 min with the previous kernels", "59.8 min against the 60-minute target",
+                 "on this 2-core machine", "see docs/study/round5.md"):
+        assert HISTORY.search(text), text
+    assert not HISTORY.search("a 2-core machine runs the sweep in 61 min")
+
+
+def test_docs_links_point_at_existing_files():
+    link = re.compile(r"\]\(([^)#\s]+)(#[^)]*)?\)")
+    bad = []
+    for p in _user_docs():
+        for target, _ in link.findall(p.read_text()):
+            if "://" in target or target.startswith("mailto:"):
+                continue
+            if not (p.parent / target).exists():
+                bad.append((p.relative_to(ROOT).as_posix(), target))
+    assert not bad, f"links to missing files: {bad}"
