@@ -1,8 +1,10 @@
 """Training curricula for the SB3 baselines: a list of stages, each a game and a share of the budget.
 
-A stage is data: the share of the training budget it gets, the game options it
-changes (fields of :class:`~pursuit_env.config.PursuitConfig`) and, optionally,
-the reward mode of the vector env (``"own"`` or ``"team"``). The last stage is
+A stage is data in the one stage schema of every learner (``pursuit_env.curriculum``;
+the GA's ``evolution.curriculum`` reads the same keys): the share of the training
+budget it gets (``fraction``), the game options it changes (``game``, fields of
+:class:`~pursuit_env.config.PursuitConfig`) and, optionally, the reward mode of
+the vector env (``reward``: ``"own"`` or ``"team"``). The last stage is
 usually the game itself (no changes), so the model ends on the game it is
 evaluated on. :func:`parse_curriculum` reads a named curriculum
 (:data:`CURRICULA`) or a JSON list of stages, e.g.::
@@ -23,8 +25,11 @@ from pathlib import Path
 from typing import Any
 
 from pursuit_env.config import PursuitConfig
+from pursuit_env.curriculum import check_stage
 
 REWARD_MODES = ("own", "team")
+#: The keys of the shared stage schema an RL stage uses.
+STAGE_KEYS = ("fraction", "game", "reward")
 
 
 @dataclass(frozen=True)
@@ -94,15 +99,11 @@ def parse_curriculum(spec: str | Sequence[Any] | None) -> tuple[Stage, ...]:
     if not isinstance(spec, list | tuple) or not spec:
         raise ValueError(f"curriculum must be a non-empty list of stages, got {spec!r}")
     stages = []
-    for item in spec:
+    for i, item in enumerate(spec):
         if isinstance(item, Stage):
             stages.append(item)
             continue
-        if not isinstance(item, dict) or "fraction" not in item:
-            raise ValueError(f"a curriculum stage must be an object with 'fraction', got {item!r}")
-        unknown = sorted(set(item) - {"fraction", "game", "reward"})
-        if unknown:
-            raise ValueError(f"unknown stage key(s) {unknown}; allowed: ['fraction', 'game', 'reward']")
+        item = check_stage(i, item, STAGE_KEYS, required=("fraction",))
         stages.append(Stage(item["fraction"], dict(item.get("game") or {}), item.get("reward")))
     return tuple(stages)
 

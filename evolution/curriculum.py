@@ -1,13 +1,14 @@
 """Incremental evolution: a curriculum of games and fitness settings, as data.
 
-A curriculum is a list of *stages* played before the run's own game. Each stage
-is a plain dict, so changing a stage is a one-line data change::
+A curriculum is a list of *stages* played before the run's own game, in the one
+stage schema of every learner (``pursuit_env.curriculum``). Each stage is a plain
+dict, so changing a stage is a one-line data change::
 
-    {"generations": 1500, "env": {"prey_policy": "random_ties"}, "capture_bonus": 20,
+    {"generations": 1500, "game": {"prey_policy": "random_ties"}, "capture_bonus": 20,
      "episodes_per_generation": 10}
 
-``env`` holds :class:`~pursuit_env.config.PursuitConfig` overrides laid over the
-run's ``env``; ``capture_bonus`` and ``episodes_per_generation`` replace the
+``game`` holds :class:`~pursuit_env.config.PursuitConfig` overrides laid over the
+run's ``env`` (``env`` is read as ``game``); ``capture_bonus`` and ``episodes_per_generation`` replace the
 run's values for the stage (absent: the run's own). Stages run in order from
 generation 0; once their generations are used up, the remaining generations of
 the run play the run's own game and fitness (the *final phase*), and the final
@@ -20,9 +21,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from pursuit_env.config import PursuitConfig
+from pursuit_env.curriculum import check_stage, stage_game
 
-STAGE_KEYS = ("generations", "env", "capture_bonus", "episodes_per_generation")
+#: The keys of the shared stage schema a GA stage uses.
+STAGE_KEYS = ("generations", "game", "capture_bonus", "episodes_per_generation")
 
 # Named curricula for ``pursuit evolve --curriculum``. "encircle" is the default
 # of ``pursuit evolve``: a prey that breaks its ties at random is caught by the
@@ -32,7 +34,7 @@ STAGE_KEYS = ("generations", "env", "capture_bonus", "episodes_per_generation")
 CURRICULA: dict[str, tuple[dict[str, Any], ...]] = {
     "none": (),
     "encircle": (
-        {"generations": 2000, "env": {"prey_policy": "random_ties"}, "capture_bonus": 20.0,
+        {"generations": 2000, "game": {"prey_policy": "random_ties"}, "capture_bonus": 20.0,
          "episodes_per_generation": 10},
     ),
 }
@@ -44,14 +46,14 @@ class Stage:
 
     Attributes:
         generations: generations in this stage (the final phase: the rest).
-        env: the full game options of the stage.
+        game: the full game options of the stage.
         capture_bonus: fitness bonus per encircled step.
         episodes_per_generation: episodes per evaluated genome.
         index: position in the curriculum (``len(stages)`` for the final phase).
     """
 
     generations: int
-    env: dict[str, Any]
+    game: dict[str, Any]
     capture_bonus: float
     episodes_per_generation: int
     index: int
@@ -70,17 +72,10 @@ def check_stages(stages: Any) -> tuple[dict[str, Any], ...]:
         raise ValueError(f"stages must be a list of stage dicts, got {type(stages).__name__}")
     out = []
     for i, s in enumerate(stages):
-        if not isinstance(s, dict):
-            raise ValueError(f"stages[{i}] must be a dict with keys {STAGE_KEYS}, got {s!r}")
-        unknown = sorted(set(s) - set(STAGE_KEYS))
-        if unknown:
-            raise ValueError(f"stages[{i}] has unknown key(s) {unknown}; allowed: {STAGE_KEYS}")
+        s = check_stage(i, s, STAGE_KEYS)
         g = s.get("generations")
         if isinstance(g, bool) or not isinstance(g, int) or g < 0:
             raise ValueError(f"stages[{i}].generations must be an integer >= 0, got {g!r}")
-        env = s.get("env", {})
-        if not isinstance(env, dict):
-            raise ValueError(f"stages[{i}].env must be a dict of PursuitConfig fields, got {env!r}")
         cb = s.get("capture_bonus", 0.0)
         if isinstance(cb, bool) or not isinstance(cb, int | float) or not 0 <= cb < 1e6:
             raise ValueError(f"stages[{i}].capture_bonus must be a number >= 0, got {cb!r}")
@@ -88,7 +83,7 @@ def check_stages(stages: Any) -> tuple[dict[str, Any], ...]:
         if isinstance(e, bool) or not isinstance(e, int) or e < 1:
             raise ValueError(f"stages[{i}].episodes_per_generation must be an integer >= 1, "
                              f"got {e!r}")
-        out.append({k: (dict(v) if k == "env" else v) for k, v in s.items()})
+        out.append(s)
     return tuple(out)
 
 
@@ -100,11 +95,7 @@ def resolve(stages: tuple[dict[str, Any], ...], env: dict[str, Any], capture_bon
     """
     out = []
     for i, s in enumerate(stages):
-        game = {**env, **s.get("env", {})}
-        try:
-            PursuitConfig.from_dict(dict(game))
-        except ValueError as exc:
-            raise ValueError(f"stages[{i}].env: {exc}") from None
+        game = stage_game(i, env, s)
         out.append(Stage(int(s["generations"]), game,
                          float(s.get("capture_bonus", capture_bonus)),
                          int(s.get("episodes_per_generation", episodes)), i))

@@ -192,7 +192,7 @@ def _evolve(config: EvolveConfig, out: Path | None, resume: bool, progress: bool
         n = st.generations if st.index < len(evo.stages) - 1 else evo.generation - start
         n = max(0, min(n, evo.generation - start))
         part = cost[start : start + n]
-        stages.append({"stage": st.index, "generations": n, "env": st.env,
+        stages.append({"stage": st.index, "generations": n, "game": st.game,
                        "capture_bonus": st.capture_bonus,
                        "episodes_per_generation": st.episodes_per_generation,
                        "episodes": int(part[:, 0].sum()), "env_steps": int(part[:, 1].sum()),

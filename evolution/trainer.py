@@ -176,7 +176,7 @@ class Evolution:
                                         config.network)
         self.stages = config.resolved_stages()
         self.evaluators = [
-            Evaluator(PursuitConfig.from_dict(dict(s.env)), config.network, config.evaluation,
+            Evaluator(PursuitConfig.from_dict(dict(s.game)), config.network, config.evaluation,
                       s.episodes_per_generation, config.same_episodes, s.capture_bonus)
             for s in self.stages]
         self.evaluator = self.evaluators[-1]

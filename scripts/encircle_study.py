@@ -28,9 +28,9 @@ from pursuit_env.evaluate import run_episodes
 
 BASE = EvolveConfig().to_dict()
 RECIPE = {**BASE, **DEFAULT_RECIPE, "stages": list(DEFAULT_RECIPE["stages"])}
-PAPER_STAGE = {"generations": 3000, "env": {"prey_policy": "random_ties"}, "capture_bonus": 20.0}
+PAPER_STAGE = {"generations": 3000, "game": {"prey_policy": "random_ties"}, "capture_bonus": 20.0}
 
-STAGE1 = {"generations": 2000, "env": {"prey_policy": "random_ties"}, "capture_bonus": 20.0,
+STAGE1 = {"generations": 2000, "game": {"prey_policy": "random_ties"}, "capture_bonus": 20.0,
           "episodes_per_generation": 10}
 
 SETTINGS: dict[str, dict] = {

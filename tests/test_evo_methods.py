@@ -17,7 +17,7 @@ from pursuit.cli import build_parser, main
 
 SMALL = dict(generations=30, checkpoint_every=10, final_episodes=2,
              network=NetworkSpec(n_descriptors=30))
-STAGE = {"generations": 8, "env": {"prey_policy": "random_ties"}, "capture_bonus": 20.0,
+STAGE = {"generations": 8, "game": {"prey_policy": "random_ties"}, "capture_bonus": 20.0,
          "episodes_per_generation": 2}
 
 
@@ -35,14 +35,14 @@ def run(c, seeds=(0,)):
 # -- curriculum ---------------------------------------------------------------
 def test_stage_schedule_by_generation():
     stages = curriculum.resolve(({"generations": 3, "capture_bonus": 5.0},
-                                 {"generations": 2, "env": {"prey_policy": "random_ties"}}),
+                                 {"generations": 2, "game": {"prey_policy": "random_ties"}}),
                                 {"max_cycles": 10}, 0.0, 4)
     got = [curriculum.stage_at(stages, g).index for g in range(8)]
     assert got == [0, 0, 0, 1, 1, 2, 2, 2]
-    assert stages[0].env == {"max_cycles": 10} and stages[0].capture_bonus == 5.0
-    assert stages[1].env == {"max_cycles": 10, "prey_policy": "random_ties"}
+    assert stages[0].game == {"max_cycles": 10} and stages[0].capture_bonus == 5.0
+    assert stages[1].game == {"max_cycles": 10, "prey_policy": "random_ties"}
     assert stages[1].capture_bonus == 0.0 and stages[1].episodes_per_generation == 4
-    assert stages[2].env == {"max_cycles": 10} and stages[2].generations == 0
+    assert stages[2].game == {"max_cycles": 10} and stages[2].generations == 0
 
 
 def test_a_stage_plays_exactly_its_own_settings():
@@ -60,12 +60,14 @@ def test_a_stage_plays_exactly_its_own_settings():
 
 
 @pytest.mark.parametrize("stages, field", [
-    ([{"generations": 5, "prey": 1}], "unknown key"),
+    ([{"generations": 5, "prey": 1}], "unknown stage key"),
     ([{"generations": -1}], "stages[0].generations"),
     ([{"generations": 5, "capture_bonus": -2}], "stages[0].capture_bonus"),
     ([{"generations": 5, "episodes_per_generation": 0}], "stages[0].episodes_per_generation"),
-    ([{"generations": 5}, {"generations": 5, "env": {"prey_policy": "sideways"}}],
-     "stages[1].env"),
+    ([{"generations": 5}, {"generations": 5, "game": {"prey_policy": "sideways"}}],
+     "stages[1].game"),
+    ([{"generations": 5, "env": {}, "game": {}}], "gives 'game' twice"),
+    ([{"generations": 5, "fraction": 0.5}], "unknown stage key"),
     ("spiral", "curriculum must be one of"),
 ])
 def test_bad_stages_name_the_field(stages, field):
@@ -94,7 +96,7 @@ def test_curriculum_run_resumes_bit_exactly_and_logs_its_cost(tmp_path):
     s = json.loads((full / "summary.json").read_text())
     assert s["episodes"] == 24 * 32 and s["env_steps"] == 24 * 640
     assert [st["generations"] for st in s["stages"]] == [8, 16]
-    assert s["stages"][0]["env"] == {"prey_policy": "random_ties"}
+    assert s["stages"][0]["game"] == {"prey_policy": "random_ties"}
     assert s["stages"][0]["capture_bonus"] == 20.0 and s["stages"][1]["capture_bonus"] == 0.0
 
 

@@ -85,3 +85,27 @@ def test_selection_methods_are_offered_and_documented():
     for name in selection.methods():
         assert f"``{name}``" in table, name
         assert name in readme, name
+
+
+def test_one_curriculum_schema_for_the_ga_and_the_rl_trainers():
+    from baselines import curriculum as rl
+    from evolution import curriculum as ga
+    from pursuit_env import curriculum as schema
+
+    assert set(ga.STAGE_KEYS) <= set(schema.STAGE_KEYS)
+    assert set(rl.STAGE_KEYS) <= set(schema.STAGE_KEYS)
+    assert set(ga.STAGE_KEYS) & set(rl.STAGE_KEYS) == {"game"}
+    for stages in ga.CURRICULA.values():
+        assert ga.check_stages(stages) == tuple(stages)
+    for stages in rl.CURRICULA.values():
+        assert rl.parse_curriculum([s.to_dict() for s in stages]) == stages
+    # A GA stage of a file written with the key "env" reads as "game".
+    old = ga.check_stages([{"generations": 3, "env": {"prey_policy": "random_ties"}}])
+    assert old == ({"generations": 3, "game": {"prey_policy": "random_ties"}},)
+    # Each learner refuses the other's keys by name.
+    with pytest.raises(ValueError, match=r"stages\[0\] has unknown stage key\(s\) \['fraction'\]"):
+        ga.check_stages([{"generations": 3, "fraction": 0.5}])
+    with pytest.raises(ValueError, match=r"stages\[0\] has unknown stage key\(s\) \['generations'\]"):
+        rl.parse_curriculum([{"fraction": 1, "generations": 3}])
+    with pytest.raises(ValueError, match=r"stages\[0\]\.game: unknown option"):
+        ga.check_stages([{"generations": 3, "game": {"grid": 5}}])
