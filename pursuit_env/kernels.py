@@ -45,7 +45,9 @@ from pursuit_env.geometry import (  # noqa: F401 - re-exported: the kernels' voc
 from pursuit_env.observations import (  # noqa: F401 - re-exported: the kernels' vocabulary
     OBSERVATIONS,
     code_of_obs,
+    fast_layout,
     observe_world,
+    observe_world_general,
     sense_bits,
     sense_code,
     sensor_bit,
@@ -230,15 +232,23 @@ def begin_episodes(w, rules):  # noqa: ANN001, ANN201
 @njit(cache=True, parallel=True)
 def observe_batch(w, rules, out):  # noqa: ANN001, ANN201
     """Observations of every predator of every world into ``out`` (B, N, D)."""
-    for b in prange(w.predators.shape[0]):
-        observe_world(b, w, rules, out)
+    if fast_layout(rules):
+        for b in prange(w.predators.shape[0]):
+            observe_world(b, w, rules, out)
+    else:
+        for b in prange(w.predators.shape[0]):
+            observe_world_general(b, w, rules, out)
 
 
 @njit(cache=True)
 def observe_batch_serial(w, rules, out):  # noqa: ANN001, ANN201
     """:func:`observe_batch` on one thread (small batches: no thread start-up)."""
-    for b in range(w.predators.shape[0]):
-        observe_world(b, w, rules, out)
+    if fast_layout(rules):
+        for b in range(w.predators.shape[0]):
+            observe_world(b, w, rules, out)
+    else:
+        for b in range(w.predators.shape[0]):
+            observe_world_general(b, w, rules, out)
 
 
 # -- one step ----------------------------------------------------------------------

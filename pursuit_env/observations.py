@@ -112,6 +112,20 @@ def sense_bits(g, b, x, ray, out, i, copies, start):  # noqa: ANN001, ANN201
 
 
 @njit(cache=True, inline="always")
+def _sense_first(g, b, x, ray, out, i, dup):  # noqa: ANN001, ANN202
+    """:func:`sense_bits` for a block at 0 written once or twice (the registered modes):
+    fixed offsets, which LLVM turns into a vectorised copy."""
+    nr = ray.shape[1]
+    for j in range(nr):
+        v = g[b, ray[x, j]]
+        out[b, i, j] = v & 1
+        out[b, i, j + nr] = v >> 1
+    if dup:
+        for j in range(2 * nr):
+            out[b, i, 2 * nr + j] = out[b, i, j]
+
+
+@njit(cache=True, inline="always")
 def sense_code(g, b, x, ray):  # noqa: ANN001, ANN201
     """The ``8 * R`` sensor bits of a robot on flat cell ``x`` packed into an int.
 
@@ -139,8 +153,25 @@ def code_of_obs(obs, b, i, where):  # noqa: ANN001, ANN201
 
 
 @njit(cache=True, inline="always")
+def fast_layout(rules):  # noqa: ANN001, ANN201
+    """The layout is a registered block at 0, written once or twice (:func:`observe_world`)."""
+    return rules.obs_start == 0 and rules.obs_copies <= 2
+
+
+@njit(cache=True, inline="always")
 def observe_world(b, w, rules, out):  # noqa: ANN001, ANN201
-    """Observations of world ``b``'s predators into ``out[b]`` (N, D)."""
+    """Observations of world ``b``'s predators into ``out[b]`` (N, D), for a
+    :func:`fast_layout` (the sensor block at 0, once or twice: fixed offsets, which
+    LLVM turns into a vectorised copy)."""
+    dup = rules.obs_copies == 2
+    for i in range(w.predators.shape[1]):
+        _sense_first(w.grid, b, cell_of(w.predators, b, i, rules.width), rules.ray, out, i, dup)
+
+
+@njit(cache=True, inline="always")
+def observe_world_general(b, w, rules, out):  # noqa: ANN001, ANN201
+    """:func:`observe_world` for any layout (kept apart: inlined beside the common one,
+    it makes every observe ~12% slower)."""
     for i in range(w.predators.shape[1]):
         sense_bits(w.grid, b, cell_of(w.predators, b, i, rules.width), rules.ray, out, i,
                    rules.obs_copies, rules.obs_start)

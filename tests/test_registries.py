@@ -109,3 +109,23 @@ def test_one_curriculum_schema_for_the_ga_and_the_rl_trainers():
         rl.parse_curriculum([{"fraction": 1, "generations": 3}])
     with pytest.raises(ValueError, match=r"stages\[0\]\.game: unknown option"):
         ga.check_stages([{"generations": 3, "game": {"grid": 5}}])
+
+
+def test_a_layout_beyond_the_registered_ones_is_written_by_the_general_path():
+    """Three copies of the sensor block after two leading entries: the general kernel path
+    (the registered modes take the fast one) writes exactly the block, three times."""
+    import numpy as np
+
+    from pursuit_env import kernels as K
+    from pursuit_env.world import view
+
+    cfg = PursuitConfig(observation="sensors16")
+    core = BatchedPursuit(cfg)
+    state = core.reset(seed=4, n_worlds=3)
+    block = core.observe(state)  # (3, 20, 16)
+    rules = core.rules._replace(obs_copies=3, obs_start=2)
+    out = np.full((3, cfg.n_predators, 2 + 3 * 16), -1.0, np.float32)
+    K.observe_batch_serial(view(state), rules, out)
+    for c in range(3):
+        np.testing.assert_array_equal(out[..., 2 + 16 * c: 18 + 16 * c], block)
+    assert (out[..., :2] == -1).all()  # the mode's own entries are left to its branch
