@@ -19,7 +19,7 @@ bit ``d * R + k - 1`` is "a predator ``k`` cells away in direction ``d``"
 To add a mode: an entry in :data:`OBSERVATIONS` (the next code, how many copies
 of the sensor block, where the block starts). A mode with other inputs too (a
 ``sensor_start`` above 0, or entries after the copies) writes them in a branch
-of :func:`observe_world` on ``rules.observation``: every entry of the vector must
+of :func:`observe_world_general` on ``rules.observation``: every entry of the vector must
 be written, the buffer is not cleared.
 """
 
