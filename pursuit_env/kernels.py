@@ -45,7 +45,6 @@ from pursuit_env.geometry import (  # noqa: F401 - re-exported: the kernels' voc
 from pursuit_env.observations import (  # noqa: F401 - re-exported: the kernels' vocabulary
     OBSERVATIONS,
     code_of_obs,
-    fast_layout,
     observe_world,
     observe_world_general,
     sense_bits,
@@ -81,6 +80,7 @@ class Rules(NamedTuple):
         observation: the code of the observation mode (``pursuit_env.observations``).
         obs_copies: how many times the sensor block is written into an observation.
         obs_start: where in the observation the first sensor bit goes.
+        obs_fast: the layout takes the fast observe loop (``Observation.fast``).
     """
 
     nbr: np.ndarray
@@ -99,6 +99,7 @@ class Rules(NamedTuple):
     observation: int
     obs_copies: int
     obs_start: int
+    obs_fast: bool
 
 
 class Scratch(NamedTuple):
@@ -129,6 +130,7 @@ def rules(config: PursuitConfig) -> Rules:
         observation=int(OBSERVATIONS[config.observation].code),
         obs_copies=int(OBSERVATIONS[config.observation].copies),
         obs_start=int(OBSERVATIONS[config.observation].sensor_start),
+        obs_fast=bool(OBSERVATIONS[config.observation].fast),
     )
 
 
@@ -232,7 +234,7 @@ def begin_episodes(w, rules):  # noqa: ANN001, ANN201
 @njit(cache=True, parallel=True)
 def observe_batch(w, rules, out):  # noqa: ANN001, ANN201
     """Observations of every predator of every world into ``out`` (B, N, D)."""
-    if fast_layout(rules):
+    if rules.obs_fast:
         for b in prange(w.predators.shape[0]):
             observe_world(b, w, rules, out)
     else:
@@ -243,7 +245,7 @@ def observe_batch(w, rules, out):  # noqa: ANN001, ANN201
 @njit(cache=True)
 def observe_batch_serial(w, rules, out):  # noqa: ANN001, ANN201
     """:func:`observe_batch` on one thread (small batches: no thread start-up)."""
-    if fast_layout(rules):
+    if rules.obs_fast:
         for b in range(w.predators.shape[0]):
             observe_world(b, w, rules, out)
     else:

@@ -17,8 +17,9 @@ bit ``d * R + k - 1`` is "a predator ``k`` cells away in direction ``d``"
 :func:`sensor_bit` names a bit, :func:`sensor_index` finds it in a mode's vector.
 
 To add a mode: an entry in :data:`OBSERVATIONS` (the next code, how many copies
-of the sensor block, where the block starts). A mode with other inputs too (a
-``sensor_start`` above 0, or entries after the copies) writes them in a branch
+of the sensor block, where the block starts, how many entries follow it). A mode
+with inputs of its own (before ``sensor_start`` or the ``extra`` after the
+copies) writes them in a branch
 of :func:`observe_world_general` on ``rules.observation``: every entry of the vector must
 be written, the buffer is not cleared.
 """
@@ -44,12 +45,15 @@ class Observation(NamedTuple):
         copies: the 8R sensor bits are written this many times back to back.
         sensor_start: index of the first sensor bit in the vector.
         doc: one line for the tables.
+        extra: entries after the copies (written, with any before ``sensor_start``, by
+            the mode's branch of :func:`observe_world_general`).
     """
 
     code: int
     copies: int
     sensor_start: int
     doc: str
+    extra: int = 0
 
     @property
     def duplicated(self) -> bool:
@@ -59,7 +63,12 @@ class Observation(NamedTuple):
 
     def dim(self, n_sensor_bits: int) -> int:
         """Length of the vector for ``n_sensor_bits`` sensor bits."""
-        return self.sensor_start + n_sensor_bits * self.copies
+        return self.sensor_start + n_sensor_bits * self.copies + self.extra
+
+    @property
+    def fast(self) -> bool:
+        """The block at 0, once or twice, nothing else: the kernels' fast observe loop."""
+        return self.sensor_start == 0 and self.copies <= 2 and self.extra == 0
 
 
 #: Name -> :class:`Observation` of every observation mode.
@@ -153,15 +162,9 @@ def code_of_obs(obs, b, i, where):  # noqa: ANN001, ANN201
 
 
 @njit(cache=True, inline="always")
-def fast_layout(rules):  # noqa: ANN001, ANN201
-    """The layout is a registered block at 0, written once or twice (:func:`observe_world`)."""
-    return rules.obs_start == 0 and rules.obs_copies <= 2
-
-
-@njit(cache=True, inline="always")
 def observe_world(b, w, rules, out):  # noqa: ANN001, ANN201
-    """Observations of world ``b``'s predators into ``out[b]`` (N, D), for a
-    :func:`fast_layout` (the sensor block at 0, once or twice: fixed offsets, which
+    """Observations of world ``b``'s predators into ``out[b]`` (N, D), for a layout with
+    ``rules.obs_fast`` (the sensor block at 0, once or twice: fixed offsets, which
     LLVM turns into a vectorised copy)."""
     dup = rules.obs_copies == 2
     for i in range(w.predators.shape[1]):

@@ -50,7 +50,7 @@ def test_every_observation_mode_is_documented_and_sized_by_its_entry():
     for name, mode in OBSERVATIONS.items():
         assert f'"{name}"' in rules, name
         cfg = PursuitConfig(observation=name)
-        assert cfg.obs_dim == mode.sensor_start + cfg.n_sensor_bits * mode.copies
+        assert cfg.obs_dim == mode.sensor_start + cfg.n_sensor_bits * mode.copies + mode.extra
         obs = BatchedPursuit(cfg).observe(BatchedPursuit(cfg).reset(seed=0, n_worlds=2))
         assert obs.shape == (2, cfg.n_predators, cfg.obs_dim)
 
@@ -123,7 +123,7 @@ def test_a_layout_beyond_the_registered_ones_is_written_by_the_general_path():
     core = BatchedPursuit(cfg)
     state = core.reset(seed=4, n_worlds=3)
     block = core.observe(state)  # (3, 20, 16)
-    rules = core.rules._replace(obs_copies=3, obs_start=2)
+    rules = core.rules._replace(obs_copies=3, obs_start=2, obs_fast=False)
     out = np.full((3, cfg.n_predators, 2 + 3 * 16), -1.0, np.float32)
     K.observe_batch_serial(view(state), rules, out)
     for c in range(3):
