@@ -1,5 +1,5 @@
-"""``pursuit baseline train``, and the ``--config`` game file every command that
-plays a team accepts.
+"""``pursuit baseline train``, and the ``--config`` game file that it and ``pursuit compare``
+accept (``pursuit eval`` takes the game flags alone).
 
 torch / Stable-Baselines3 are imported only when a command needs them, so the
 rest of the ``pursuit`` CLI works without the ``rl`` extra.
@@ -13,7 +13,9 @@ import json
 from pathlib import Path
 from typing import Any
 
-from pursuit_env.cli_args import UsageError, add_game_args, game_options, int_in
+from baselines import scripted
+from pursuit_common.cli_args import UsageError, int_in
+from pursuit_env.cli_args import add_game_args, game_options
 from pursuit_env.config import PursuitConfig
 
 
@@ -34,7 +36,7 @@ def load_config(path: str | None) -> PursuitConfig:
     """A :class:`PursuitConfig` from a JSON file of its fields (default config if None)."""
     if path is None:
         return PursuitConfig()
-    from pursuit_env.schema import read_json
+    from pursuit_common.schema import read_json
 
     d = read_json(Path(path), f"--config {path}", kind=dict)
     d = d.get("config", d) if isinstance(d.get("config"), dict) else d
@@ -42,7 +44,7 @@ def load_config(path: str | None) -> PursuitConfig:
 
 
 def _parse_sets(items: list[str] | None) -> dict[str, Any]:
-    from pursuit_env.schema import MAX_JSON_DEPTH, json_depth
+    from pursuit_common.schema import MAX_JSON_DEPTH, json_depth
 
     out: dict[str, Any] = {}
     for item in items or []:
@@ -192,7 +194,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                          "such as '[{\"fraction\": 0.4, \"game\": {\"prey_policy\": \"random_ties\"}}, "
                          "{\"fraction\": 0.6}]', or a file holding one (default: none for PPO / "
                          "DQN, encircle for MARL)")
-    tr.add_argument("--warm-start", choices=("none", "greedy", "distributed"), default=None,
+    tr.add_argument("--warm-start", choices=("none", *scripted.TEACHERS), default=None,
                     help="PPO: imitate this scripted team (behaviour cloning) before RL; "
                          "none trains from scratch (default: greedy)")
     tr.add_argument("--set", action="append", metavar="KEY=VALUE",

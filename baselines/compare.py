@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from pursuit_env.atomic import atomic_savefig, atomic_write_csv, atomic_write_text
+from pursuit_common.atomic import atomic_savefig, atomic_write_csv, atomic_write_text
 from pursuit_env.config import PursuitConfig
 from pursuit_env.evaluate import TeamPolicy, run_episodes, summarize
 
@@ -112,7 +112,7 @@ def markdown_table(rows: list[dict[str, Any]], config: PursuitConfig, episodes: 
     """The Markdown table: mean [95% CI] per metric, then the training cost."""
     lines = [
         f"Each team: {episodes} episodes, evaluation seed {seed} (the same placements for "
-        f"every team); mean [95% CI] (normal approximation, clipped at 0 and at 1 for the rate).",
+        f"every team); mean [95% CI] (Student-t, clipped at 0 and at 1 for the rate).",
         f"Game: {config.shape[0]}x{config.shape[1]} torus, {config.n_predators} predators, "
         f"{config.n_prey} prey, {config.max_cycles} steps, move order {config.move_order}.",
         "",

@@ -1,8 +1,10 @@
 """Training curricula for the SB3 baselines: a list of stages, each a game and a share of the budget.
 
-A stage is data: the share of the training budget it gets, the game options it
-changes (fields of :class:`~pursuit_env.config.PursuitConfig`) and, optionally,
-the reward mode of the vector env (``"own"`` or ``"team"``). The last stage is
+A stage is data in the one stage schema of every learner (``pursuit_env.curriculum``;
+the GA's ``evolution.curriculum`` reads the same keys): the share of the training
+budget it gets (``fraction``), the game options it changes (``game``, fields of
+:class:`~pursuit_env.config.PursuitConfig`) and, optionally, the reward mode of
+the vector env (``reward``: ``"own"`` or ``"team"``). The last stage is
 usually the game itself (no changes), so the model ends on the game it is
 evaluated on. :func:`parse_curriculum` reads a named curriculum
 (:data:`CURRICULA`) or a JSON list of stages, e.g.::
@@ -23,8 +25,12 @@ from pathlib import Path
 from typing import Any
 
 from pursuit_env.config import PursuitConfig
+from pursuit_env.curriculum import check_stage
 
 REWARD_MODES = ("own", "team")
+#: The keys of the shared stage schema an RL stage uses (``capture_bonus``: the MARL
+#: trainers only; the SB3 trainers refuse it).
+STAGE_KEYS = ("fraction", "game", "reward", "capture_bonus")
 
 
 @dataclass(frozen=True)
@@ -87,7 +93,7 @@ def parse_curriculum(spec: str | Sequence[Any] | None) -> tuple[Stage, ...]:
     """Stages from a name in :data:`CURRICULA`, a JSON list (text or a file), or a list.
 
     A list's items are :class:`Stage` objects or dicts with ``fraction``,
-    optional ``game`` and optional ``reward``. ``None`` means ``"none"``
+    optional ``game``, ``reward`` and ``capture_bonus``. ``None`` means ``"none"``
     (one stage: the game itself).
     """
     if spec is None:
@@ -98,7 +104,7 @@ def parse_curriculum(spec: str | Sequence[Any] | None) -> tuple[Stage, ...]:
         text = spec
         if not spec.lstrip().startswith("[") and Path(spec).is_file():
             text = Path(spec).read_text()
-        from pursuit_env.schema import MAX_JSON_DEPTH, json_depth
+        from pursuit_common.schema import MAX_JSON_DEPTH, json_depth
 
         if json_depth(text) > MAX_JSON_DEPTH:
             raise ValueError(f"curriculum nests deeper than {MAX_JSON_DEPTH} levels")
@@ -110,20 +116,12 @@ def parse_curriculum(spec: str | Sequence[Any] | None) -> tuple[Stage, ...]:
     if not isinstance(spec, list | tuple) or not spec:
         raise ValueError(f"curriculum must be a non-empty list of stages, got {spec!r}")
     stages = []
-    for item in spec:
+    for i, item in enumerate(spec):
         if isinstance(item, Stage):
             stages.append(item)
             continue
-        if not isinstance(item, dict) or "fraction" not in item:
-            raise ValueError(f"a curriculum stage must be an object with 'fraction', got {item!r}")
-        unknown = sorted(set(item) - {"fraction", "game", "reward", "capture_bonus"})
-        if unknown:
-            raise ValueError(f"unknown stage key(s) {unknown}; allowed: "
-                             "['fraction', 'game', 'reward', 'capture_bonus']")
-        game = item.get("game") or {}
-        if not isinstance(game, dict):
-            raise ValueError(f"stage game must be an object of game options, got {game!r}")
-        stages.append(Stage(item["fraction"], dict(game), item.get("reward"),
+        item = check_stage(i, item, STAGE_KEYS, required=("fraction",))
+        stages.append(Stage(item["fraction"], dict(item.get("game") or {}), item.get("reward"),
                             item.get("capture_bonus")))
     return tuple(stages)
 

@@ -41,7 +41,7 @@ from typing import Any
 import pursuit_env  # noqa: F401 - sets OpenMP's passive wait before torch loads its runtime
 from baselines.curriculum import Stage, parse_curriculum, stage_steps
 from baselines.marl_policy import ALGOS, MarlTeam, save_policy
-from pursuit_env.atomic import atomic_savefig, atomic_write_csv, atomic_write_text
+from pursuit_common.atomic import atomic_savefig, atomic_write_csv, atomic_write_text
 from pursuit_env.config import PursuitConfig
 from pursuit_env.evaluate import HELD_OUT_EPISODES, HELD_OUT_SEED, run_episodes, summarize
 
@@ -322,7 +322,7 @@ def save_checkpoint(path: Path, exp: Any, cfg: MarlConfig, iteration: int, rows:
           "rows": rows, "cost": cost}
     buf = io.BytesIO()
     torch.save(ck, buf)
-    from pursuit_env.atomic import atomic_write
+    from pursuit_common.atomic import atomic_write
 
     atomic_write(path, "wb", lambda f: f.write(buf.getvalue()))
 

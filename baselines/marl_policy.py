@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from pursuit_env.atomic import atomic_write
+from pursuit_common.atomic import atomic_write
 from pursuit_env.config import PursuitConfig
 from pursuit_env.core import WorldState
 from pursuit_env.rng import GOLDEN, M2, mix_array

@@ -48,7 +48,7 @@ def check_zip_entries(path: str | Path) -> None:
 
 def serialized_keys(path: str | Path) -> list[str]:
     """The entries of the zip's ``data`` JSON that SB3 would unpickle (``":serialized:"``)."""
-    from pursuit_env.schema import loads
+    from pursuit_common.schema import loads
 
     check_zip_entries(path)
     try:

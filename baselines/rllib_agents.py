@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from pursuit_env.atomic import atomic_write_text
+from pursuit_common.atomic import atomic_write_text
 from pursuit_env.config import PursuitConfig
 from pursuit_env.core import WorldState
 from pursuit_env.evaluate import TeamPolicy
@@ -245,7 +245,7 @@ def read_sidecar(path: str | os.PathLike) -> dict[str, Any]:
     """The ``rllib.json`` of a saved folder."""
     p = Path(path)
     p = p.parent if p.name == SIDECAR else p
-    from pursuit_env.schema import read_json
+    from pursuit_common.schema import read_json
 
     if not (p / SIDECAR).is_file():
         raise FileNotFoundError(f"no RLlib model at {p} (expected {p / SIDECAR})")

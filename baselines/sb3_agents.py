@@ -10,7 +10,7 @@ experience and drives all of them at evaluation time.
 - :func:`load_policy` -- a saved model as a :data:`~pursuit_env.evaluate.TeamPolicy`.
 
 Threads (:func:`limit_threads`). torch runs on one thread per process, the
-fastest setting on this project's 2-core machine for these small networks.
+fastest setting on a 2-core machine for these small networks.
 numba's parallel kernels are also held to one thread while a model trains or
 plays: numba's ``omp`` threading layer and torch share one OpenMP runtime, and
 their two thread pools spin against each other on 2 cores. Measured here
@@ -35,7 +35,7 @@ from baselines.curriculum import Stage, parse_curriculum, stage_steps
 from baselines.policies import policy_kwargs
 from baselines.schedules import LinearSchedules
 from baselines.vec_env import VEC_ROUTES, make_vec_env
-from pursuit_env.atomic import atomic_write_csv, atomic_write_text
+from pursuit_common.atomic import atomic_write_csv, atomic_write_text
 from pursuit_env.config import PursuitConfig
 from pursuit_env.core import WorldState
 from pursuit_env.evaluate import HELD_OUT_SEED, TeamPolicy
@@ -302,6 +302,9 @@ def train(
     if algo == "ppo" and hp["warm_start"] not in WARM_STARTS:
         raise ValueError(f"warm_start must be one of {WARM_STARTS}, got {hp['warm_start']!r}")
     stages = parse_curriculum(curriculum)
+    if any(s.capture_bonus is not None for s in stages):
+        raise ValueError("curriculum: capture_bonus is a stage key of the GA and the MARL trainers "
+                         "(mappo, ippo, qmix); PPO and DQN have no capture bonus")
     if any(s.config(cfg).obs_dim != cfg.obs_dim or s.config(cfg).n_predators != cfg.n_predators
            for s in stages):
         raise ValueError("curriculum stages must keep n_predators, observation and sensor_range")
@@ -399,7 +402,7 @@ def read_sidecar(path: str | os.PathLike) -> dict[str, Any]:
     return S.check(S.read_json(sc, kind=dict), SIDECAR_SCHEMA, str(sc))
 
 
-def _sidecar_schema():  # noqa: ANN202 - a pursuit_env.schema.Obj
+def _sidecar_schema():  # noqa: ANN202 - a pursuit_common.schema.Obj
     from pursuit_env import schema as S
 
     obj = S.Obj({}, extra=S.Any_())

@@ -10,7 +10,7 @@ from __future__ import annotations
 from typing import Any
 
 from evolution import selection
-from pursuit_env.cli_args import int_in  # noqa: F401 - the flags' integer type
+from pursuit_common.cli_args import int_in  # noqa: F401 - the flags' integer type
 from pursuit_env.config import PursuitConfig
 
 #: Largest seed of an evolution (the derived seeds add offsets below 2**62).

@@ -51,10 +51,15 @@ def saved_value(dest: str, saved: dict[str, Any]) -> Any:
         from evolution.commands import named_stages
         from evolution.curriculum import CURRICULA
 
-        stages = [dict(st) for st in saved.get("stages", [])]
+        from pursuit_env.curriculum import ALIASES
+
+        def spelled(st: dict) -> dict:  # older files say "env" for "game"
+            return {ALIASES.get(k, k): v for k, v in dict(st).items()}
+
+        stages = [spelled(st) for st in saved.get("stages", [])]
         for name in CURRICULA:
-            if [dict(st) for st in named_stages(name, saved["method"],
-                                                 saved["population"])] == stages:
+            if [spelled(st) for st in named_stages(name, saved["method"],
+                                                    saved["population"])] == stages:
                 return name
         return "custom"
     if dest == "different_episodes":

@@ -1,7 +1,7 @@
 """The schemas of the files an evolution reads back: ``config.json``, ``checkpoint.npz``,
 ``summary.json`` and a sweep's ``sweep.json``.
 
-Each reader here validates the whole file field by field (:mod:`pursuit_env.schema`)
+Each reader here validates the whole file field by field (:mod:`pursuit_common.schema`)
 before any of it is used, and raises one ``ValueError`` naming the file and the
 first bad field. Value ranges of the configuration stay in the dataclasses that
 own them (``EvolveConfig``, ``Operators``, ``NetworkSpec``, ``PursuitConfig``);
@@ -28,8 +28,10 @@ MAX_SCORE = 1e18
 #: Largest entry of a ``.npz`` the toolkit reads back (bytes, uncompressed).
 MAX_NPZ_ENTRY = 8 * 2**30
 
-_STAGE = S.Obj({"generations": S.Any_(), "env": S.Obj({}, extra=S.Any_()),
-                "capture_bonus": S.Any_(), "episodes_per_generation": S.Any_()})
+# ``game`` (``env`` in files written before the stage schema was shared).
+_STAGE = S.Obj({"generations": S.Any_(), "game": S.Obj({}, extra=S.Any_()),
+                "env": S.Obj({}, extra=S.Any_()), "capture_bonus": S.Any_(),
+                "episodes_per_generation": S.Any_()})
 #: ``config.json`` (and the copy inside a checkpoint): structure and types; the
 #: ranges are the dataclasses' own checks, run by :func:`evolve_config`.
 CONFIG = S.Obj({

@@ -30,7 +30,7 @@ from evolution import artifacts, bounds, curriculum, restarts, runfolder
 from evolution.loop import ProgressBar, Reporter, run_generations
 from evolution.teams import TEAM_FILE, EvolvedTeam
 from evolution.trainer import METRIC_COLUMNS, Evolution, EvolveConfig
-from pursuit_env.atomic import atomic_savez, atomic_write_text
+from pursuit_common.atomic import atomic_savez, atomic_write_text
 from pursuit_env.evaluate import HELD_OUT_EPISODES, HELD_OUT_SEED, run_episodes, summarize
 
 CONFIG_FILE, METRICS_FILE, CHECKPOINT_FILE = "config.json", "metrics.csv", "checkpoint.npz"
@@ -319,7 +319,7 @@ def _evolve(config: EvolveConfig, out: Path | None, resume: bool, progress: bool
         n = st.generations if st.index < len(evo.stages) - 1 else evo.generation - start
         n = max(0, min(n, evo.generation - start))
         part = cost[start : start + n]
-        stages.append({"stage": st.index, "generations": n, "env": st.env,
+        stages.append({"stage": st.index, "generations": n, "game": st.game,
                        "capture_bonus": st.capture_bonus,
                        "episodes_per_generation": st.episodes_per_generation,
                        "episodes": int(part[:, 0].sum()), "env_steps": int(part[:, 1].sum()),

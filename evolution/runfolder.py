@@ -65,7 +65,7 @@ RUN_FILES = (CONFIG_FILE, CHECKPOINT_FILE, *RESULT_FILES, "reward.png", "best_ep
 
 def _own_temp(name: str) -> bool:
     """``name`` is the temp file of an atomic write of one of :data:`RUN_FILES`
-    (``pursuit_env.atomic``: ``.NAME.<random letters>.tmp``)."""
+    (``pursuit_common.atomic``: ``.NAME.<random letters>.tmp``)."""
     return any(re.fullmatch(rf"\.{re.escape(f)}\.[A-Za-z0-9_]+\.tmp", name)
                for f in RUN_FILES)
 

@@ -21,8 +21,8 @@ from evolution import curriculum, selection
 from evolution.evaluate import EVALUATIONS, Evaluator
 from evolution.network import NetworkSpec, random_genomes
 from evolution.selection import GAState, Operators
+from pursuit_common.atomic import atomic_savez
 from pursuit_env import rng as R
-from pursuit_env.atomic import atomic_savez
 from pursuit_env.config import PursuitConfig
 
 METRIC_COLUMNS = ("team_reward", "captured_steps", "capture_events", "best_fitness",
@@ -193,7 +193,7 @@ class Evolution:
                                         config.network)
         self.stages = config.resolved_stages()
         self.evaluators = [
-            Evaluator(PursuitConfig.from_dict(dict(s.env)), config.network, config.evaluation,
+            Evaluator(PursuitConfig.from_dict(dict(s.game)), config.network, config.evaluation,
                       s.episodes_per_generation, config.same_episodes, s.capture_bonus)
             for s in self.stages]
         self.evaluator = self.evaluators[-1]

@@ -48,7 +48,7 @@ if str(ROOT) not in sys.path:  # run from a checkout without installing
     sys.path.insert(0, str(ROOT))
 
 from baselines.compare import EVAL_SEED, compare  # noqa: E402
-from pursuit_env.atomic import atomic_savefig, atomic_write_csv, atomic_write_text  # noqa: E402
+from pursuit_common.atomic import atomic_savefig, atomic_write_csv, atomic_write_text  # noqa: E402
 from pursuit_env.config import PursuitConfig  # noqa: E402
 from pursuit_env.evaluate import HELD_OUT_SEED  # noqa: E402
 

@@ -72,7 +72,7 @@ class ChunkTask:
 
 
 class _Snapshots(Reporter):
-    """The best team every ``snapshot_every`` generations and at the end (stage analysis)."""
+    """The best team every ``snapshot_every`` generations and at the end (behaviour-phase analysis)."""
 
     def __init__(self, task: ChunkTask, snaps: dict) -> None:
         self.every, self.episodes, self.snaps = max(1, int(task.snapshot_every)), \
@@ -103,7 +103,7 @@ class _ChunkCheckpoint(Reporter):
         self.paths, self.stacked, self.wall, self.big_g = paths, stacked, wall, big_g
 
     def checkpoint(self, ev: Any) -> None:  # noqa: D102
-        from pursuit_env.atomic import atomic_savez
+        from pursuit_common.atomic import atomic_savez
 
         if ev.generation >= self.big_g:
             return

@@ -31,7 +31,7 @@ from evolution.experiments import executors
 from evolution.experiments.chunk import CHUNK_VERSION, ChunkTask
 from evolution.experiments.configs import Setting, run_seed
 from evolution.trainer import EvolveConfig
-from pursuit_env.atomic import atomic_savez, atomic_write_text
+from pursuit_common.atomic import atomic_savez, atomic_write_text
 
 SWEEP_VERSION = 1
 
@@ -208,7 +208,7 @@ class Sweep:
     def load(self, setting: Setting) -> dict[str, Any]:
         """All finished runs of ``setting``, concatenated in run order."""
         from evolution import files
-        from pursuit_env.schema import loads
+        from pursuit_common.schema import loads
 
         parts = []
         for t in self.tasks():

@@ -56,7 +56,7 @@ import math
 import numpy as np
 from threadpoolctl import ThreadpoolController
 
-from evolution import _kernels as K
+from evolution import layout as K
 from evolution.network import NetworkSpec
 from evolution.selection.base import GAState, Selection, register
 from pursuit_env import rng as PK
@@ -193,7 +193,7 @@ class CMAES(Selection):
     def state_schema(self, n_runs: int) -> dict:
         """The search distribution of every run, as :meth:`init_state` lays it out; every
         value finite and bounded (a checkpoint with NaN or 1e300 in it is refused)."""
-        from pursuit_env.schema import Array
+        from pursuit_common.schema import Array
 
         n, lam, big = self.n, self.population, CMA_STATE_MAX
         return {"cma_mean": Array("float64", (n_runs, n), low=-big, high=big),
