@@ -50,7 +50,6 @@ def saved_value(dest: str, saved: dict[str, Any]) -> Any:
         # The name of the saved run's stages, as ``--curriculum NAME`` would make them.
         from evolution.commands import named_stages
         from evolution.curriculum import CURRICULA
-
         from pursuit_env.curriculum import ALIASES
 
         def spelled(st: dict) -> dict:  # older files say "env" for "game"
