@@ -149,11 +149,7 @@ def cmd_train_marl(args: argparse.Namespace) -> int:
         if not args.force:
             raise UsageError(f"{out} already holds a run; resume it with --resume, pass --force to "
                              "start again, or give a new --out")
-    try:
-        summary = marl.train(cfg, out, resume=args.resume, progress=not args.no_progress)
-    except marl.Interrupted as exc:
-        print(str(exc))
-        return 128 + exc.signum
+    summary = marl.train(cfg, out, resume=args.resume, progress=not args.no_progress)
     tr, cr = summary["team_reward"], summary["capture_rate"]
     print(f"saved {out / 'model.npz'} + model.json ({args.algo}, {summary['agent_steps']:,} agent-steps, "
           f"{summary['wall_seconds']:.0f} s); held out ({summary['eval_episodes']} episodes, seed "

@@ -35,13 +35,13 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from types import FrameType
 from typing import Any
 
 import pursuit_env  # noqa: F401 - sets OpenMP's passive wait before torch loads its runtime
 from baselines.curriculum import Stage, parse_curriculum, stage_steps
 from baselines.marl_policy import ALGOS, MarlTeam, save_policy
 from pursuit_common.atomic import atomic_savefig, atomic_write_csv, atomic_write_text
+from pursuit_common.signals import RunInterrupted, StopSignals
 from pursuit_env.config import PursuitConfig
 from pursuit_env.evaluate import HELD_OUT_EPISODES, HELD_OUT_SEED, run_episodes, summarize
 
@@ -366,38 +366,6 @@ def _restore_world(exp: Any, saved: dict[str, Any]) -> None:
 
 
 # -- the run -------------------------------------------------------------------
-class _Stop:
-    """SIGINT / SIGTERM set a flag; the loop checkpoints and stops at the iteration's end."""
-
-    def __init__(self) -> None:
-        self.signum: int | None = None
-        self._old: dict[int, Any] = {}
-
-    def _handler(self, signum: int, frame: FrameType | None) -> None:
-        self.signum = signum
-
-    def __enter__(self) -> _Stop:
-        for s in (signal.SIGINT, signal.SIGTERM):
-            try:
-                self._old[s] = signal.signal(s, self._handler)
-            except ValueError:  # not the main thread
-                pass
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        for s, h in self._old.items():
-            signal.signal(s, h)
-
-
-class Interrupted(Exception):
-    """Training stopped by a signal after writing its checkpoint."""
-
-    def __init__(self, signum: int, out: Path) -> None:
-        super().__init__(f"stopped by signal {signum}; checkpoint saved: resume with "
-                         f"pursuit baseline train ... --out {out} --resume")
-        self.signum = signum
-
-
 def evaluate_team(team: MarlTeam, game: PursuitConfig, episodes: int, seed: int = EVAL_SEED
                   ) -> dict[str, float]:
     """Held-out team reward and capture rate of ``team`` on ``game``."""
@@ -454,7 +422,7 @@ def train(cfg: MarlConfig, out: str | Path, resume: bool = False, progress: bool
                        unit_scale=True, desc=f"{cfg.algo} stage {first + 1}/{len(stages)}")
         iterator = iter(exp.collector)
         stage = first
-        with _Stop() as stop:
+        with StopSignals() as stop:
             for it in range(start, total):
                 k = stage_of(it)
                 if k != stage:
@@ -484,16 +452,19 @@ def train(cfg: MarlConfig, out: str | Path, resume: bool = False, progress: bool
                 if bar is not None:
                     bar.update(agent_per_it)
                 now = time.time()
-                if stop.signum is not None or now - last_ck >= cfg.checkpoint_seconds or it + 1 == total:
+                if stop.requested or now - last_ck >= cfg.checkpoint_seconds or it + 1 == total:
                     cost_now = {"wall_seconds": cost["wall_seconds"] + now - t0,
                                 "cpu_seconds": cost["cpu_seconds"] + time.process_time() - c0}
                     save_checkpoint(ck_path, exp, cfg, it + 1, rows, cost_now)
                     atomic_write_csv(out / "metrics.csv", rows)
                     last_ck = now
-                    if stop.signum is not None:
+                    if stop.requested:
                         if bar is not None:
                             bar.close()
-                        raise Interrupted(stop.signum, out)
+                        raise RunInterrupted(
+                            f"stopped by {signal.Signals(stop.requested).name}: checkpoint written "
+                            f"at iteration {it + 1}; resume with: pursuit baseline train {cfg.algo} "
+                            f"--out {out} --resume (and the same settings)", stop.requested)
         if bar is not None:
             bar.close()
         cost = {"wall_seconds": cost["wall_seconds"] + time.time() - t0,
@@ -549,6 +520,6 @@ def _plot(rows: list[dict[str, Any]], path: Path, title: str, stage_starts: list
     plt.close(fig)
 
 
-__all__ = ["DEFAULT_AGENT_STEPS", "EVAL_SEED", "Interrupted", "MarlConfig", "check_marl_config",
+__all__ = ["DEFAULT_AGENT_STEPS", "EVAL_SEED", "MarlConfig", "check_marl_config",
            "current_team", "evaluate_team", "make_experiment", "n_iterations", "policy_weights",
            "train", "train_iteration"]

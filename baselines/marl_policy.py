@@ -90,6 +90,8 @@ def is_marl_model(path: str | Path) -> bool:
     folder = p.parent if p.name in ("model.json", "model.npz") else p
     if not folder.is_dir():
         return False
+    if (folder / "model.npz").is_file() and not (folder / "model.zip").exists():
+        return True  # weights of this format: load_weights says what else is wrong
     side = folder / "model.json"
     if side.is_file():
         try:
@@ -98,7 +100,7 @@ def is_marl_model(path: str | Path) -> bool:
         except OSError:
             return False
         return f'"format": "{FORMAT}"'.encode() in head
-    return (folder / "model.npz").is_file() and not (folder / "model.zip").exists()
+    return False
 
 
 def _int(meta: dict[str, Any], key: str, lo: int, hi: int, where: Path) -> int:

@@ -129,12 +129,12 @@ def train(timesteps: int, seed: int = 0, out: str | os.PathLike = "runs/rllib_pp
       :class:`NoProgress`, nothing saved;
     - on SIGINT or SIGTERM (main thread only): the current iteration ends, the
       checkpoint and sidecar are saved (``"interrupted"`` names the signal),
-      then :class:`~evolution.runfolder.RunInterrupted` is raised (exit code
+      then :class:`~pursuit_common.signals.RunInterrupted` is raised (exit code
       130 / 143). A second signal stops at once, without saving.
     """
     import ray
 
-    from evolution.runfolder import RunInterrupted, StopSignals
+    from pursuit_common.signals import RunInterrupted, StopSignals
 
     if isinstance(timesteps, bool) or not isinstance(timesteps, int) or timesteps < 1:
         raise ValueError(f"timesteps must be an integer >= 1, got {timesteps!r}")

@@ -28,30 +28,17 @@ import os
 import re
 import shlex
 import signal
-import threading
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from types import FrameType
+
+from pursuit_common.signals import RunInterrupted
+from pursuit_common.signals import StopSignals as _StopSignals
 
 LOCK_FILE = ".lock"
 CONFIG_FILE, CHECKPOINT_FILE = "config.json", "checkpoint.npz"
 #: Files that hold a run's results: never overwritten by a restart from 0.
 RESULT_FILES = ("metrics.csv", "population.npz", "team.npz", "summary.json")
-
-
-class RunInterrupted(KeyboardInterrupt):
-    """A run stopped by SIGINT or SIGTERM after writing its checkpoint.
-
-    Attributes:
-        message: what happened and the command that resumes the run.
-        exit_code: 130 (SIGINT) or 143 (SIGTERM), as a shell reports them.
-    """
-
-    def __init__(self, message: str, signum: int) -> None:
-        super().__init__(message)
-        self.message = message
-        self.exit_code = 128 + int(signum)
 
 
 def resume_command(out: Path) -> str:
@@ -222,34 +209,8 @@ def check_resume(out: Path) -> None:
                              "results. Restore the checkpoint or start a new --out")
 
 
-class StopSignals:
-    """Turn SIGINT and SIGTERM into a request to stop at the next safe point.
-
-    Use as a context manager around the generation loop and test
-    :attr:`requested` (the signal number, or 0) after each generation. A
-    second signal of the same kind while one is pending stops at once
-    (``KeyboardInterrupt``). Outside the main thread it does nothing.
-    """
-
-    def __init__(self) -> None:
-        self.requested = 0
-        self._old: dict[int, object] = {}
-
-    def _handler(self, signum: int, frame: FrameType | None) -> None:
-        if self.requested:
-            raise KeyboardInterrupt
-        self.requested = signum
-
-    def __enter__(self) -> StopSignals:
-        if threading.current_thread() is threading.main_thread():
-            for s in (signal.SIGINT, signal.SIGTERM):
-                self._old[s] = signal.signal(s, self._handler)
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        for s, h in self._old.items():
-            signal.signal(s, h)
-        self._old.clear()
+class StopSignals(_StopSignals):
+    """:class:`pursuit_common.signals.StopSignals` with the run folder's resume message."""
 
     def interrupted(self, out: Path | None, generation: int) -> RunInterrupted:
         """The exception to raise once the checkpoint at ``generation`` is written."""

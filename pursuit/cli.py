@@ -157,7 +157,7 @@ def _game_of(saved: object) -> object:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI; returns the exit code (0 ok, 2 user error, 130 interrupted)."""
-    from evolution.runfolder import RunInterrupted
+    from pursuit_common.signals import RunInterrupted
 
     parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)

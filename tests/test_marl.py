@@ -27,6 +27,7 @@ from torchrl.envs.utils import check_env_specs  # noqa: E402
 from baselines import marl, marl_policy  # noqa: E402
 from baselines.torchrl_env import PursuitTorchEnv, global_state  # noqa: E402
 from pursuit.cli import main  # noqa: E402
+from pursuit_common.signals import RunInterrupted  # noqa: E402
 from pursuit_env.config import PursuitConfig  # noqa: E402
 from pursuit_env.core import BatchedPursuit  # noqa: E402
 from pursuit_env.evaluate import run_episodes  # noqa: E402
@@ -173,7 +174,7 @@ def test_resume_after_sigint_is_identical(tmp_path, monkeypatch):
         return res
 
     monkeypatch.setattr(marl, "train_iteration", interrupting)
-    with pytest.raises(marl.Interrupted):
+    with pytest.raises(RunInterrupted):
         marl.train(marl.MarlConfig(**cfg), tmp_path / "cut", progress=False)
     assert not (tmp_path / "cut" / "model.npz").exists()
     monkeypatch.setattr(marl, "train_iteration", real)
@@ -246,7 +247,7 @@ def test_missing_sidecar_is_refused(saved, tmp_path, capsys):
 
 @pytest.mark.parametrize("edit, match", [
     (lambda m: m.update(layers=[32, 16, 8, 4]), "5 action scores"),
-    (lambda m: m.update(layers=[32, 17, 8, 5]), "describes"),
+    (lambda m: m.update(layers=[32, 17, 8, 5]), "w0 must be float32 (17, 32)"),
     (lambda m: m.update(format="other"), "format"),
     (lambda m: m.update(activation="gelu"), "activation"),
     (lambda m: m.pop("weights_sha256"), "missing"),
