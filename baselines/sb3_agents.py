@@ -394,7 +394,7 @@ def resolve_model_path(path: str | os.PathLike) -> Path:
 
 def read_sidecar(path: str | os.PathLike) -> dict[str, Any]:
     """The sidecar of a saved model (``{}`` if there is none)."""
-    from pursuit_env import schema as S
+    from pursuit_common import schema as S
 
     sc = sidecar_path(resolve_model_path(path))
     if not sc.exists():
@@ -403,7 +403,7 @@ def read_sidecar(path: str | os.PathLike) -> dict[str, Any]:
 
 
 def _sidecar_schema():  # noqa: ANN202 - a pursuit_common.schema.Obj
-    from pursuit_env import schema as S
+    from pursuit_common import schema as S
 
     obj = S.Obj({}, extra=S.Any_())
     return S.Obj({"algo": S.Str(("ppo", "dqn")), "config": obj, "timesteps": S.Int(0),

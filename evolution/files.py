@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from pursuit_env import schema as S
+from pursuit_common import schema as S
 
 #: Largest magnitude of a fitness or metric value (rewards of at most 1e6 a step, 1e6
 #: steps, 10,000 robots give well below it).
