@@ -60,7 +60,7 @@ def check_evolve(config: Any, eval_episodes: int = 1) -> None:
         check_int(f"{where}episodes_per_generation", st.episodes_per_generation, 1, MAX_EPISODES)
         if not final:
             check_int(f"{where}generations", st.generations, 0, MAX_GENERATIONS)
-        env = PursuitConfig.from_dict(dict(st.env))
+        env = PursuitConfig.from_dict(dict(st.game))
         phases = [("episodes_per_generation", st.episodes_per_generation)]
         if final:
             phases.append(("final_episodes", config.final_episodes))

@@ -94,7 +94,8 @@ def test_one_curriculum_schema_for_the_ga_and_the_rl_trainers():
 
     assert set(ga.STAGE_KEYS) <= set(schema.STAGE_KEYS)
     assert set(rl.STAGE_KEYS) <= set(schema.STAGE_KEYS)
-    assert set(ga.STAGE_KEYS) & set(rl.STAGE_KEYS) == {"game"}
+    # Shared: the game, and the bonus per encircled step (GA fitness, MARL reward).
+    assert set(ga.STAGE_KEYS) & set(rl.STAGE_KEYS) == {"game", "capture_bonus"}
     for stages in ga.CURRICULA.values():
         assert ga.check_stages(stages) == tuple(stages)
     for stages in rl.CURRICULA.values():
