@@ -139,16 +139,18 @@ def cmd_train_marl(args: argparse.Namespace) -> int:
     cfg = marl_config(args)
     out = Path(args.out)
     ck = out / marl.CHECKPOINT
+    finished = (out / "model.json").exists()
     if args.resume:
+        if finished:
+            raise UsageError(f"--resume: {out} holds a finished run (model.json); give a new --out "
+                             "(or --force without --resume to train it again from scratch)")
         if not ck.is_file():
             raise UsageError(f"--resume: {ck} does not exist; start a run with --out {out}")
-        if (out / "model.json").exists() and not args.force:
-            raise UsageError(f"{out} holds a finished run (model.json); pass --force to train it again "
-                             "from its checkpoint, or give a new --out")
-    elif (out / "model.json").exists() or ck.exists():
-        if not args.force:
-            raise UsageError(f"{out} already holds a run; resume it with --resume, pass --force to "
-                             "start again, or give a new --out")
+    elif (finished or ck.exists()) and not args.force:
+        what = ("a finished run (model.json); give a new --out or pass --force to train again"
+                if finished else "an unfinished run; continue it with --resume, pass --force "
+                "to start again, or give a new --out")
+        raise UsageError(f"{out} already holds {what}")
     summary = marl.train(cfg, out, resume=args.resume, progress=not args.no_progress)
     tr, cr = summary["team_reward"], summary["capture_rate"]
     print(f"saved {out / 'model.npz'} + model.json ({args.algo}, {summary['agent_steps']:,} agent-steps, "

@@ -304,3 +304,17 @@ def test_config_errors_name_the_field(tmp_path, capsys):
     assert main(["baseline", "train", "mappo", "--out", str(tmp_path / "x"),
                  "--warm-start", "greedy"]) == 2
     assert not (tmp_path / "x").exists()
+
+
+def test_folder_messages_suggest_what_works(saved, tmp_path, capsys):
+    """A finished folder is not offered --resume (which would refuse it); an unfinished one is."""
+    capsys.readouterr()
+    assert main(["baseline", "train", "mappo", "--out", str(saved)]) == 2
+    err = capsys.readouterr().err
+    assert "finished run" in err and "--resume" not in err
+    assert main(["baseline", "train", "mappo", "--out", str(saved), "--resume"]) == 2
+    assert "finished run" in capsys.readouterr().err
+    (tmp_path / "u").mkdir()
+    (tmp_path / "u" / "checkpoint.pt").write_bytes(b"x")
+    assert main(["baseline", "train", "mappo", "--out", str(tmp_path / "u")]) == 2
+    assert "continue it with --resume" in capsys.readouterr().err
