@@ -292,8 +292,12 @@ def train_iteration(exp: Any, batch: Any) -> dict[str, float]:
                for _ in range(n_mini)]
         td = torch.stack(tds).float().mean()
         stats.update({k: float(v) for k, v in td.items() if k.startswith("loss") and v.numel() == 1})
+        # Exploration annealing (QMIX's epsilon-greedy layer), as BenchMARL's own loop does it.
+        from tensordict.nn import TensorDictSequential
+
         explore = exp.group_policies[group]
-        explore = explore[-1] if hasattr(explore, "__getitem__") and not hasattr(explore, "step") else explore
+        if isinstance(explore, TensorDictSequential):
+            explore = explore[-1]
         if hasattr(explore, "step"):
             explore.step(batch.numel())
     exp.collector.update_policy_weights_()

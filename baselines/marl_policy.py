@@ -232,6 +232,7 @@ class MarlTeam:
         self.seed = int(seed)
         self.meta = dict(meta or {})
         self.n_inputs = int(self.weights[0].shape[1])
+        self._fallback = np.random.default_rng(self.seed)  # only for calls without a state
 
     def scores(self, obs: np.ndarray) -> np.ndarray:
         """(B, N, 5) action scores of observations (B, N, D)."""
@@ -259,7 +260,7 @@ class MarlTeam:
     def _uniforms(self, b: int, n: int, state: WorldState | None) -> np.ndarray:
         """(B, N) uniforms in [0, 1): a hash of (seed, world generator, step, predator)."""
         if state is None:
-            return np.random.default_rng(self.seed).random((b, n))
+            return self._fallback.random((b, n))
         with np.errstate(over="ignore"):
             key = mix_array(np.uint64(self.seed % 2**63) ^ mix_array(state.rng.astype(np.uint64)))
             t = state.t.astype(np.uint64)[:, None]
