@@ -211,3 +211,18 @@ def test_help_list_and_bad_input(tmp_path, capsys):
     assert pursuit(["experiment", "readings"]) == 2
     assert "--out DIR is required" in capsys.readouterr().err
     assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
+
+
+def test_team_evaluation_chunks_are_started_first(tmp_path, monkeypatch):
+    # team evaluation costs about 4x a class-evaluated tournament per run-generation
+    order = []
+
+    def record(tasks, on_done, executor, workers, progress, address):
+        order.extend(t.key.split("/")[0] for t in tasks)
+
+    monkeypatch.setattr(sweep_mod.executors, "run", record)
+    spec = SweepSpec(runs=2, generations=3, chunk_runs=1, snapshots=1, checkpoint_every=0,
+                     base=LITERAL)
+    ReadingsSweep(tmp_path / "s", spec, reading_settings("literal,team-evaluation", "2d")
+                  ).run(progress=False)
+    assert order == ["team-evaluation__2d_cp0.6_mp0.03"] * 2 + ["literal__2d_cp0.6_mp0.03"] * 2

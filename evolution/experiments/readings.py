@@ -158,13 +158,20 @@ SINGLE: dict[str, Reading] = {
         "they share the placement", "open"),
 }
 
-#: Combinations of single readings the text allows (verdict "for" or "open"), chosen
-#: from the single-reading results at a reduced scale (``docs/experiments.md``).
+#: Combinations, chosen from the single readings at a reduced scale (2-D area, 3 runs x
+#: 4,000 generations; ``docs/experiments.md``): of the single readings only
+#: ``prey-sees-1`` lifts the reward far above the literal GA's; ``life-22``,
+#: ``move-order-index``, ``weight-scale-1`` and ``bias`` were at or slightly above it
+#: and every other one at or below. So ``prey-sees-1`` is combined with each of the
+#: others that did not lower the reward, and with all of them; and the two readings
+#: the text supports (``identity``, ``weight-scale-1``) are run together.
 COMBINATIONS: dict[str, tuple[str, ...]] = {
-    "identity+weight-scale-1": ("identity", "weight-scale-1"),
-    "ties-random+mapping-modulo": ("ties-random", "mapping-modulo"),
-    "ties-random+mutation-per-descriptor": ("ties-random", "mutation-per-descriptor"),
-    "open-network": ("ties-random", "mapping-modulo", "mutation-per-descriptor"),
+    "text-for": ("identity", "weight-scale-1"),
+    "prey-sees-1+life-22": ("prey-sees-1", "life-22"),
+    "prey-sees-1+move-order-index": ("prey-sees-1", "move-order-index"),
+    "prey-sees-1+weight-scale-1": ("prey-sees-1", "weight-scale-1"),
+    "prey-sees-1+bias": ("prey-sees-1", "bias"),
+    "prey-sees-1+all-promising": ("prey-sees-1", "move-order-index", "weight-scale-1", "bias"),
 }
 
 
