@@ -110,6 +110,12 @@ def test_reduced_readings_sweep_end_to_end(tmp_path, capsys):
     assert [r["config"] for r in rows] == ["literal__linear_cp0.6_mp0.03",
                                           "prey-sees-1__linear_cp0.6_mp0.03"]
     assert all(r["paper"] == "52" and r["runs"] == "2" for r in rows)
+    # the reading against the literal GA: the difference of the runs' mean final rewards
+    with np.load(out / "runs.npz") as z:
+        lit, mine = (z[f"{c}/final_reward"] for c in (rows[0]["config"], rows[1]["config"]))
+    assert rows[0]["vs_literal"] == "" and float(rows[1]["vs_literal"]) == pytest.approx(
+        mine.mean() - lit.mean())
+    assert 0 < float(rows[1]["p_holm"]) <= 1
     # the held-out capture is the mean of heldout.csv's runs, which pursuit eval's
     # protocol reproduces for a team
     held = list(csv.DictReader((out / "heldout.csv").open()))

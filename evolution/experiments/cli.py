@@ -11,7 +11,7 @@ Example (the full program, see ``docs/experiments.md``)::
 
     pursuit experiment all --out sweeps/full --workers 2
     pursuit experiment all --out sweeps/full --executor ray --ray-address auto
-    pursuit experiment readings --out sweeps/readings --runs 12 --generations 5000
+    pursuit experiment readings --out sweeps/readings --runs 10 --generations 10000
 
 Started again with the same arguments, a killed sweep skips its finished chunks
 and resumes the others from their last checkpoint.

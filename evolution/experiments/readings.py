@@ -75,23 +75,23 @@ SINGLE: dict[str, Reading] = {
     "prey-random-ties": Reading(
         "the prey breaks ties between equally good cells at random",
         {"env": {"prey_policy": "random_ties"}},
-        "against: 'the prey is given a primitive priority in moving directions as left, "
+        "'the prey is given a primitive priority in moving directions as left, "
         "right, up, and down with decreasing order of priority' (Sec. 4.1)", "against"),
     "prey-sees-1": Reading(
         "the prey sees predators 1 cell away only",
         {"env": {"prey_sensor_range": 1}},
-        "against: 'both robot and prey can identify distance by 2 spaces' (Fig. 4); "
+        "'both robot and prey can identify distance by 2 spaces' (Fig. 4); "
         "Table 3's escape strategy ('when moving to up-and-down or right-and-left by 1') "
         "can be read as judging only the adjacent cells", "against"),
     "move-order-index": Reading(
         "predators move in index order (robot 0 first) instead of a fresh random order",
         {"env": {"move_order": "index"}},
-        "open: the order of moves within a step is never stated; 'there will not occur any "
+        "the order of moves within a step is never stated; 'there will not occur any "
         "collision among them' (Sec. 4.1) only says that cells hold one agent", "open"),
     "sensors16": Reading(
         "16 inputs (the sensor bits without their copy)",
         {"env": {"observation": "sensors16"}},
-        "against: '32 nodes are used: 8 nodes for prey identification, 8 nodes for robot "
+        "'32 nodes are used: 8 nodes for prey identification, 8 nodes for robot "
         "identification, and 16 nodes that are exactly duplicated' (Sec. 3.1)", "against"),
     "life-22": Reading(
         "22-step episodes",
@@ -102,59 +102,59 @@ SINGLE: dict[str, Reading] = {
     "ties-random": Reading(
         "tied outputs are broken at random (a blind network wanders instead of EATing)",
         {"network": {"ties": "random"}},
-        "open: robots take 'the action corresponding to the maximum output value' "
+        "robots take 'the action corresponding to the maximum output value' "
         "(Sec. 3.3); ties are not mentioned", "open"),
     "mapping-modulo": Reading(
         "out-of-range from/to fields wrap onto valid nodes instead of being inactive",
         {"network": {"mapping": "modulo"}},
-        "open: 7-bit fields 'can express 128 nodes' (Sec. 3.3) for a 58-node network; what "
+        "7-bit fields 'can express 128 nodes' (Sec. 3.3) for a 58-node network; what "
         "a field past the last node means is not said", "open"),
     "bias": Reading(
         "a constant-1 bias input (node 58)",
         {"network": {"bias": True}},
-        "against: the network has 32 input, 21 hidden and 5 output units (Fig. 5) and no "
+        "the network has 32 input, 21 hidden and 5 output units (Fig. 5) and no "
         "bias is named", "against"),
     "identity": Reading(
         "linear hidden nodes (identity activation)",
         {"network": {"activation": "identity"}},
-        "for: Sec. 2.3 sums the weighted inputs, g(x) = sum x_i w_i, and gives the output "
+        "Sec. 2.3 sums the weighted inputs, g(x) = sum x_i w_i, and gives the output "
         "as y = g(x) with g 'the activation function', i.e. the sum itself", "for"),
     "step": Reading(
         "threshold hidden nodes (step activation)",
         {"network": {"activation": "step"}},
-        "open: the activation function is not named beyond Sec. 2.3's y = g(x)", "open"),
+        "the activation function is not named beyond Sec. 2.3's y = g(x)", "open"),
     "weight-scale-1": Reading(
         "a weight field of magnitude m is the weight m (scale 1 instead of 1/8)",
         {"network": {"weight_scale": 1.0}},
-        "for: the example descriptor's weight field '100001 (indicate connection weight "
+        "the example descriptor's weight field '100001 (indicate connection weight "
         "-1)' (Sec. 3.3) has magnitude 1 and weight -1", "for"),
     "descriptors-50": Reading(
         "50 connection descriptors per genome (1,000 bits)",
         {"network": {"n_descriptors": 50}},
-        "open: the genome's length is not given ('n/m number of connections', Sec. 3.3)",
+        "the genome's length is not given ('n/m number of connections', Sec. 3.3)",
         "open"),
     "descriptors-200": Reading(
         "200 connection descriptors per genome (4,000 bits)",
         {"network": {"n_descriptors": 200}},
-        "open: the genome's length is not given ('n/m number of connections', Sec. 3.3)",
+        "the genome's length is not given ('n/m number of connections', Sec. 3.3)",
         "open"),
     # -- the evolution --------------------------------------------------------------
     "mutation-per-descriptor": Reading(
         "mutation 0.03 per descriptor (one of its bits flips) instead of per bit",
         {"operators": {"mutation_unit": "descriptor"}},
-        "open: 'the rate that the least unit of genetic information can be mutated' "
+        "'the rate that the least unit of genetic information can be mutated' "
         "(Table 3): a bit, or a connection descriptor", "open"),
     "team-evaluation": Reading(
         "one shared episode per evaluation in which robot i runs genome i and earns its "
         "own fitness F^i",
         {"evaluation": "team"},
-        "open: F^i is 'the ith robot's' fitness (Sec. 3.4), and 'the fitness values of the "
+        "F^i is 'the ith robot's' fitness (Sec. 3.4), and 'the fitness values of the "
         "corresponding class are cumulated based on each robot's fitness values' "
         "(Sec. 4.1, Step 4) can mean one robot per class or a class's 20 copies", "open"),
     "different-episodes": Reading(
         "each genome meets its own episode (no common random numbers)",
         {"same_episodes": False},
-        "open: Step 2 'initialize environments' for every class, without saying whether "
+        "Step 2 'initialize environments' for every class, without saying whether "
         "they share the placement", "open"),
 }
 

@@ -117,7 +117,28 @@ class ReadingsAnalysis(Analysis):
                 row["phases"] = final_phases[name]["phase_shares"]
                 row["phase2_looping"] = final_phases[name]["phase2_looping"]
             out.append(row)
+        self._versus_literal(out)
         return out
+
+    def _versus_literal(self, rows: list[dict[str, Any]]) -> None:
+        """Each reading's final rewards against the literal GA's of the same method:
+        the mean difference and a two-sided Mann-Whitney U test, Holm-corrected over
+        every comparison of the sweep (``vs_literal``, ``p_holm``)."""
+        literal = {r["method"]: self.data[r["config"]]["final"] for r in rows
+                   if r["reading"] == "literal"}
+        tested, ps = [], []
+        for r in rows:
+            r["vs_literal"], r["p"], r["p_holm"] = None, None, None
+            lit, mine = literal.get(r["method"]), self.data[r["config"]]["final"]
+            if r["reading"] == "literal" or lit is None:
+                continue
+            r["vs_literal"] = float(mine.mean() - lit.mean())
+            if len(lit) >= 2 and len(mine) >= 2:
+                r["p"] = stats.mann_whitney(mine, lit)[1]
+                tested.append(r)
+                ps.append(r["p"])
+        for r, p in zip(tested, stats.holm(ps)):
+            r["p_holm"] = p
 
     def readings_md(self, rows: list[dict[str, Any]]) -> str:
         """The Markdown report: the overview, then a section per reading."""
@@ -130,13 +151,19 @@ class ReadingsAnalysis(Analysis):
                  f"share of held-out episodes with a capture ({self.heldout_episodes} "
                  f"episodes, seed {HELD_OUT_SEED}), mean over runs [95% CI]; paper: Table 4 "
                  f"(cp=0.6, mp=0.03).\n\n")
-        md.write("| reading | text | method | reward [95% CI] | paper | capture % [95% CI] "
-                 "| phase 3 % |\n|---|---|---|---|---|---|---|\n")
+        md.write("vs literal: the difference of mean final reward from the literal GA's "
+                 "(same method), with a two-sided Mann-Whitney U test on the runs' final "
+                 "rewards, Holm-corrected over all the rows. text: what the paper's text "
+                 "says of the reading (for, open, against).\n\n")
+        md.write("| reading | text | method | reward [95% CI] | paper | vs literal (p Holm) "
+                 "| capture % [95% CI] | phase 3 % |\n|---|---|---|---|---|---|---|---|\n")
         for r in rows:
             p3 = "-" if r["phases"] is None else f"{100 * r['phases'][2]:.0f}"
+            vs = "-" if r["vs_literal"] is None else f"{r['vs_literal']:+.1f}" + (
+                "" if r["p_holm"] is None else f" ({r['p_holm']:.2g})")
             md.write(f"| {r['reading']} | {r['verdict']} | {METHOD_LABEL[r['method']]} | "
                      f"{_fmt(r['reward'])} | {'-' if r['paper'] is None else r['paper']} | "
-                     f"{_fmt(r['heldout_capture'], 100)} | {p3} |\n")
+                     f"{vs} | {_fmt(r['heldout_capture'], 100)} | {p3} |\n")
         by_reading: dict[str, list[dict[str, Any]]] = {}
         for r in rows:
             by_reading.setdefault(r["reading"], []).append(r)
