@@ -27,17 +27,14 @@ LITERAL = EvolveConfig.from_dict(merge(EvolveConfig().to_dict(), LITERAL_BASE)).
 TWO = "literal,prey-sees-1"
 
 
-def test_literal_base_is_pursuit_evolve_paper():
-    import argparse
-
-    from evolution import commands
-
-    parser = argparse.ArgumentParser()
-    commands.register(parser.add_subparsers())
-    a = parser.parse_args(["evolve", "--paper", "--out", "x"])
-    paper = commands.config_from_args(a).to_dict()
+def test_literal_base_is_pursuit_evolve_paper(tmp_path):
+    # the configuration `pursuit evolve --paper` itself writes, all but the run's length
+    run = tmp_path / "paper"
+    assert pursuit(["evolve", "--paper", "--generations", "0", "--out", str(run), "--no-gif",
+                    "--eval-episodes", "1", "--no-progress"]) == 0
+    paper = EvolveConfig.from_dict(json.loads((run / "config.json").read_text())).to_dict()
     literal = ReadingSetting("tournament-2d", 0.6, 0.03).evolve_config(
-        EvolveConfig.from_dict(LITERAL), paper["generations"]).to_dict()
+        EvolveConfig.from_dict(LITERAL), 0).to_dict()
     assert literal == paper
 
 
