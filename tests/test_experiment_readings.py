@@ -210,7 +210,7 @@ def test_help_list_and_bad_input(tmp_path, capsys):
         assert words in err and len(err.splitlines()) == 1, err
     assert pursuit(["experiment", "table4", "--out", str(tmp_path / "y"), "--readings",
                     "literal"]) == 2
-    assert "only apply to 'pursuit experiment readings'" in capsys.readouterr().err
+    assert "--readings only applies to 'pursuit experiment readings'" in capsys.readouterr().err
     assert pursuit(["experiment", "readings"]) == 2
     assert "--out DIR is required" in capsys.readouterr().err
     assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()

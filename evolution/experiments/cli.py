@@ -126,7 +126,8 @@ def main(args: argparse.Namespace) -> int:
         typed = [f"--{n.replace('_', '-')}" for n in READINGS_ONLY
                  if getattr(args, n) not in (None, False)]
         if typed:
-            raise ValueError(f"{', '.join(typed)} only apply to 'pursuit experiment readings'")
+            verb = "applies" if len(typed) == 1 else "apply"
+            raise ValueError(f"{', '.join(typed)} only {verb} to 'pursuit experiment readings'")
     elif args.list:
         from evolution.experiments.readings import describe
 
