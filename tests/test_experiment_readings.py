@@ -217,7 +217,7 @@ def test_help_list_and_bad_input(tmp_path, capsys):
 
 
 def test_team_evaluation_chunks_are_started_first(tmp_path, monkeypatch):
-    # team evaluation costs about 4x a class-evaluated tournament per run-generation
+    # team evaluation costs about 5x a class-evaluated tournament per run-generation
     order = []
 
     def record(tasks, on_done, executor, workers, progress, address):

@@ -234,11 +234,11 @@ def _relative_cost(t: ChunkTask) -> float:
     Total competition replaces (and so re-decodes and replays with empty action
     caches) every genome each generation: about twice a tournament's time per
     run-generation here (``benchmarks/bench_evolution.py``). Team evaluation (20
-    different networks in one world, so no per-class action cache) took about four
+    different networks in one world, so no per-class action cache) took about five
     times a class-evaluated tournament's time (``docs/experiments.md``, readings).
     """
     method = 2.0 if t.config.get("method") == "total" else 1.0
-    return method * (4.0 if t.config.get("evaluation") == "team" else 1.0)
+    return method * (5.0 if t.config.get("evaluation") == "team" else 1.0)
 
 
 def _with_threads(t: ChunkTask, threads: int) -> ChunkTask:
