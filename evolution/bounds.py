@@ -3,6 +3,11 @@
 A value too large to run (tens of GB of tables, an evaluation that would take
 years, a seed that overflows 64 bits) is rejected up front with one line naming
 the field and the allowed range, before a folder is created or a byte written.
+Each field's own range is declared once, on the field (``bound=`` of
+:func:`evolution.options.option`, with the limits below): the flag's type and the
+config's check read it. What no single field decides -- the memory and the work
+a whole configuration needs -- is :func:`check_work`, which
+``EvolveConfig.__post_init__`` runs, so a config that exists fits the bounds.
 """
 
 from __future__ import annotations
@@ -42,23 +47,19 @@ def episode_bytes(env: PursuitConfig) -> int:
     return h * w + 9 * env.n_predators + 16 * (env.n_predators + env.n_prey) + 64
 
 
-def check_evolve(config: Any, eval_episodes: int = 1) -> None:
-    """Bounds of an :class:`~evolution.trainer.EvolveConfig` and its evaluation, before any work."""
-    check_int("population", config.population, 2, MAX_POPULATION)
-    check_int("generations", config.generations, 0, MAX_GENERATIONS)
-    check_int("seed", config.seed, 0, MAX_EVOLVE_SEED)
-    check_int("episodes_per_generation", config.episodes_per_generation, 1, MAX_EPISODES)
-    check_int("final_episodes", config.final_episodes, 1, MAX_EPISODES)
-    check_int("eval_episodes", eval_episodes, 1, MAX_EPISODES)
-    n_runs = check_int("restarts", getattr(config, "restarts", 1), 1, MAX_RESTARTS)
+def check_work(config: Any) -> None:
+    """The memory and work an :class:`~evolution.trainer.EvolveConfig` needs, curriculum
+    included, within the limits above (its fields' own ranges are already checked)."""
+    n_runs = config.restarts
     # The curriculum's stages are held to the same bounds as the run's own game: each
     # stage has its own game and its own episodes per evaluation.
     stages = config.resolved_stages()
     for st in stages:
         final = st.index == len(stages) - 1
         where = "" if final else f"stages[{st.index}]."
-        check_int(f"{where}episodes_per_generation", st.episodes_per_generation, 1, MAX_EPISODES)
-        if not final:
+        if not final:  # the final phase's are the config's own fields
+            check_int(f"{where}episodes_per_generation", st.episodes_per_generation, 1,
+                      MAX_EPISODES)
             check_int(f"{where}generations", st.generations, 0, MAX_GENERATIONS)
         env = PursuitConfig.from_dict(dict(st.game))
         phases = [("episodes_per_generation", st.episodes_per_generation)]

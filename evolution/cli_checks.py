@@ -3,9 +3,10 @@
 - Which flags the user actually typed (:func:`given_dests`), as opposed to
   argparse defaults: a flag typed with ``--resume`` must agree with the saved
   run, and a flag typed with ``--paper`` must not contradict the preset.
-- :func:`resumed_config`: the saved configuration, with only ``--generations``
-  and ``--checkpoint-every`` allowed to change; ``--generations`` left out
-  keeps the saved target.
+- A configuration flag's rule under ``--resume`` is its option's ``resume``
+  (:mod:`evolution.options`): ``"conflict"`` flags must equal the saved value,
+  ``"free"`` ones (``--generations``, ``--checkpoint-every``) replace it
+  (:func:`resumed_config`); ``--generations`` left out keeps the saved target.
 """
 
 from __future__ import annotations
@@ -13,14 +14,12 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-#: Flags that never conflict with a resumed run (they do not change its results).
-RESUME_FREE = {"resume", "generations", "checkpoint_every", "eval_episodes", "no_progress",
-               "no_gif", "snapshot_every", "help"}
-_OPERATORS = ("crossover_rate", "mutation_rate", "mutation_unit", "crossover_points")
-_NETWORK = {"descriptors": "n_descriptors", "mapping": "mapping", "activation": "activation",
-            "weight_scale": "weight_scale", "ties": "ties", "bias": "bias"}
-_TOP = ("method", "population", "evaluation", "episodes_per_generation", "seed", "capture_bonus",
-        "final_episodes", "restarts")
+from evolution import options
+from evolution.trainer import EvolveConfig
+
+#: The command's own flags that never conflict with a resumed run (they do not change
+#: its results); the configuration's free flags are read from its options.
+RUN_FLAGS_FREE = {"resume", "eval_episodes", "no_progress", "no_gif", "snapshot_every", "help"}
 
 
 def given_dests(parser: argparse.ArgumentParser, argv: list[str]) -> set[str]:
@@ -42,31 +41,30 @@ def given_dests(parser: argparse.ArgumentParser, argv: list[str]) -> set[str]:
     return given
 
 
-def saved_value(dest: str, saved: dict[str, Any]) -> Any:
+def _curriculum_name(saved: dict[str, Any]) -> str:
+    """The name of the saved run's stages, as ``--curriculum NAME`` would make them."""
+    from evolution.commands import named_stages
+    from evolution.curriculum import CURRICULA
+    from pursuit_env.curriculum import ALIASES
+
+    def spelled(st: dict) -> dict:  # older files say "env" for "game"
+        return {ALIASES.get(k, k): v for k, v in dict(st).items()}
+
+    stages = [spelled(st) for st in saved.get("stages", [])]
+    for name in CURRICULA:
+        if [spelled(st) for st in named_stages(name, saved["method"],
+                                                saved["population"])] == stages:
+            return name
+    return "custom"
+
+
+def saved_value(dest: str, saved: dict[str, Any], config: type = EvolveConfig) -> Any:
     """The value flag ``dest`` stands for in a saved ``config.json`` dict (KeyError if none)."""
-    if dest in _TOP:
-        return saved[dest]
+    table = {f.dest: f for f in options.flags(config)}
+    if dest in table:
+        return table[dest].saved(saved)
     if dest == "curriculum":
-        # The name of the saved run's stages, as ``--curriculum NAME`` would make them.
-        from evolution.commands import named_stages
-        from evolution.curriculum import CURRICULA
-        from pursuit_env.curriculum import ALIASES
-
-        def spelled(st: dict) -> dict:  # older files say "env" for "game"
-            return {ALIASES.get(k, k): v for k, v in dict(st).items()}
-
-        stages = [spelled(st) for st in saved.get("stages", [])]
-        for name in CURRICULA:
-            if [spelled(st) for st in named_stages(name, saved["method"],
-                                                    saved["population"])] == stages:
-                return name
-        return "custom"
-    if dest == "different_episodes":
-        return not saved["same_episodes"]
-    if dest in _OPERATORS:
-        return saved["operators"][dest]
-    if dest in _NETWORK:
-        return saved["network"][_NETWORK[dest]]
+        return _curriculum_name(saved)
     return saved["env"][dest]
 
 
@@ -81,37 +79,48 @@ def check_paper(args: argparse.Namespace, given: set[str], preset: dict[str, Any
                              f"{flag} {getattr(args, dest)}")
 
 
+def _free(config: type) -> set[str]:
+    return {f.dest for f in options.flags(config) if f.option.resume == "free"}
+
+
 def check_resume_flags(args: argparse.Namespace, given: set[str], saved: dict[str, Any],
-                       preset: dict[str, Any]) -> None:
+                       preset: dict[str, Any], config: type = EvolveConfig) -> None:
     """Every flag typed with ``--resume`` must agree with the saved run (one-line error)."""
     if "out" in given:
         raise ValueError("--out and --resume both name a folder; give only --resume DIR")
-    for dest in sorted(given - RESUME_FREE):
+    table = {f.dest: f for f in options.flags(config)}
+    for dest in sorted(given - RUN_FLAGS_FREE - _free(config)):
         if dest == "paper":
             for key, value in preset.items():
-                if saved_value(key, saved) != value:
+                if saved_value(key, saved, config) != value:
                     raise ValueError(f"--paper conflicts with the resumed run ({key} "
-                                     f"{saved_value(key, saved)!r}); a resumed run keeps its "
-                                     "configuration")
+                                     f"{saved_value(key, saved, config)!r}); a resumed run "
+                                     "keeps its configuration")
             continue
         try:
-            have = saved_value(dest, saved)
+            have = saved_value(dest, saved, config)
         except KeyError:
             have = None
-        mine = getattr(args, dest)
+        mine = getattr(args, dest)  # as the flag spells it, like ``saved_value``
         if dest in ("grid_size",) and isinstance(have, list):
             have = have[0] if have[0] == have[1] else have
-        if have != mine and not (dest not in _TOP and have is None and mine is None):
-            flag = "--" + dest.replace("_", "-")
+        if have != mine and not (dest not in table and have is None and mine is None):
+            flag = table[dest].flag if dest in table else "--" + dest.replace("_", "-")
             raise ValueError(f"{flag} {mine!r} conflicts with the resumed run ({have!r}); a "
                              "resumed run keeps its configuration: drop the flag, or start a "
                              "new --out")
 
 
-def resumed_config(args: argparse.Namespace, given: set[str], saved: dict[str, Any]) -> dict:
-    """The saved config dict with ``--generations`` / ``--checkpoint-every`` applied if typed."""
+def resumed_config(args: argparse.Namespace, given: set[str], saved: dict[str, Any],
+                   config: type = EvolveConfig) -> dict:
+    """The saved config dict with every typed resume-free flag (``--generations``,
+    ``--checkpoint-every``) applied."""
     d = dict(saved)
-    for dest in ("generations", "checkpoint_every"):
-        if dest in given:
-            d[dest] = getattr(args, dest)
+    for f in options.flags(config):
+        if f.option.resume == "free" and f.dest in given:
+            where = d
+            for key in f.path[:-1]:
+                where[key] = dict(where[key])
+                where = where[key]
+            where[f.path[-1]] = f.typed(args)
     return d

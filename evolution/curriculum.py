@@ -144,17 +144,3 @@ def stage_marks(stages: list[Stage], generations: int) -> list[tuple[int, str]]:
         name = "the run's own game" if nxt.index == len(stages) - 1 else f"stage {nxt.index + 1}"
         marks.append((start, f"{name} ({what})"))
     return marks
-
-
-# What ``pursuit evolve`` runs with no flags (``EvolveConfig`` fields over its
-# defaults, which stay the paper's single-stage setting for ``pursuit experiment``).
-# Two restarts, and 500 held-out episodes per genome for the final pick: with 50
-# the pick among 20 genomes x 2 restarts often takes a lucky estimate (held-out
-# up to 11 points below its pick score); 500 cost about 1% of the run's episodes.
-DEFAULT_RECIPE: dict[str, Any] = {
-    "generations": 6000,
-    "episodes_per_generation": 20,
-    "final_episodes": 500,
-    "stages": CURRICULA["encircle"],
-    "restarts": 2,
-}

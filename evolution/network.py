@@ -25,8 +25,9 @@ from typing import Any
 import numpy as np
 
 from evolution import decision as D
-from evolution import decoding
+from evolution import decoding, options
 from evolution import layout as K
+from evolution.options import option
 
 ACTIVATIONS = {"identity": K.ACT_IDENTITY, "tanh": K.ACT_TANH, "relu": K.ACT_RELU,
                "step": K.ACT_STEP}
@@ -50,28 +51,22 @@ class NetworkSpec:
     """
 
     # Defaults from the study (docs/study.md): modulo mapping, random ties and
-    # the bias input learned fastest and keep a blind robot able to wander.
-    n_descriptors: int = 100
-    mapping: str = "modulo"
-    activation: str = "tanh"
-    weight_scale: float = 0.125
-    ties: str = "random"
-    bias: bool = True
+    # the bias input learned fastest and keep a blind robot able to wander. The
+    # paper's literal reading (docs/rules.md): descriptors that name no node
+    # ignored, lowest-index ties, no bias input.
+    n_descriptors: int = option(100, flag="--descriptors", bound=(2, 100_000),
+                                help="n_descriptors")
+    mapping: str = option("modulo", choices=tuple(MAPPINGS), paper="ignore")
+    activation: str = option("tanh", choices=tuple(ACTIVATIONS))
+    weight_scale: float = option(0.125)
+    ties: str = option("random", choices=TIES, paper="lowest")
+    bias: bool = option(True, toggle=True, help="constant-1 input node 58", paper=False)
 
     def __post_init__(self) -> None:
-        n = self.n_descriptors
-        if isinstance(n, bool) or not isinstance(n, int | np.integer) or not 2 <= n <= 100_000:
-            raise ValueError(f"n_descriptors must be an integer in 2..100000, got {n!r}")
-        if self.mapping not in MAPPINGS:
-            raise ValueError(f"mapping must be one of {tuple(MAPPINGS)}, got {self.mapping!r}")
-        if self.activation not in ACTIVATIONS:
-            raise ValueError(
-                f"activation must be one of {tuple(ACTIVATIONS)}, got {self.activation!r}")
+        options.check(self)
         ws = self.weight_scale
         if isinstance(ws, bool) or not isinstance(ws, int | float) or not 0 < ws < 1e6:
             raise ValueError(f"weight_scale must be a positive number, got {ws!r}")
-        if self.ties not in TIES:
-            raise ValueError(f"ties must be one of {TIES}, got {self.ties!r}")
         if not isinstance(self.bias, bool):
             raise ValueError(f"bias must be True or False, got {self.bias!r}")
 

@@ -248,7 +248,8 @@ def evolve(
     SIGINT and SIGTERM stop the run after the current generation with a
     checkpoint and raise :class:`~evolution.runfolder.RunInterrupted`.
     """
-    bounds.check_evolve(config, eval_episodes)
+    # The config checked its own bounds when it was built (``EvolveConfig.__post_init__``).
+    bounds.check_int("eval_episodes", eval_episodes, 1, bounds.MAX_EPISODES)
     if isinstance(snapshot_every, bool) or not isinstance(snapshot_every, int) or snapshot_every < 0:
         raise ValueError(f"snapshot_every must be an integer >= 0, got {snapshot_every!r}")
     out = Path(out) if out is not None else None

@@ -17,9 +17,11 @@ from typing import Any
 
 import numpy as np
 
-from evolution import curriculum, selection
+from evolution import bounds as B
+from evolution import curriculum, options, selection
 from evolution.evaluate import EVALUATIONS, Evaluator
 from evolution.network import NetworkSpec, random_genomes
+from evolution.options import option
 from evolution.selection import GAState, Operators
 from pursuit_common.atomic import atomic_savez
 from pursuit_env import rng as R
@@ -63,34 +65,42 @@ class EvolveConfig:
             sweeps that pass their own run seeds to :class:`Evolution` ignore it.
     """
 
-    method: str = "tournament-2d"
-    generations: int = 5000
-    population: int = 20
-    evaluation: str = "class"
-    episodes_per_generation: int = 1
-    same_episodes: bool = True
-    seed: int = 0
-    operators: Operators = field(default_factory=Operators)
-    network: NetworkSpec = field(default_factory=NetworkSpec)
+    method: str = option("tournament-2d", choices=selection.methods)
+    generations: int = option(
+        5000, bound=(0, B.MAX_GENERATIONS), resume="free", recipe=6000,
+        help="generations in all, curriculum included (one tournament = one generation; "
+             "default {recipe}, {default} with --paper)")
+    population: int = option(20, bound=(2, B.MAX_POPULATION), help="genomes per run")
+    evaluation: str = option("class", choices=EVALUATIONS)
+    episodes_per_generation: int = option(
+        1, bound=(1, B.MAX_EPISODES), recipe=20,
+        help="episodes per evaluated genome in the run's own game, selection on their mean "
+             "(default {recipe}, {default} with --paper; a curriculum stage may set its own: "
+             "'encircle' plays 10)")
+    same_episodes: bool = option(
+        True, flag="--different-episodes", negate=True,
+        help="each genome meets its own episodes (default: a generation shares them)")
+    seed: int = option(0, bound=(0, B.MAX_EVOLVE_SEED))
+    operators: Operators = option(default_factory=Operators, nested=True)
+    network: NetworkSpec = option(default_factory=NetworkSpec, nested=True)
+    # The game's flags are PursuitConfig's own (``pursuit_env.cli_args``).
     env: dict[str, Any] = field(default_factory=dict)
-    capture_bonus: float = 0.0
-    checkpoint_every: int = 500
-    final_episodes: int = 50
-    stages: tuple = ()
-    restarts: int = 1
+    capture_bonus: float = option(
+        0.0, help="fitness bonus per step with the prey encircled (0: the paper's f1 + f2)")
+    checkpoint_every: int = option(500, bound=(0, B.MAX_GENERATIONS), resume="free")
+    final_episodes: int = option(
+        50, bound=(1, B.MAX_EPISODES), recipe=500,
+        help="held-out episodes per genome to pick the best team")
+    # ``pursuit evolve --curriculum NAME`` (``evolution.commands``) names the stages.
+    stages: tuple = option((), flag=False, recipe="encircle")
+    restarts: int = option(
+        1, bound=(1, B.MAX_RESTARTS), recipe=2,
+        help="independent runs evolved in lockstep; the best team over them by held-out "
+             "fitness is the result")
 
     def __post_init__(self) -> None:
+        options.check(self)
         object.__setattr__(self, "stages", curriculum.check_stages(self.stages))
-        if self.method not in selection.methods():
-            raise ValueError(f"method must be one of {selection.methods()}, got {self.method!r}")
-        if self.evaluation not in EVALUATIONS:
-            raise ValueError(f"evaluation must be one of {EVALUATIONS}, got {self.evaluation!r}")
-        for name, low in (("generations", 0), ("population", 2), ("episodes_per_generation", 1),
-                          ("checkpoint_every", 0), ("final_episodes", 1), ("seed", 0),
-                          ("restarts", 1)):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < low:
-                raise ValueError(f"{name} must be an integer >= {low}, got {v!r}")
         if not isinstance(self.same_episodes, bool):
             raise ValueError(f"same_episodes must be true or false, got {self.same_episodes!r}")
         if not isinstance(self.env, dict):
@@ -110,6 +120,7 @@ class EvolveConfig:
         if selection.registry[self.method].needs_class_evaluation and self.evaluation != "class":
             raise ValueError(f"method {self.method!r} needs evaluation 'class' (per-genome "
                              f"behaviour), got evaluation {self.evaluation!r}")
+        B.check_work(self)
 
     def episodes_per_generation_played(self) -> int:
         """Episodes one generation of one run plays: every genome the method asks
@@ -160,6 +171,15 @@ class EvolveConfig:
                                      f"{sorted(allowed)}")
                 d[name] = part(**d[name])
         return cls(**d)
+
+
+#: What ``pursuit evolve`` runs with no flags: the fields' ``recipe`` values over their
+#: defaults, which stay the paper's single-stage setting (``pursuit experiment``). Two
+#: restarts, and 500 held-out episodes per genome for the final pick: with 50 the pick
+#: among 20 genomes x 2 restarts often takes a lucky estimate (held-out up to 11 points
+#: below its pick score); 500 cost about 1% of the run's episodes.
+#: ``EvolveConfig(**DEFAULT_RECIPE)`` is that run (``stages`` names a curriculum).
+DEFAULT_RECIPE: dict[str, Any] = options.preset(EvolveConfig, "recipe")
 
 
 def derived_seeds(run_seeds: np.ndarray, stream: int) -> np.ndarray:

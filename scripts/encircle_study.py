@@ -21,13 +21,13 @@ from pathlib import Path
 
 import numpy as np
 
-from evolution.curriculum import DEFAULT_RECIPE
+from evolution.curriculum import check_stages
 from evolution.teams import EvolvedTeam
-from evolution.trainer import Evolution, EvolveConfig
+from evolution.trainer import DEFAULT_RECIPE, Evolution, EvolveConfig
 from pursuit_env.evaluate import run_episodes
 
 BASE = EvolveConfig().to_dict()
-RECIPE = {**BASE, **DEFAULT_RECIPE, "stages": list(DEFAULT_RECIPE["stages"])}
+RECIPE = {**BASE, **DEFAULT_RECIPE, "stages": list(check_stages(DEFAULT_RECIPE["stages"]))}
 PAPER_STAGE = {"generations": 3000, "game": {"prey_policy": "random_ties"}, "capture_bonus": 20.0}
 
 STAGE1 = {"generations": 2000, "game": {"prey_policy": "random_ties"}, "capture_bonus": 20.0,

@@ -6,11 +6,18 @@ import numpy as np
 import pytest
 
 from evolution import layout as K
-from evolution.commands import CMAES_POPULATION, config_from_args
+from evolution.commands import config_from_args
 from evolution.network import NetworkSpec, decode
 from evolution.run import evolve
 from evolution.selection import GAState, Operators, make
-from evolution.selection.cmaes import FIELD_MAX, SIGMA0, Params, genomes_from_weights, topology
+from evolution.selection.cmaes import (
+    CMAES_POPULATION,
+    FIELD_MAX,
+    SIGMA0,
+    Params,
+    genomes_from_weights,
+    topology,
+)
 from evolution.trainer import Evolution, EvolveConfig
 from pursuit.cli import build_parser, main
 

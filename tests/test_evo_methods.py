@@ -12,7 +12,7 @@ from evolution.run import evolve
 from evolution.selection import GAState, Operators, make
 from evolution.selection.islands import ISLAND, migrate
 from evolution.selection.novelty import novelty
-from evolution.trainer import Evolution, EvolveConfig
+from evolution.trainer import DEFAULT_RECIPE, Evolution, EvolveConfig
 from pursuit.cli import build_parser, main
 
 SMALL = dict(generations=30, checkpoint_every=10, final_episodes=2,
@@ -153,8 +153,8 @@ def test_cli_defaults_evolve_with_the_curriculum_and_paper_stays_literal():
     p = build_parser()
     d = config_from_args(p.parse_args(["evolve"]))
     assert d.stages == curriculum.CURRICULA["encircle"]
-    assert d.episodes_per_generation == curriculum.DEFAULT_RECIPE["episodes_per_generation"]
-    assert d.generations == curriculum.DEFAULT_RECIPE["generations"]
+    assert d.episodes_per_generation == DEFAULT_RECIPE["episodes_per_generation"]
+    assert d.generations == DEFAULT_RECIPE["generations"]
     assert d.env == {} and d.capture_bonus == 0.0 and d.method == "tournament-2d"
     lit = config_from_args(p.parse_args(["evolve", "--paper"]))
     assert lit.stages == () and lit.episodes_per_generation == 1 and lit.generations == 5000

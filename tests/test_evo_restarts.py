@@ -139,7 +139,7 @@ def test_cli_restarts_paper_and_resume(tmp_path, capsys):
 
 def test_default_recipe_restarts_and_paper_keeps_one():
     from evolution.commands import config_from_args
-    from evolution.curriculum import DEFAULT_RECIPE
+    from evolution.trainer import DEFAULT_RECIPE
     from pursuit.cli import build_parser
 
     p = build_parser()

@@ -2,18 +2,32 @@
 
 from __future__ import annotations
 
+import argparse
 from dataclasses import dataclass, field
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 
+from evolution import options
 from evolution.network import NetworkSpec
+from evolution.options import option
 from evolution.selection.operators import KernelOperators
 
 MUTATION_UNITS = ("bit", "descriptor")
 CROSSOVER_POINTS = ("bit", "descriptor")
 
 registry: dict[str, type[Selection]] = {}
+
+
+def _rate(text: str) -> float:
+    """The flags' type of a rate: a number in [0, 1]."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number in [0, 1], got {text!r}") from None
+    if not 0.0 <= v <= 1.0:
+        raise argparse.ArgumentTypeError(f"expected a number in [0, 1], got {v}")
+    return v
 
 
 def register(name: str):  # noqa: ANN201 - decorator
@@ -40,22 +54,18 @@ class Operators:
             between descriptors).
     """
 
-    crossover_rate: float = 0.6
-    mutation_rate: float = 0.05  # per descriptor: the study's choice (docs/study.md)
-    mutation_unit: str = "descriptor"
-    crossover_points: str = "bit"
+    crossover_rate: float = option(0.6, type=_rate, help="cp", paper=0.6)
+    # per descriptor: the study's choice (docs/study.md); the paper's is 0.03 per bit
+    mutation_rate: float = option(0.05, type=_rate, help="mp per unit", paper=0.03)
+    mutation_unit: str = option("descriptor", choices=MUTATION_UNITS, paper="bit")
+    crossover_points: str = option("bit", choices=CROSSOVER_POINTS)
 
     def __post_init__(self) -> None:
         for name in ("crossover_rate", "mutation_rate"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float) or not 0.0 <= v <= 1.0:
                 raise ValueError(f"{name} must be a number in [0, 1], got {v!r}")
-        if self.mutation_unit not in MUTATION_UNITS:
-            raise ValueError(f"mutation_unit must be one of {MUTATION_UNITS}, "
-                             f"got {self.mutation_unit!r}")
-        if self.crossover_points not in CROSSOVER_POINTS:
-            raise ValueError(f"crossover_points must be one of {CROSSOVER_POINTS}, "
-                             f"got {self.crossover_points!r}")
+        options.check(self)
 
     def kernel_args(self) -> KernelOperators:
         """The :class:`~evolution.selection.operators.KernelOperators` bundle the compiled
@@ -100,6 +110,11 @@ class Selection:
     name: ClassVar[str] = ""
     #: The method reads per-genome behaviour, which only ``class`` evaluation gives.
     needs_class_evaluation: ClassVar[bool] = False
+    #: ``pursuit evolve``'s defaults for this method over ``EvolveConfig``'s (field -> value).
+    cli_defaults: ClassVar[dict[str, Any]] = {}
+    #: Why the method does not use the breeding operators (``Operators``); empty: it does.
+    #: ``pursuit evolve`` then refuses their flags with this reason.
+    ignores_operators: ClassVar[str] = ""
 
     def __init__(self, population: int, operators: Operators,
                  network: NetworkSpec | None = None) -> None:
@@ -111,6 +126,14 @@ class Selection:
     def evaluated_per_generation(cls, population: int) -> int:
         """Genomes evaluated per generation (a steady-state tournament: its 16)."""
         return population
+
+    @classmethod
+    def default_generations(cls, generations: int, population: int) -> int:
+        """The generations ``pursuit evolve`` runs for a default of ``generations``
+        (counted in tournaments, and each curriculum stage's too) when none is typed;
+        a method that evaluates more genomes a generation may scale it to the same
+        episode budget. Default: unchanged."""
+        return generations
 
     @classmethod
     def state_bytes(cls, population: int, genome_bits: int) -> int:

@@ -25,8 +25,9 @@ generation, weighted recombination of the best mu = lambda // 2, cumulative
 step-size adaptation, rank-one and rank-mu covariance updates, the flat-fitness
 escape, and an eigendecomposition of C after every update (for n = 85 and
 lambda >= 20 the tutorial's lazy-update rule asks for one every generation
-anyway). ``pursuit evolve --method cmaes`` samples 160 candidates by default
-(``evolution.commands.CMAES_POPULATION``).
+anyway). ``pursuit evolve --method cmaes`` samples :data:`CMAES_POPULATION`
+candidates by default and scales its default generations to the tournaments'
+episode budget (:meth:`CMAES.default_generations`).
 Start: mean 0 (all weights zero: a team that wanders at random), step size
 :data:`SIGMA0`, C = I. The crossover and mutation operators are not used.
 
@@ -76,6 +77,14 @@ SIGMA_RANGE = (1e-8, 1e4)
 #: Largest magnitude of any value of the search distribution a checkpoint may hold.
 CMA_STATE_MAX = 1e12
 _FILLER = (127, 127)  # from, to of an unused descriptor (weight 0)
+# ``pursuit evolve --method cmaes`` evaluates every candidate each generation and
+# needs many of them (20 settle early on a local optimum; 160 reached the targets on
+# every seed: docs/study.md, section 4), so by default it samples 160 and keeps the
+# default's episode budget: its generations and the curriculum's stages are scaled by
+# 16 / population (a tournament, the unit the default's generations count, evaluates
+# 16 genomes).
+CMAES_POPULATION = 160
+TOURNAMENT_EVALUATIONS = 16
 
 
 # The strategy's linear algebra (85 x 85) runs on one BLAS thread: OpenBLAS's
@@ -178,6 +187,13 @@ class CMAES(Selection):
     """Full-covariance CMA-ES over the weights of :func:`topology`; lambda = population."""
 
     needs_class_evaluation = True  # one candidate drives the whole team
+    cli_defaults = {"population": CMAES_POPULATION}
+    ignores_operators = "it samples its candidates from its own search distribution"
+
+    @classmethod
+    def default_generations(cls, generations: int, population: int) -> int:
+        """``generations`` tournaments' worth of evaluations: x 16 / population."""
+        return max(1, round(generations * TOURNAMENT_EVALUATIONS / population))
 
     def __init__(self, population: int, operators, network=None) -> None:  # noqa: ANN001
         if isinstance(population, bool) or not isinstance(population, int | np.integer) \

@@ -25,6 +25,8 @@ MIGRATE_EVERY = 250
 class Islands(Selection):
     """``population // 20`` islands of ``tournament-2d``, ring migration every 250 generations."""
 
+    cli_defaults = {"population": 2 * ISLAND}  # the fewest islands that migrate
+
     def __init__(self, population: int, operators, network=None) -> None:  # noqa: ANN001
         if population % ISLAND or population < 2 * ISLAND:
             raise ValueError(f"islands needs a population that is a multiple of {ISLAND} and at "
