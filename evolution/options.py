@@ -61,6 +61,10 @@ class Option:
     toggle: bool = False
     nested: bool = False
 
+    def allowed(self) -> tuple | None:
+        """The choices, read now (a function of them is called), or None."""
+        return tuple(self.choices()) if callable(self.choices) else self.choices
+
 
 def option(default: Any = MISSING, *, default_factory: Any = MISSING, flag: str | bool = True,
            help: str = "", bound: tuple[int, int] | None = None,  # noqa: A002 - argparse's name
@@ -100,10 +104,6 @@ def _option(f: dataclasses.Field) -> Option | None:
 
 def _default(f: dataclasses.Field) -> Any:
     return f.default_factory() if f.default is MISSING else f.default
-
-
-def _choices(opt: Option) -> tuple | None:
-    return tuple(opt.choices()) if callable(opt.choices) else opt.choices
 
 
 @dataclass(frozen=True)
@@ -191,7 +191,7 @@ def add_flags(parser: argparse.ArgumentParser, cls: type,
         elif opt.bound is not None:
             kw["type"] = int_in(*opt.bound)
         elif opt.choices is not None:
-            kw["choices"] = _choices(opt)
+            kw["choices"] = opt.allowed()
         else:
             kw["type"] = opt.type or type(fl.default)
         parser.add_argument(fl.flag, **kw)
@@ -255,6 +255,6 @@ def check(config: Any) -> None:
             low, high = opt.bound
             if isinstance(v, bool) or not isinstance(v, int) or not low <= v <= high:
                 raise ValueError(f"{f.name} must be an integer in {low}..{high}, got {v!r}")
-        choices = _choices(opt)
+        choices = opt.allowed()
         if choices is not None and v not in choices:
             raise ValueError(f"{f.name} must be one of {choices}, got {v!r}")

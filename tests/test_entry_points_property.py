@@ -16,6 +16,7 @@ import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
+from evolution.run import evolve as real_evolve  # before ``no_run`` replaces it
 from pursuit.cli import main
 from pursuit_env.config import PursuitConfig
 from pursuit_env.core import BatchedPursuit
@@ -294,7 +295,7 @@ EVOLVE_FIELDS = ["population", "generations", "seed", "episodes_per_generation",
                  "checkpoint_every", "capture_bonus", "eval_episodes"]
 FIELD_RANGES = {"population": (2, 100_000), "generations": (0, 10**8), "seed": (0, 2**62),
                 "episodes_per_generation": (1, 10**7), "final_episodes": (1, 10**7),
-                "checkpoint_every": (0, 10**12), "eval_episodes": (1, 10**7)}
+                "checkpoint_every": (0, 10**8), "eval_episodes": (1, 10**7)}
 
 
 def api_expected(field: str, value) -> bool:  # noqa: ANN001
@@ -326,15 +327,14 @@ def test_evolve_api_rejects_by_field_before_any_work(tmp_path, no_run, field, va
     """``evolve(EvolveConfig(...))``: a bad size is a ValueError naming it, before the folder
     is touched; an accepted one reaches the run (the stand-in), and the folder it claimed
     is gone again."""
-    from evolution import bounds
     from evolution.trainer import EvolveConfig
 
     out = tmp_path / "fresh"
     try:
         kw = {} if field == "eval_episodes" else {field: value}
-        config = EvolveConfig(**kw)
-        bounds.check_evolve(config, value if field == "eval_episodes" else 1)
-        raise Accepted("ACCEPTED")
+        config = EvolveConfig(**kw)  # the config checks its own bounds when built
+        real_evolve(config, out, progress=False, gif=False,
+                    eval_episodes=value if field == "eval_episodes" else 1)
     except Accepted:
         assert api_expected(field, value), (field, value)
     except ValueError as exc:

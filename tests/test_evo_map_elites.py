@@ -6,7 +6,6 @@ import sys
 import numpy as np
 import pytest
 
-from evolution.bounds import check_evolve
 from evolution.evaluate import Evaluator
 from evolution.network import NetworkSpec, random_genomes
 from evolution.run import evolve
@@ -273,7 +272,7 @@ def test_bad_input_is_a_clear_error(tmp_path, capsys):
     with pytest.raises(ValueError, match="finite"):
         sel.tell(state, np.array([[0, 1]]), np.array([[np.nan, 2.0]]), np.zeros((1, 2, 2)))
     with pytest.raises(ValueError, match="the state of method 'map-elites'"):
-        check_evolve(cfg(network=NetworkSpec(n_descriptors=100_000), restarts=60))
+        cfg(network=NetworkSpec(n_descriptors=100_000), restarts=60)
     assert main(["evolve", "--method", "map-elites", "--evaluation", "team", "--out",
                  str(tmp_path / "bad"), "--no-progress"]) == 2
     assert "needs evaluation 'class'" in capsys.readouterr().err

@@ -23,7 +23,6 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from evolution import bounds
 from evolution.network import NetworkSpec
 from evolution.run import evolve
 from evolution.trainer import Evolution, EvolveConfig
@@ -272,10 +271,9 @@ def test_resume_with_curriculum_none_end_to_end(tmp_path):
     ({"generations": 10**9}, "stages[0].generations"),
 ])
 def test_curriculum_stages_get_the_runs_own_early_bounds(stage, match):
-    config = EvolveConfig(stages=(stage,), restarts=2)
     t0 = time.perf_counter()
     with pytest.raises(ValueError, match=match.replace("[", r"\[")):
-        bounds.check_evolve(config)
+        EvolveConfig(stages=(stage,), restarts=2)  # the config checks its bounds when built
     assert time.perf_counter() - t0 < 1
 
 
