@@ -14,6 +14,7 @@ selection method's own state (``Selection.state_schema`` / ``check_state``).
 
 from __future__ import annotations
 
+import dataclasses
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -32,19 +33,31 @@ MAX_NPZ_ENTRY = 8 * 2**30
 _STAGE = S.Obj({"generations": S.Any_(), "game": S.Obj({}, extra=S.Any_()),
                 "env": S.Obj({}, extra=S.Any_()), "capture_bonus": S.Any_(),
                 "episodes_per_generation": S.Any_()})
-#: ``config.json`` (and the copy inside a checkpoint): structure and types; the
-#: ranges are the dataclasses' own checks, run by :func:`evolve_config`.
-CONFIG = S.Obj({
-    "method": S.Str(), "generations": S.Any_(), "population": S.Any_(),
-    "evaluation": S.Str(), "episodes_per_generation": S.Any_(), "same_episodes": S.Bool(),
-    "seed": S.Any_(), "operators": S.Obj({"crossover_rate": S.Any_(), "mutation_rate": S.Any_(),
-                                          "mutation_unit": S.Any_(),
-                                          "crossover_points": S.Any_()}),
-    "network": S.Obj({"n_descriptors": S.Any_(), "mapping": S.Any_(), "activation": S.Any_(),
-                      "weight_scale": S.Any_(), "ties": S.Any_(), "bias": S.Any_()}),
-    "env": S.Obj({}, extra=S.Any_()), "capture_bonus": S.Any_(), "checkpoint_every": S.Any_(),
-    "final_episodes": S.Any_(), "stages": S.List(_STAGE, 0, 1000), "restarts": S.Any_(),
-})
+
+def config_schema(config: type) -> S.Obj:
+    """``config.json`` (and the copy inside a checkpoint) of config dataclass ``config``:
+    structure and types, read from its fields -- a nested config is an object of its
+    fields, ``stages`` a list of stage objects, a dict field an object, a bool field
+    ``true``/``false``, a text field a string; the ranges are the dataclasses' own checks,
+    run by :func:`evolve_config`."""
+    spec: dict[str, S.Spec] = {}
+    for f in dataclasses.fields(config):
+        opt = f.metadata.get("option")
+        default = f.default_factory() if f.default is dataclasses.MISSING else f.default
+        if opt is not None and opt.nested:
+            spec[f.name] = S.Obj({g.name: S.Any_() for g in dataclasses.fields(default)})
+        elif f.name == "stages":
+            spec[f.name] = S.List(_STAGE, 0, 1000)
+        elif isinstance(default, dict):
+            spec[f.name] = S.Obj({}, extra=S.Any_())
+        elif isinstance(default, bool):
+            spec[f.name] = S.Bool()
+        elif isinstance(default, str):
+            spec[f.name] = S.Str()
+        else:
+            spec[f.name] = S.Any_()
+    return S.Obj(spec)
+
 
 _STAT = S.Obj({"mean": S.Num(), "ci_low": S.Num(), "ci_high": S.Num()}, ("mean",),
               extra=S.Any_())
@@ -63,7 +76,7 @@ def evolve_config(d: Any, what: str) -> Any:
     """An ``EvolveConfig`` from the dict ``d`` read from ``what``, validated (one-line errors)."""
     from evolution.trainer import EvolveConfig
 
-    d = S.check(d, CONFIG, what)
+    d = S.check(d, config_schema(EvolveConfig), what)
     try:
         return EvolveConfig.from_dict(d)
     except (ValueError, TypeError) as exc:
