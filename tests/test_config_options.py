@@ -24,7 +24,7 @@ from pursuit_common.cli_args import OneLineParser
 class Extended(EvolveConfig):
     """``EvolveConfig`` and three new options, each declared once."""
 
-    final_stream: int = option(0, bound=(0, 1000), recipe=3,
+    pick_stream: int = option(0, bound=(0, 1000), recipe=3,
                                help="seed stream of the final pick's episodes")
     report_every: int = option(10, bound=(1, 100), resume="free")
     blend: str = option("mean", choices=("mean", "min"), paper="min")
@@ -56,43 +56,43 @@ def resume(argv: list[str], saved: dict, config: type = Extended) -> dict:
 def test_a_new_field_gets_its_flag_and_help():
     p = evolve_parser()
     helps = {s: a.help for a in p._actions for s in a.option_strings}
-    assert helps["--final-stream"] == ("seed stream of the final pick's episodes "
+    assert helps["--pick-stream"] == ("seed stream of the final pick's episodes "
                                        "(default 3, 0 with --paper)")
     assert helps["--report-every"] == "(default: 10)"
     assert helps["--blend"] == "(default: mean)"
     assert "--report-every may change" in helps["--resume"]  # its resume rule, in the help
-    c = build(["--final-stream", "7", "--report-every", "5", "--blend", "min"])
-    assert isinstance(c, Extended) and (c.final_stream, c.report_every, c.blend) == (7, 5, "min")
+    c = build(["--pick-stream", "7", "--report-every", "5", "--blend", "min"])
+    assert isinstance(c, Extended) and (c.pick_stream, c.report_every, c.blend) == (7, 5, "min")
     # Every other field is what plain ``pursuit evolve`` gives.
     plain = commands.config_from_args(evolve_parser(EvolveConfig).parse_args([])).to_dict()
     other = {k: v for k, v in c.to_dict().items()
-             if k not in ("final_stream", "report_every", "blend")}
+             if k not in ("pick_stream", "report_every", "blend")}
     assert other == plain
 
 
 def test_a_new_fields_presets():
-    assert build([]).final_stream == 3 and build([]).blend == "mean"  # the recipe
-    assert build(["--paper"]).final_stream == 0  # --paper: the field's default
-    assert build(["--paper", "--final-stream", "9"]).final_stream == 9  # a default: typed wins
+    assert build([]).pick_stream == 3 and build([]).blend == "mean"  # the recipe
+    assert build(["--paper"]).pick_stream == 0  # --paper: the field's default
+    assert build(["--paper", "--pick-stream", "9"]).pick_stream == 9  # a default: typed wins
     assert build(["--paper"]).blend == "min"  # fixed by --paper
     assert build(["--paper", "--blend", "min"]).blend == "min"  # the same value typed again
     with pytest.raises(ValueError, match="--paper sets --blend min; drop one of --paper and "
                                          "--blend mean"):
         build(["--paper", "--blend", "mean"])
-    assert options.preset(Extended, "recipe") == {**DEFAULT_RECIPE, "final_stream": 3}
+    assert options.preset(Extended, "recipe") == {**DEFAULT_RECIPE, "pick_stream": 3}
 
 
 def test_a_new_fields_bound_on_the_flag_and_on_the_config(capsys):
     with pytest.raises(SystemExit) as exc:
-        evolve_parser().parse_args(["--final-stream", "1001"])
+        evolve_parser().parse_args(["--pick-stream", "1001"])
     err = capsys.readouterr().err.strip()
     assert exc.value.code == 2 and "\n" not in err
-    assert "argument --final-stream: expected an integer in 0..1000, got '1001'" in err
+    assert "argument --pick-stream: expected an integer in 0..1000, got '1001'" in err
     with pytest.raises(SystemExit):
         evolve_parser().parse_args(["--blend", "max"])
     assert "argument --blend: invalid choice: 'max'" in capsys.readouterr().err
-    with pytest.raises(ValueError, match=r"final_stream must be an integer in 0\.\.1000, got -1"):
-        Extended(final_stream=-1)
+    with pytest.raises(ValueError, match=r"pick_stream must be an integer in 0\.\.1000, got -1"):
+        Extended(pick_stream=-1)
     with pytest.raises(ValueError, match=r"report_every must be an integer in 1\.\.100, got 1.5"):
         Extended(report_every=1.5)
     with pytest.raises(ValueError, match=r"blend must be one of \('mean', 'min'\), got 'max'"):
@@ -100,10 +100,10 @@ def test_a_new_fields_bound_on_the_flag_and_on_the_config(capsys):
 
 
 def test_a_new_fields_resume_rule():
-    saved = build(["--final-stream", "7"]).to_dict()
-    assert resume(["--final-stream", "7"], saved) == saved  # the same value: accepted
-    with pytest.raises(ValueError, match=r"--final-stream 8 conflicts with the resumed run \(7\)"):
-        resume(["--final-stream", "8"], saved)
+    saved = build(["--pick-stream", "7"]).to_dict()
+    assert resume(["--pick-stream", "7"], saved) == saved  # the same value: accepted
+    with pytest.raises(ValueError, match=r"--pick-stream 8 conflicts with the resumed run \(7\)"):
+        resume(["--pick-stream", "8"], saved)
     # A free field's typed value replaces the saved one.
     assert resume(["--report-every", "50"], saved) == {**saved, "report_every": 50}
     assert Extended.from_dict(resume(["--report-every", "50"], saved)).report_every == 50
