@@ -40,6 +40,13 @@ EXTRA_PREFIX = "method_"
 class EvolveConfig:
     """Everything needed to (re)run an evolution.
 
+    Each field is an :func:`evolution.options.option` that declares its
+    ``pursuit evolve`` flag, its bound or choices (checked here, when the config
+    is built, and by the flag), its rule under ``--resume`` and its value under the
+    ``recipe`` (plain ``pursuit evolve``) and ``paper`` (``--paper``) presets; the
+    defaults are the paper's single-stage setting. Adding a field here adds all of
+    them (docs/architecture.md).
+
     Attributes:
         method: selection method (``evolution.selection.methods()``).
         generations: generations; one tournament counts as one generation.
