@@ -19,13 +19,13 @@ field's range are clipped in the genome, and the strategy ranks on
 of the box (argmax is scale free, so the mean could otherwise drift outward in
 directions the fitness cannot see).
 
-The strategy is Hansen's full-covariance CMA-ES (``The CMA Evolution Strategy: A
-Tutorial``, as in ``purecma``): lambda = ``EvolveConfig.population`` candidates a
-generation, weighted recombination of the best mu = lambda // 2, cumulative
-step-size adaptation, rank-one and rank-mu covariance updates, the flat-fitness
-escape, and an eigendecomposition of C after every update (for n = 85 and
-lambda >= 20 the tutorial's lazy-update rule asks for one every generation
-anyway). ``pursuit evolve --method cmaes`` samples 160 candidates by default
+The strategy (:class:`Strategy`, shared with ``hybrid``) is Hansen's
+full-covariance CMA-ES (``The CMA Evolution Strategy: A Tutorial``, as in
+``purecma``): lambda = ``EvolveConfig.population`` candidates a generation,
+weighted recombination of the best mu = lambda // 2, cumulative step-size
+adaptation, rank-one and rank-mu covariance updates, the flat-fitness escape,
+and here an eigendecomposition of C after every update. ``pursuit evolve
+--method cmaes`` samples 160 candidates by default
 (``evolution.commands.CMAES_POPULATION``).
 Start: mean 0 (all weights zero: a team that wanders at random), step size
 :data:`SIGMA0`, C = I. The crossover and mutation operators are not used.
@@ -140,14 +140,20 @@ def genomes_from_weights(x: np.ndarray, spec: NetworkSpec) -> np.ndarray:
     Edge ``i`` of :func:`topology` decodes to weight ``q_i * spec.weight_scale``;
     every other descriptor has weight 0.
     """
-    return _write(np.asarray(x, np.float64), *genome_template(spec))
+    return write_weights(np.asarray(x, np.float64), *genome_template(spec))
 
 
-def _write(x: np.ndarray, template: np.ndarray, weight_bits: np.ndarray) -> np.ndarray:
+def write_weights(x: np.ndarray, template: np.ndarray, weight_bits: np.ndarray) -> np.ndarray:
+    """Genomes (..., L): ``template`` with weight field ``i`` (bits ``weight_bits[i]``,
+    sign first) set to ``clip(round(x[..., i]), -31, 31)``.
+
+    ``template`` is (L,) or broadcasts against ``x``'s leading axes (one genome
+    per run: (R, 1, L) for ``x`` (R, k, n)).
+    """
     if x.shape[-1] != len(weight_bits):
         raise ValueError(f"x has {x.shape[-1]} weights, the topology has {len(weight_bits)}")
     q = np.clip(np.rint(x), -FIELD_MAX, FIELD_MAX).astype(np.int64)
-    out = np.broadcast_to(template, (*x.shape[:-1], template.size)).copy()
+    out = np.broadcast_to(template, (*x.shape[:-1], template.shape[-1])).copy()
     shifts = np.arange(K.WEIGHT_BITS - 2, -1, -1)
     field = np.concatenate([(q < 0)[..., None], (np.abs(q)[..., None] >> shifts) & 1], axis=-1)
     out[..., weight_bits] = field.astype(np.uint8)
@@ -172,6 +178,145 @@ class Params:
         # The candidate whose score, if equal to the best's, means a flat fitness.
         self.flat_rank = min(lam - 1, int(math.ceil(0.7 * lam)) - 1)
 
+    @property
+    def lazy_gap(self) -> int:
+        """Updates between eigendecompositions by ``purecma``'s lazy rule,
+        ``0.5 / ((c1 + cmu) n)`` (at least 1): C changes too little in fewer
+        updates for a fresh B and D to matter."""
+        return max(1, int(0.5 / ((self.c1 + self.cmu) * self.n)))
+
+
+class Strategy:
+    """Hansen's CMA-ES for R lockstep runs, its whole state in a dict of arrays.
+
+    The state lives in ``extra`` (a ``GAState.extra``) under ``prefix`` + ``mean``,
+    ``sigma``, ``C``, ``B``, ``D``, ``pc``, ``ps``, ``updates`` and ``z`` (the
+    last generation's standard-normal draws), the runs on axis 0, so a
+    checkpoint of ``extra`` resumes bit-exactly. The methods that search real
+    weights (``cmaes``, ``hybrid``) share this one implementation.
+
+    Args:
+        n: dimension (weights searched).
+        lam: candidates per generation (lambda).
+        prefix: key prefix of the state in ``extra``.
+        eigen_every: updates between eigendecompositions of C (1: after every
+            update; ``purecma``'s lazy rule is :attr:`Params.lazy_gap`).
+    """
+
+    def __init__(self, n: int, lam: int, prefix: str = "cma_", eigen_every: int = 1) -> None:
+        self.n, self.lam, self.prefix = n, lam, prefix
+        self.params = Params(n, lam)
+        self.eigen_every = max(1, int(eigen_every))
+
+    def key(self, name: str) -> str:
+        """The ``extra`` key of state entry ``name``."""
+        return self.prefix + name
+
+    def schema(self, n_runs: int) -> dict:
+        """The state's arrays (name -> ``pursuit_common.schema.Array``): every value finite
+        and bounded (a checkpoint with NaN or 1e300 in it is refused)."""
+        from pursuit_common.schema import Array
+
+        n, lam, big, k = self.n, self.lam, CMA_STATE_MAX, self.key
+        return {k("mean"): Array("float64", (n_runs, n), low=-big, high=big),
+                k("sigma"): Array("float64", (n_runs,), low=SIGMA_RANGE[0], high=SIGMA_RANGE[1]),
+                k("C"): Array("float64", (n_runs, n, n), low=-big, high=big),
+                k("B"): Array("float64", (n_runs, n, n), low=-1.0 - 1e-6, high=1.0 + 1e-6),
+                k("D"): Array("float64", (n_runs, n), low=0.0, high=big),
+                k("pc"): Array("float64", (n_runs, n), low=-big, high=big),
+                k("ps"): Array("float64", (n_runs, n), low=-big, high=big),
+                k("updates"): Array("int64", (n_runs,), low=0, high=2**62),
+                k("z"): Array("float64", (n_runs, lam, n), low=-big, high=big)}
+
+    def init(self, extra: dict, mean: np.ndarray, sigma: float | np.ndarray) -> None:
+        """A fresh distribution per run: ``mean`` (R, n), step size ``sigma``, C = I."""
+        mean = np.array(mean, np.float64)
+        n_runs, n, k = mean.shape[0], self.n, self.key
+        eye = np.broadcast_to(np.eye(n), (n_runs, n, n))
+        extra.update({k("mean"): mean,
+                      k("sigma"): np.broadcast_to(np.asarray(sigma, np.float64),
+                                                  (n_runs,)).copy(),
+                      k("C"): eye.copy(), k("B"): eye.copy(), k("D"): np.ones((n_runs, n)),
+                      k("pc"): np.zeros((n_runs, n)), k("ps"): np.zeros((n_runs, n)),
+                      k("updates"): np.zeros(n_runs, np.int64),
+                      k("z"): np.zeros((n_runs, self.lam, n))})
+
+    def draw(self, extra: dict, rng: np.ndarray) -> np.ndarray:
+        """The generation's candidates ``x`` (R, lambda, n); their draws go to ``extra``.
+
+        Run ``r`` draws from a ``numpy.random.Generator`` seeded by one ``next_u64``
+        of its own generator ``rng[r]``, so its numbers do not depend on the other runs.
+        """
+        n_runs = extra[self.key("mean")].shape[0]
+        z = np.empty((n_runs, self.lam, self.n))
+        for r in range(n_runs):
+            seed = int(PK.next_u64(rng, r))
+            z[r] = np.random.default_rng(seed).standard_normal((self.lam, self.n))
+        extra[self.key("z")] = z
+        with _one_blas_thread():
+            return self.candidates(extra, z)[1]
+
+    def candidates(self, extra: dict, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``y = B D z`` and ``x = mean + sigma y`` of draws ``z`` (R, k, n)."""
+        k = self.key
+        bd = extra[k("B")] * extra[k("D")][:, None, :]
+        y = z @ np.swapaxes(bd, 1, 2)
+        return y, extra[k("mean")][:, None, :] + extra[k("sigma")][:, None, None] * y
+
+    def update(self, extra: dict, score: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The CMA-ES update of every run from the last draws' ``score`` (R, lambda), in
+        ``extra``; returns the new mean (R, n) and the candidates' ranking (R, lambda).
+
+        Candidates rank on ``score - BOUND_PENALTY * sum(excess**2)`` (the part of
+        each component beyond +-FIELD_MAX), NaN last.
+        """
+        with _one_blas_thread():
+            return self._update(extra, score)
+
+    def _update(self, extra: dict, score: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        p, e, k = self.params, extra, self.key
+        z = e[k("z")]
+        _, x = self.candidates(e, z)
+        excess = np.maximum(np.abs(x) - FIELD_MAX, 0.0)
+        value = score - BOUND_PENALTY * np.sum(excess * excess, axis=2)
+        value = np.where(np.isnan(value), -np.inf, value)
+        order = np.argsort(-value, axis=1, kind="stable")
+        ranked = np.take_along_axis(value, order, axis=1)
+
+        z_sel = np.take_along_axis(z, order[:, : p.mu, None], axis=1)
+        b, d = e[k("B")], e[k("D")]
+        y_sel = z_sel @ np.swapaxes(b * d[:, None, :], 1, 2)
+        zw = p.weights @ z_sel  # (R, n)
+        yw = p.weights @ y_sel
+        sigma = e[k("sigma")]
+        mean = e[k("mean")] + sigma[:, None] * yw
+        # p_sigma uses C^(-1/2) y_w = B z_w.
+        ps = (1 - p.cs) * e[k("ps")] + math.sqrt(p.cs * (2 - p.cs) * p.mueff) * (
+            b @ zw[:, :, None])[:, :, 0]
+        updates = e[k("updates")] + 1
+        ps_norm = np.linalg.norm(ps, axis=1)
+        hsig = ps_norm / np.sqrt(1 - (1 - p.cs) ** (2 * updates)) / p.chi_n < 1.4 + 2 / (p.n + 1)
+        pc = (1 - p.cc) * e[k("pc")] + (hsig * math.sqrt(p.cc * (2 - p.cc) * p.mueff))[:, None] * yw
+        rank_mu = np.swapaxes(y_sel * p.weights[None, :, None], 1, 2) @ y_sel
+        keep = 1 - p.c1 - p.cmu + (~hsig) * p.c1 * p.cc * (2 - p.cc)
+        c = (keep[:, None, None] * e[k("C")] + p.c1 * pc[:, :, None] * pc[:, None, :]
+             + p.cmu * rank_mu)
+        c = (c + np.swapaxes(c, 1, 2)) / 2
+        sigma = sigma * np.exp((p.cs / p.damps) * (ps_norm / p.chi_n - 1))
+        # Flat fitness (e.g. every candidate quantised to one genome): widen the search.
+        flat = ranked[:, 0] == ranked[:, p.flat_rank]
+        sigma = np.where(flat, sigma * math.exp(0.2 + p.cs / p.damps), sigma)
+        sigma = np.clip(sigma, *SIGMA_RANGE)
+        e.update({k("mean"): mean, k("sigma"): sigma, k("C"): c, k("pc"): pc, k("ps"): ps,
+                  k("updates"): updates})
+        due = updates % self.eigen_every == 0  # B and D are otherwise kept
+        if due.any():
+            eig, vec = np.linalg.eigh(c[due])
+            b, d = e[k("B")].copy(), e[k("D")].copy()
+            b[due], d[due] = vec, np.sqrt(np.maximum(eig, 1e-20))
+            e.update({k("B"): b, k("D"): d})
+        return mean, order
+
 
 @register("cmaes")
 class CMAES(Selection):
@@ -187,24 +332,13 @@ class CMAES(Selection):
         super().__init__(population, operators, network)
         self.template, self.weight_bits = genome_template(self.network)
         self.n = len(self.weight_bits)
-        self.params = Params(self.n, population)
+        self.strategy = Strategy(self.n, population)
+        self.params = self.strategy.params
 
     # -- state -----------------------------------------------------------------
     def state_schema(self, n_runs: int) -> dict:
-        """The search distribution of every run, as :meth:`init_state` lays it out; every
-        value finite and bounded (a checkpoint with NaN or 1e300 in it is refused)."""
-        from pursuit_common.schema import Array
-
-        n, lam, big = self.n, self.population, CMA_STATE_MAX
-        return {"cma_mean": Array("float64", (n_runs, n), low=-big, high=big),
-                "cma_sigma": Array("float64", (n_runs,), low=SIGMA_RANGE[0], high=SIGMA_RANGE[1]),
-                "cma_C": Array("float64", (n_runs, n, n), low=-big, high=big),
-                "cma_B": Array("float64", (n_runs, n, n), low=-1.0 - 1e-6, high=1.0 + 1e-6),
-                "cma_D": Array("float64", (n_runs, n), low=0.0, high=big),
-                "cma_pc": Array("float64", (n_runs, n), low=-big, high=big),
-                "cma_ps": Array("float64", (n_runs, n), low=-big, high=big),
-                "cma_updates": Array("int64", (n_runs,), low=0, high=2**62),
-                "cma_z": Array("float64", (n_runs, lam, n), low=-big, high=big)}
+        """The search distribution of every run (:class:`Strategy`'s state, keys ``cma_*``)."""
+        return self.strategy.schema(n_runs)
 
     def finite_fitness_slots(self, generation: int) -> slice | None:
         """After a generation, slots 1.. hold the best candidates with their fitness."""
@@ -212,25 +346,11 @@ class CMAES(Selection):
 
     def init_state(self, state: GAState) -> None:
         """Put a fresh search distribution for every run into ``state.extra``."""
-        n_runs, n = state.population.shape[0], self.n
-        state.extra.update({
-            "cma_mean": np.zeros((n_runs, n)),
-            "cma_sigma": np.full(n_runs, SIGMA0),
-            "cma_C": np.broadcast_to(np.eye(n), (n_runs, n, n)).copy(),
-            "cma_B": np.broadcast_to(np.eye(n), (n_runs, n, n)).copy(),
-            "cma_D": np.ones((n_runs, n)),
-            "cma_pc": np.zeros((n_runs, n)),
-            "cma_ps": np.zeros((n_runs, n)),
-            "cma_updates": np.zeros(n_runs, np.int64),
-            "cma_z": np.zeros((n_runs, self.population, n)),
-        })
+        self.strategy.init(state.extra, np.zeros((state.population.shape[0], self.n)), SIGMA0)
 
     def _candidates(self, state: GAState, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``y = B D z`` and ``x = mean + sigma y`` of draws ``z`` (R, k, n)."""
-        e = state.extra
-        bd = e["cma_B"] * e["cma_D"][:, None, :]
-        y = z @ np.swapaxes(bd, 1, 2)
-        return y, e["cma_mean"][:, None, :] + e["cma_sigma"][:, None, None] * y
+        return self.strategy.candidates(state.extra, z)
 
     # -- ask / tell --------------------------------------------------------------
     def ask(self, state: GAState) -> np.ndarray:
@@ -238,14 +358,8 @@ class CMAES(Selection):
         if "cma_mean" not in state.extra:
             self.init_state(state)
         n_runs = state.population.shape[0]
-        z = np.empty((n_runs, self.population, self.n))
-        for r in range(n_runs):
-            seed = int(PK.next_u64(state.rng, r))
-            z[r] = np.random.default_rng(seed).standard_normal((self.population, self.n))
-        state.extra["cma_z"] = z
-        with _one_blas_thread():
-            _, x = self._candidates(state, z)
-        state.population[:] = _write(x, self.template, self.weight_bits)
+        x = self.strategy.draw(state.extra, state.rng)
+        state.population[:] = write_weights(x, self.template, self.weight_bits)
         state.fitness[:] = np.nan
         return np.broadcast_to(np.arange(self.population), (n_runs, self.population)).copy()
 
@@ -258,54 +372,11 @@ class CMAES(Selection):
         n_runs = asked.shape[0]
         score = np.empty((n_runs, self.population))
         np.put_along_axis(score, asked, fitness, axis=1)
-        with _one_blas_thread():
-            mean, order = self._update(state, score)
+        mean, order = self.strategy.update(state.extra, score)
         best = order[:, : self.population - 1]
         rows = np.arange(n_runs)[:, None]
         state.population[:, 1:] = state.population[rows, best]
-        state.population[:, 0] = _write(mean, self.template, self.weight_bits)
+        state.population[:, 0] = write_weights(mean, self.template, self.weight_bits)
         state.fitness[:, 1:] = score[rows, best]
         state.fitness[:, 0] = np.nan
         state.generation += 1
-
-    def _update(self, state: GAState, score: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The CMA-ES update of every run from the candidates' ``score`` (R, lambda), in
-        ``state.extra``; returns the new mean (R, n) and the candidates' ranking (R, lambda)."""
-        p, e = self.params, state.extra
-        z = e["cma_z"]
-        _, x = self._candidates(state, z)
-        excess = np.maximum(np.abs(x) - FIELD_MAX, 0.0)
-        value = score - BOUND_PENALTY * np.sum(excess * excess, axis=2)
-        value = np.where(np.isnan(value), -np.inf, value)
-        order = np.argsort(-value, axis=1, kind="stable")
-        ranked = np.take_along_axis(value, order, axis=1)
-
-        z_sel = np.take_along_axis(z, order[:, : p.mu, None], axis=1)
-        b, d = e["cma_B"], e["cma_D"]
-        y_sel = z_sel @ np.swapaxes(b * d[:, None, :], 1, 2)
-        zw = p.weights @ z_sel  # (R, n)
-        yw = p.weights @ y_sel
-        sigma = e["cma_sigma"]
-        mean = e["cma_mean"] + sigma[:, None] * yw
-        # p_sigma uses C^(-1/2) y_w = B z_w.
-        ps = (1 - p.cs) * e["cma_ps"] + math.sqrt(p.cs * (2 - p.cs) * p.mueff) * (
-            b @ zw[:, :, None])[:, :, 0]
-        updates = e["cma_updates"] + 1
-        ps_norm = np.linalg.norm(ps, axis=1)
-        hsig = ps_norm / np.sqrt(1 - (1 - p.cs) ** (2 * updates)) / p.chi_n < 1.4 + 2 / (p.n + 1)
-        pc = (1 - p.cc) * e["cma_pc"] + (hsig * math.sqrt(p.cc * (2 - p.cc) * p.mueff))[:, None] * yw
-        rank_mu = np.swapaxes(y_sel * p.weights[None, :, None], 1, 2) @ y_sel
-        keep = 1 - p.c1 - p.cmu + (~hsig) * p.c1 * p.cc * (2 - p.cc)
-        c = (keep[:, None, None] * e["cma_C"] + p.c1 * pc[:, :, None] * pc[:, None, :]
-             + p.cmu * rank_mu)
-        c = (c + np.swapaxes(c, 1, 2)) / 2
-        sigma = sigma * np.exp((p.cs / p.damps) * (ps_norm / p.chi_n - 1))
-        # Flat fitness (e.g. every candidate quantised to one genome): widen the search.
-        flat = ranked[:, 0] == ranked[:, p.flat_rank]
-        sigma = np.where(flat, sigma * math.exp(0.2 + p.cs / p.damps), sigma)
-        sigma = np.clip(sigma, *SIGMA_RANGE)
-        eig, vec = np.linalg.eigh(c)
-        e.update({"cma_mean": mean, "cma_sigma": sigma, "cma_C": c, "cma_B": vec,
-                  "cma_D": np.sqrt(np.maximum(eig, 1e-20)), "cma_pc": pc, "cma_ps": ps,
-                  "cma_updates": updates})
-        return mean, order
