@@ -201,12 +201,15 @@ class Strategy:
         prefix: key prefix of the state in ``extra``.
         eigen_every: updates between eigendecompositions of C (1: after every
             update; ``purecma``'s lazy rule is :attr:`Params.lazy_gap`).
+        bound_penalty: rank penalty per squared field unit beyond +-FIELD_MAX.
     """
 
-    def __init__(self, n: int, lam: int, prefix: str = "cma_", eigen_every: int = 1) -> None:
+    def __init__(self, n: int, lam: int, prefix: str = "cma_", eigen_every: int = 1,
+                 bound_penalty: float = BOUND_PENALTY) -> None:
         self.n, self.lam, self.prefix = n, lam, prefix
         self.params = Params(n, lam)
         self.eigen_every = max(1, int(eigen_every))
+        self.bound_penalty = float(bound_penalty)
 
     def key(self, name: str) -> str:
         """The ``extra`` key of state entry ``name``."""
@@ -267,7 +270,7 @@ class Strategy:
         """The CMA-ES update of every run from the last draws' ``score`` (R, lambda), in
         ``extra``; returns the new mean (R, n) and the candidates' ranking (R, lambda).
 
-        Candidates rank on ``score - BOUND_PENALTY * sum(excess**2)`` (the part of
+        Candidates rank on ``score - bound_penalty * sum(excess**2)`` (the part of
         each component beyond +-FIELD_MAX), NaN last.
         """
         with _one_blas_thread():
@@ -278,7 +281,7 @@ class Strategy:
         z = e[k("z")]
         _, x = self.candidates(e, z)
         excess = np.maximum(np.abs(x) - FIELD_MAX, 0.0)
-        value = score - BOUND_PENALTY * np.sum(excess * excess, axis=2)
+        value = score - self.bound_penalty * np.sum(excess * excess, axis=2)
         value = np.where(np.isnan(value), -np.inf, value)
         order = np.argsort(-value, axis=1, kind="stable")
         ranked = np.take_along_axis(value, order, axis=1)
