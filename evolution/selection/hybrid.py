@@ -51,6 +51,11 @@ SIGMA0 = 3.0
 #: the field's ends, so ``cmaes``'s 1.0 would outweigh fitness differences of a few
 #: points there; 0.05 still pulls back a mean that drifts 10 units out (5 points).
 BOUND_PENALTY = 0.05
+#: Generations the tournament goes on for after the first change of fitness (in the
+#: run's own game, with the ``encircle`` curriculum) before the pick: the paper's game
+#: needs new topology that CMA-ES on a fixed one does not find (started at the change
+#: itself, CMA-ES stayed near 30 team reward on half the restarts of a pilot).
+GA_AFTER_CHANGE = 2000
 #: The phases (``GAState.extra["hybrid_phase"]``).
 GA, PICK, CMA = 0, 1, 2
 PHASES = ("tournament", "pick", "cmaes")
@@ -75,6 +80,8 @@ class Hybrid(AreaTournament):
     """``tournament-2d`` until the fitness changes, then CMA-ES on the best genome's weights."""
 
     needs_class_evaluation = True  # a candidate drives the whole team
+    #: GA generations after the first change of fitness (:data:`GA_AFTER_CHANGE`).
+    ga_after_change: int = GA_AFTER_CHANGE
 
     def __init__(self, population: int, operators, network=None) -> None:  # noqa: ANN001
         super().__init__(population, operators, network)
@@ -94,25 +101,32 @@ class Hybrid(AreaTournament):
         from pursuit_common.schema import Array
 
         return {"hybrid_phase": Array("int64", (n_runs,), low=GA, high=CMA),
+                "hybrid_left": Array("int64", (n_runs,), low=-1, high=2**62),
                 "hybrid_base": Array("uint8", (n_runs, self.network.genome_bits), low=0, high=1),
                 **self.strategy.schema(n_runs)}
 
     def check_state(self, extra: dict[str, np.ndarray], generation: int) -> None:
         """The runs of a lockstep batch are in one phase; the GA phase starts the run."""
-        phase = extra.get("hybrid_phase")
-        if phase is None:
+        phase, left = extra.get("hybrid_phase"), extra.get("hybrid_left")
+        if phase is None or left is None:
             return
-        if len(set(phase.tolist())) > 1:
-            raise ValueError(f"hybrid_phase differs between the runs ({phase.tolist()}); "
-                             "lockstep runs share one phase")
-        if generation == 0 and int(phase[0]) != GA:
-            raise ValueError(f"hybrid_phase is {int(phase[0])} at generation 0, must be {GA}")
+        for name, v in (("hybrid_phase", phase), ("hybrid_left", left)):
+            if len(set(v.tolist())) > 1:
+                raise ValueError(f"{name} differs between the runs ({v.tolist()}); "
+                                 "lockstep runs share one schedule")
+        if generation == 0 and (int(phase[0]) != GA or int(left[0]) != -1):
+            raise ValueError(f"hybrid_phase is {int(phase[0])} and hybrid_left {int(left[0])} "
+                             f"at generation 0, must be {GA} and -1")
+        if int(phase[0]) != GA and int(left[0]) != 0:
+            raise ValueError(f"hybrid_left is {int(left[0])} after the GA phase, must be 0")
 
     def _ensure(self, state: GAState) -> None:
         if "hybrid_phase" in state.extra:
             return
         n_runs = state.population.shape[0]
         state.extra["hybrid_phase"] = np.full(n_runs, GA, np.int64)
+        # -1: the fitness has not changed yet; then the GA generations left.
+        state.extra["hybrid_left"] = np.full(n_runs, -1, np.int64)
         state.extra["hybrid_base"] = np.zeros((n_runs, self.network.genome_bits), np.uint8)
         self.strategy.init(state.extra, np.zeros((n_runs, self.n)), SIGMA0)
 
@@ -122,9 +136,12 @@ class Hybrid(AreaTournament):
         return int(state.extra["hybrid_phase"][0])
 
     def fitness_changed(self, state: GAState) -> None:
-        """The first change of fitness ends the GA phase: the next generation picks the base."""
-        if self.phase(state) == GA:
-            state.extra["hybrid_phase"][:] = PICK
+        """The first change of fitness starts the count of :attr:`ga_after_change` GA
+        generations; the generation after them picks the base."""
+        if self.phase(state) == GA and int(state.extra["hybrid_left"][0]) == -1:
+            state.extra["hybrid_left"][:] = self.ga_after_change
+            if self.ga_after_change == 0:
+                state.extra["hybrid_phase"][:] = PICK
 
     # -- ask / tell --------------------------------------------------------------
     def ask(self, state: GAState) -> np.ndarray:
@@ -152,6 +169,11 @@ class Hybrid(AreaTournament):
         phase = self.phase(state)
         if phase == GA:
             super().tell(state, asked, fitness)
+            left = state.extra["hybrid_left"]
+            if int(left[0]) > 0:
+                left -= 1
+                if int(left[0]) == 0:
+                    state.extra["hybrid_phase"][:] = PICK
             return
         n_runs, rows = asked.shape[0], np.arange(asked.shape[0])[:, None]
         if phase == PICK:
