@@ -10,15 +10,33 @@ from evolution.network import NetworkSpec, decode, random_genomes
 from evolution.run import evolve
 from evolution.selection import GAState, Operators, make
 from evolution.selection.cmaes import Params, write_weights
-from evolution.selection.hybrid import CANDIDATES, CMA, GA, PICK, SIGMA0, read_weights, weight_bits
+from evolution.selection.hybrid import (
+    CANDIDATES,
+    CMA,
+    GA,
+    PICK,
+    SIGMA0,
+    Hybrid,
+    read_weights,
+    weight_bits,
+)
 from evolution.trainer import Evolution, EvolveConfig
 from pursuit.cli import main
 
 STAGE = {"generations": 4, "game": {"prey_policy": "random_ties"}, "capture_bonus": 20.0,
          "episodes_per_generation": 1}
-TINY = dict(method="hybrid", generations=9, episodes_per_generation=2, final_episodes=2,
+TINY = dict(method="hybrid", generations=11, episodes_per_generation=2, final_episodes=2,
             checkpoint_every=3, stages=(STAGE,))
 SPEC = NetworkSpec()
+#: GA generations after the change of fitness in these tests: generations 0-3 are the
+#: curriculum's stage, 4-5 the tournament in the run's game, 6 the pick, 7-10 CMA-ES.
+AFTER = 2
+PICKED_AT = STAGE["generations"] + AFTER
+
+
+@pytest.fixture(autouse=True)
+def _short_ga_after_change(monkeypatch):
+    monkeypatch.setattr(Hybrid, "ga_after_change", AFTER)
 
 
 def run(c, seeds=(0,), upto=None):
@@ -66,22 +84,44 @@ def test_cmaes_lazy_gap_is_purecmas_rule():
 
 # -- the phases -------------------------------------------------------------------------
 def test_ga_phase_is_tournament_2d_exactly():
-    hybrid = run(EvolveConfig(**TINY), (5,), upto=4)
-    plain = run(EvolveConfig(**{**TINY, "method": "tournament-2d"}), (5,), upto=4)
+    """Through the stage and ``ga_after_change`` generations of the run's own game."""
+    hybrid = run(EvolveConfig(**TINY), (5,), upto=PICKED_AT)
+    plain = run(EvolveConfig(**{**TINY, "method": "tournament-2d"}), (5,), upto=PICKED_AT)
     np.testing.assert_array_equal(hybrid.state.population, plain.state.population)
-    np.testing.assert_array_equal(hybrid.metrics[:, :4], plain.metrics[:, :4])
-    assert hybrid.state.extra["hybrid_phase"].tolist() == [GA]
+    np.testing.assert_array_equal(hybrid.metrics[:, :PICKED_AT], plain.metrics[:, :PICKED_AT])
+    assert hybrid.state.extra["hybrid_phase"].tolist() == [PICK]
+    assert hybrid.state.extra["hybrid_left"].tolist() == [0]
+
+
+def test_the_count_starts_at_the_first_change_of_fitness_only():
+    sel = make("hybrid", 20, Operators(), SPEC)
+    rng = np.random.default_rng(0)
+    state = GAState(random_genomes(SPEC, (1, 20), rng), rng.normal(size=(1, 20)),
+                    np.array([3], np.uint64), 0)
+    for _ in range(3):  # no change of fitness: the tournament throughout
+        asked = sel.ask(state)
+        sel.tell(state, asked, rng.normal(size=asked.shape))
+    assert state.extra["hybrid_left"].tolist() == [-1]
+    sel.fitness_changed(state)
+    assert state.extra["hybrid_left"].tolist() == [AFTER]
+    asked = sel.ask(state)
+    sel.tell(state, asked, rng.normal(size=asked.shape))
+    sel.fitness_changed(state)  # a second change does not restart the count
+    assert state.extra["hybrid_left"].tolist() == [AFTER - 1]
+    asked = sel.ask(state)
+    sel.tell(state, asked, rng.normal(size=asked.shape))
+    assert state.extra["hybrid_phase"].tolist() == [PICK]
 
 
 def test_pick_then_cmaes_on_the_best_genomes_weights():
     c = EvolveConfig(**TINY)
-    evo = run(c, (5,), upto=4)
+    evo = run(c, (5,), upto=PICKED_AT)
     before = evo.state.population.copy()
     fit = np.where(np.isnan(evo.state.fitness), -np.inf, evo.state.fitness)
     top = np.argsort(-fit[0], kind="stable")[:CANDIDATES]
-    evo.step()  # generation 5: the final phase's first, the pick
+    evo.step()  # the pick
     e = evo.state.extra
-    assert e["hybrid_phase"].tolist() == [CMA] and evo.cost[4, 0] == CANDIDATES * 2
+    assert e["hybrid_phase"].tolist() == [CMA] and evo.cost[PICKED_AT, 0] == CANDIDATES * 2
     base = e["hybrid_base"][0]
     # the base is one of the 16 best genomes of the GA; slot 17 holds it, slot 16 the mean
     assert any(np.array_equal(base, before[0, s]) for s in top)
@@ -105,13 +145,14 @@ def test_pick_then_cmaes_on_the_best_genomes_weights():
                                       np.clip(np.rint(e["cma_mean"][0]), -31, 31))
         assert np.isnan(evo.state.fitness[0, CANDIDATES])
     # the tournament's episode budget, every generation
-    assert (evo.cost[:, 0] == np.array([16] * 4 + [32] * 5)).all()
+    assert (evo.cost[:, 0] == np.array([16] * 4 + [32] * 7)).all()
     assert c.episodes_per_generation_played() == 16 * 2
     assert evo.selection.summary(evo.state)["phase"] == "cmaes"
 
 
-def test_cmaes_phase_climbs_a_synthetic_fitness_from_the_base():
+def test_cmaes_phase_climbs_a_synthetic_fitness_from_the_base(monkeypatch):
     """Driven by hand: the search starts at the base's weights and moves toward a target."""
+    monkeypatch.setattr(Hybrid, "ga_after_change", 0)  # the pick right after the change
     sel = make("hybrid", 20, Operators(), SPEC)
     rng = np.random.default_rng(3)
     pop = random_genomes(SPEC, (1, 20), rng)
@@ -146,7 +187,8 @@ def test_lockstep_equals_alone():
         np.testing.assert_array_equal(together.state.extra[k][1], v[0], err_msg=k)
 
 
-@pytest.mark.parametrize("stop", [3, 4, 5, 7])  # GA, at the switch, after the pick, CMA-ES
+# in the stage, at the change of fitness, in the count, before and after the pick, CMA-ES
+@pytest.mark.parametrize("stop", [3, 4, 5, 6, 7, 9])
 def test_checkpoint_resumes_bit_exactly(tmp_path, stop):
     c = EvolveConfig(**TINY)
     full = run(c, (7, 8))
@@ -168,7 +210,7 @@ def test_interrupted_run_folder_resumes_bit_exactly(tmp_path):
     c = EvolveConfig(**TINY)
     a, b = tmp_path / "full", tmp_path / "part"
     evolve(c, a, progress=False, gif=False, eval_episodes=5)
-    evolve(c, b, progress=False, gif=False, eval_episodes=5, stop_after=6)
+    evolve(c, b, progress=False, gif=False, eval_episodes=5, stop_after=PICKED_AT)
     evolve(c, b, resume=True, progress=False, gif=False, eval_episodes=5)
     assert (a / "metrics.csv").read_text() == (b / "metrics.csv").read_text()
     np.testing.assert_array_equal(np.load(a / "team.npz")["genomes"],
@@ -189,12 +231,13 @@ def test_bad_input_names_the_field(options, message):
 
 def test_a_checkpoint_with_bad_hybrid_state_is_refused(tmp_path):
     c = EvolveConfig(**TINY)
-    evo = run(c, (1, 2), upto=6)
+    evo = run(c, (1, 2), upto=PICKED_AT + 2)
     evo.save_checkpoint(tmp_path / "ck.npz")
     data = dict(np.load(tmp_path / "ck.npz"))
     for key, value, message in [
             ("method_hybrid_phase", np.array([CMA, GA]), "hybrid_phase differs between the runs"),
             ("method_hybrid_phase", np.array([3, 3]), "method_hybrid_phase"),
+            ("method_hybrid_left", np.array([5, 5]), "hybrid_left is 5 after the GA phase"),
             ("method_hybrid_base", np.full((2, SPEC.genome_bits), 2, np.uint8),
              "method_hybrid_base")]:
         np.savez(tmp_path / "bad.npz", **{**data, key: value})
