@@ -20,9 +20,10 @@ R runs in lockstep, each run drawing from its own generator ``state.rng[r]``.
 ``cmaes``              CMA-ES over the 85 weights of a fixed linear topology
                        (sensor bits and bias -> outputs) written in the genome;
                        all P candidates evaluated every generation
-``hybrid``             ``tournament-2d`` until the fitness changes (the curriculum's
-                       first stage), then CMA-ES over the weight fields of the best
-                       evolved genome, its topology fixed; 16 candidates a generation
+``hybrid``             ``tournament-2d`` until 2000 generations after the first
+                       change of fitness (the curriculum's), then CMA-ES over the
+                       weight fields of the best evolved genome, its topology
+                       fixed; 16 candidates a generation
 =====================  ==========================================================
 
 Incremental evolution (a curriculum of games and fitness) is not a selection

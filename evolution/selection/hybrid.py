@@ -1,14 +1,16 @@
 """Hybrid: the 2-D tournament evolves topology and weights, then CMA-ES tunes the weights.
 
-A run has three phases, switched by the curriculum (``Selection.fitness_changed``):
+A run has three phases; the curriculum's first change of fitness
+(``Selection.fitness_changed``) starts the schedule:
 
-1. **GA** (up to the first change of fitness: with the ``encircle`` curriculum,
-   its first stage): ``tournament-2d`` exactly, on the paper's
-   descriptor-encoded genomes, so topology and weights evolve together.
-2. **Pick** (the first generation after the change): the :data:`CANDIDATES`
-   genomes of highest last-measured fitness are evaluated in the new game and
-   fitness; the best of them (ties: the one that ranked higher before) is the
-   run's *base* genome.
+1. **GA** (up to the first change of fitness and :attr:`Hybrid.ga_after_change`
+   generations beyond it, :data:`GA_AFTER_CHANGE` = 2000: with the ``encircle``
+   curriculum its first stage and 2000 generations of the run's own game):
+   ``tournament-2d`` exactly, on the paper's descriptor-encoded genomes, so
+   topology and weights evolve together.
+2. **Pick** (the next generation): the :data:`CANDIDATES` genomes of highest
+   last-measured fitness are evaluated again; the best of them (ties: the one
+   that ranked higher before) is the run's *base* genome.
 3. **CMA-ES** (the rest of the run): the topology of the base genome is fixed
    (every descriptor keeps its ``from`` and ``to`` fields) and Hansen's CMA-ES
    (:class:`evolution.selection.cmaes.Strategy`, the implementation ``cmaes``
@@ -22,16 +24,16 @@ A run has three phases, switched by the curriculum (``Selection.fitness_changed`
 Each generation of every phase evaluates :data:`CANDIDATES` = 16 genomes, a
 tournament's 16, so the hybrid plays the same episodes as ``tournament-2d``.
 The population keeps its shape: in the CMA-ES phase slots ``0..15`` hold the
-generation's candidates (after ``tell``, in the strategy's ranking, with their fitness), slot
-16 the genome of the mean, slot 17 the base genome and slots 18.. the best
-candidates of the generation before, so the final pick on held-out episodes
-chooses between the mean, recent samples and the evolved genome the search
-started from (it never returns a team worse, on those episodes, than the base).
+generation's candidates (after ``tell``, in the strategy's ranking, with their
+fitness), slot 16 the genome of the mean, slot 17 the base genome and slots
+18.. the best candidates of the generation before, so the final pick on
+held-out episodes chooses between the mean, recent samples and the evolved
+genome the search started from.
 
 Without a curriculum the fitness never changes and the run is ``tournament-2d``
-throughout. All state (the phase, the base genomes, the search distribution) is
-in ``GAState.extra`` with the runs on axis 0, so a run resumes bit-exactly.
-"""
+throughout. All state (the phase, the GA generations left, the base genomes,
+the search distribution) is in ``GAState.extra`` with the runs on axis 0, so a
+run resumes bit-exactly in every phase."""
 
 from __future__ import annotations
 
