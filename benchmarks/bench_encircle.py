@@ -160,7 +160,8 @@ def main() -> None:
     p.add_argument("--out", type=Path, help="folder for the run folders (default: a temp dir)")
     p.add_argument("--old", metavar="REF", help="compare with git revision REF side by side")
     p.add_argument("--args", default="", help="extra flags for this tree's pursuit evolve, "
-                                              'one string (e.g. "--method hybrid")')
+                                              'one string (e.g. "--method hybrid"; a single '
+                                              'flag as --args=--no-gif)')
     p.add_argument("--both-args", default="", help="with --old: extra flags for both trees "
                                                    '(e.g. "--generations 30" for a smoke test)')
     a = p.parse_args()
