@@ -305,7 +305,7 @@ def test_capture_rate_interval_stays_in_0_1():
 
 
 # -- checkpoints: every key, each method's state ---------------------------------------------
-METHODS = {"tournament-2d": 16, "cmaes": 8, "map-elites": 16, "total": 16}
+METHODS = {"tournament-2d": 16, "cmaes": 8, "map-elites": 16, "total": 16, "hybrid": 20}
 
 
 def method_config(method: str, generations: int = 4) -> EvolveConfig:
@@ -366,7 +366,8 @@ def test_every_checkpoint_key_of_every_method_is_validated(folders, tmp_path):
     """API level, exhaustively: each mutation is a ValueError naming the entry."""
     for method, folder in folders.items():
         data = _load(folder / "checkpoint.npz")
-        assert any(k.startswith("method_") for k in data) == (method in ("cmaes", "map-elites"))
+        assert any(k.startswith("method_") for k in data) == (
+            method in ("cmaes", "map-elites", "hybrid"))
         n = 0
         for name, bad in mutations(data):
             path = tmp_path / "c.npz"
