@@ -121,10 +121,11 @@ LEARNERS: tuple[Learner, ...] = (
             tiny=("dqn", "--timesteps", "800", "--n-worlds", "1", "--set", "learning_starts=100",
                   "--set", "buffer_size=1000", "--set", "batch_size=32", "--eval-every", "400",
                   "--eval-episodes", "8"), curve=True),
-    # the SB3 PPO budget, sampled by 2 env runners (Ray actors); a sampling round may wait
-    # 10 minutes, as the other learners' processes share the cores
+    # 1,000,000 agent-steps (a quarter of SB3 PPO's budget: RLlib's per-agent-dict sampling
+    # is about 25 times slower per step on 2 cores), sampled by 2 env runners (Ray actors);
+    # a sampling round may wait 10 minutes, as the other learners' processes share the cores
     Learner("rllib_ppo", "RLlib PPO", kind="rllib",
-            args=("--timesteps", "4000000", "--sample-timeout", "600"),
+            args=("--timesteps", "1000000", "--sample-timeout", "600"),
             tiny=("--timesteps", "800", "--env-runners", "0", "--set", "train_batch_size=100",
                   "--set", "minibatch_size=100"), variant=True, curve=True),
     Learner("mappo", "MAPPO", kind="marl", args=("mappo",), tiny=("mappo", *_MARL_TINY), curve=True),
