@@ -112,7 +112,7 @@ def markdown_table(rows: list[dict[str, Any]], config: PursuitConfig, episodes: 
     """The Markdown table: mean [95% CI] per metric, then the training cost."""
     lines = [
         f"Each team: {episodes} episodes, evaluation seed {seed} (the same placements for "
-        f"every team); mean [95% CI] (Student-t, clipped at 0 and at 1 for the rate).",
+        f"every team); mean [95% CI] (Student-t, clipped at 0; Wilson for the capture rate).",
         f"Game: {config.shape[0]}x{config.shape[1]} torus, {config.n_predators} predators, "
         f"{config.n_prey} prey, {config.max_cycles} steps, move order {config.move_order}.",
         "",
