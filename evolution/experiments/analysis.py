@@ -342,6 +342,10 @@ class Analysis(ReplayReports):
         self.summary["agent_steps"] = int(steps)
         self.summary["chunk_compute_s"] = compute
         self.summary["agent_steps_per_compute_s"] = steps / compute if compute else None
+        return self.write_summary(timing)
+
+    def write_summary(self, timing: dict[str, Any] | None = None) -> dict[str, Any]:
+        """``summary.json`` (with the sweep's ``timing`` if given); returns the summary."""
         if timing:
             self.summary["timing"] = timing
         atomic_write_text(self.out / "summary.json",

@@ -33,7 +33,6 @@ from evolution.experiments.analysis import (
     FINAL_SHARE,
     PAPER_TABLE4,
     Analysis,
-    _jsonable,
     _write_csv,
     final_reward,
 )
@@ -217,9 +216,4 @@ class ReadingsAnalysis(Analysis):
                                                 "verdict": r.verdict}
                                             for n, r in READINGS.items()}
         self.summary["chunk_compute_s"] = sum(d["wall_s"] for d in self.data.values())
-        if timing:
-            self.summary["timing"] = timing
-        atomic_write_text(self.out / "summary.json",
-                          json.dumps(self.summary, indent=1, sort_keys=True, default=_jsonable)
-                          + "\n")
-        return self.summary
+        return self.write_summary(timing)
