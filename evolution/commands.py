@@ -38,7 +38,7 @@ def register(sub: argparse._SubParsersAction, config: type = EvolveConfig) -> No
     """
     p = sub.add_parser("evolve", help="evolve descriptor networks with the paper's GA",
                        formatter_class=_Help)
-    options.add_flags(p, config, {m: cls.cli_defaults for m, cls in selection.registry.items()})
+    options.add_flags(p, config, {m: cls.command_defaults() for m, cls in selection.registry.items()})
     recipe = options.preset(config, "recipe").get("stages", "none")
     p.add_argument("--curriculum", choices=tuple(CURRICULA),
                    help=f"stages played before the run's own game (evolution.curriculum; "
@@ -103,7 +103,7 @@ def config_from_args(a: argparse.Namespace) -> EvolveConfig:
     flag, else the method's default, else the preset's (``--paper`` or the recipe)."""
     config = _config(a)
     method = selection.registry[a.method or config.method]
-    values = options.values_from_args(config, a, a.paper, method.cli_defaults)
+    values = options.values_from_args(config, a, a.paper, method.command_defaults(a.paper))
     population = values["population"]
     if a.generations is None:
         values["generations"] = method.default_generations(values["generations"], population)

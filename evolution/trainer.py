@@ -53,6 +53,9 @@ class EvolveConfig:
         population: genomes per run (the paper: 20 "classes of robots").
         evaluation: ``"class"`` or ``"team"`` (see ``evolution.evaluate``).
         episodes_per_generation: episodes per fitness evaluation.
+        fitness_memory: what a genome is selected on: ``"last"``, its latest
+            evaluation (the paper), or ``"lifetime"``, the mean of every evaluation
+            since it was born or the fitness last changed (the tournaments).
         same_episodes: a generation's genomes meet the same episode seeds.
         seed: base seed; run ``i`` of a lockstep batch uses ``seed + i`` unless
             seeds are given explicitly.
@@ -74,16 +77,21 @@ class EvolveConfig:
 
     method: str = option("tournament-2d", choices=selection.methods)
     generations: int = option(
-        5000, bound=(0, B.MAX_GENERATIONS), resume="free", recipe=6000,
+        5000, bound=(0, B.MAX_GENERATIONS), resume="free", recipe=9000,
         help="generations in all, curriculum included (one tournament = one generation; "
              "default {recipe}, {default} with --paper)")
     population: int = option(20, bound=(2, B.MAX_POPULATION), help="genomes per run")
     evaluation: str = option("class", choices=EVALUATIONS)
     episodes_per_generation: int = option(
-        1, bound=(1, B.MAX_EPISODES), recipe=20,
+        1, bound=(1, B.MAX_EPISODES), recipe=10,
         help="episodes per evaluated genome in the run's own game, selection on their mean "
              "(default {recipe}, {default} with --paper; a curriculum stage may set its own: "
              "'encircle' plays 10)")
+    fitness_memory: str = option(
+        "last", choices=selection.FITNESS_MEMORY, recipe="lifetime",
+        help="select on a genome's latest evaluation ('last') or on the mean of all its "
+             "evaluations since it was born or the fitness last changed ('lifetime', the "
+             "tournaments; default {recipe}, {default} with --paper)")
     same_episodes: bool = option(
         True, flag="--different-episodes", negate=True,
         help="each genome meets its own episodes (default: a generation shares them)")
@@ -93,7 +101,9 @@ class EvolveConfig:
     # The game's flags are PursuitConfig's own (``pursuit_env.cli_args``).
     env: dict[str, Any] = field(default_factory=dict)
     capture_bonus: float = option(
-        0.0, help="fitness bonus per step with the prey encircled (0: the paper's f1 + f2)")
+        0.0, recipe=3.0,
+        help="fitness bonus per step with the prey encircled (default {recipe}, "
+             "{default} with --paper: the paper's f1 + f2)")
     checkpoint_every: int = option(500, bound=(0, B.MAX_GENERATIONS), resume="free")
     final_episodes: int = option(
         50, bound=(1, B.MAX_EPISODES), recipe=500,
@@ -123,7 +133,8 @@ class EvolveConfig:
         if self.evaluation == "team" and self.population != env.n_predators:
             raise ValueError(f"team evaluation needs population size == n_predators "
                              f"({env.n_predators}), got population {self.population}")
-        selection.make(self.method, self.population, self.operators, self.network)
+        selection.make(self.method, self.population, self.operators, self.network,
+                       self.fitness_memory)
         if selection.registry[self.method].needs_class_evaluation and self.evaluation != "class":
             raise ValueError(f"method {self.method!r} needs evaluation 'class' (per-genome "
                              f"behaviour), got evaluation {self.evaluation!r}")
@@ -217,7 +228,7 @@ class Evolution:
         self._seed_array = np.array(self.run_seeds, np.int64)
         self.env = config.env_config()
         self.selection = selection.make(config.method, config.population, config.operators,
-                                        config.network)
+                                        config.network, config.fitness_memory)
         self.stages = config.resolved_stages()
         self.evaluators = [
             Evaluator(PursuitConfig.from_dict(dict(s.game)), config.network, config.evaluation,

@@ -39,7 +39,8 @@ import pkgutil
 from evolution.network import NetworkSpec
 from evolution.selection.base import GAState, Operators, Selection, register, registry
 
-__all__ = ["GAState", "Operators", "Selection", "make", "methods", "register"]
+__all__ = ["FITNESS_MEMORY", "GAState", "Operators", "Selection", "make", "methods",
+           "register"]
 
 for _mod in pkgutil.iter_modules(__path__):
     if _mod.name != "base":
@@ -51,9 +52,24 @@ def methods() -> tuple[str, ...]:
     return tuple(sorted(registry))
 
 
+#: ``EvolveConfig.fitness_memory`` values (``Selection.fitness_memory``).
+FITNESS_MEMORY = ("last", "lifetime")
+
+
 def make(name: str, population: int, operators: Operators,
-         network: NetworkSpec | None = None) -> Selection:
-    """The selection method ``name`` for populations of ``population`` genomes of ``network``."""
+         network: NetworkSpec | None = None, fitness_memory: str = "last") -> Selection:
+    """The selection method ``name`` for populations of ``population`` genomes of
+    ``network``, selecting on each genome's ``fitness_memory`` fitness."""
     if name not in registry:
         raise ValueError(f"method must be one of {methods()}, got {name!r}")
-    return registry[name](population, operators, network)
+    if fitness_memory not in FITNESS_MEMORY:
+        raise ValueError(f"fitness_memory must be one of {FITNESS_MEMORY}, got {fitness_memory!r}")
+    cls = registry[name]
+    if fitness_memory != "last" and not cls.remembers_fitness:
+        able = tuple(m for m, c in sorted(registry.items()) if c.remembers_fitness)
+        raise ValueError(f"fitness_memory {fitness_memory!r} needs a method whose slots keep "
+                         f"their genome between evaluations, one of {able}; method {name!r} "
+                         "takes only 'last'")
+    sel = cls(population, operators, network)
+    sel.fitness_memory = fitness_memory
+    return sel

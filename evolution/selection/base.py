@@ -97,6 +97,15 @@ class GAState:
     extra: dict[str, np.ndarray] = field(default_factory=dict)
 
 
+#: ``pursuit evolve``'s recipe values for a method that selects on a genome's latest
+#: evaluation (``remembers_fitness`` false), over the default recipe's: one generation's
+#: episodes are all a genome is judged on, so 20 of them, over 6,000 generations of the
+#: paper's fitness. The default recipe's 10 episodes over 9,000 generations with a capture
+#: bonus lean on lifetime fitness, which averages a genome over its whole life.
+LAST_FITNESS_RECIPE: dict[str, Any] = {"fitness_memory": "last", "generations": 6000,
+                                       "episodes_per_generation": 20, "capture_bonus": 0.0}
+
+
 class Selection:
     """A selection method: ``ask`` which slots to evaluate, ``tell`` their fitness.
 
@@ -115,12 +124,27 @@ class Selection:
     #: Why the method does not use the breeding operators (``Operators``); empty: it does.
     #: ``pursuit evolve`` then refuses their flags with this reason.
     ignores_operators: ClassVar[str] = ""
+    #: The method can select on a genome's lifetime fitness (``fitness_memory =
+    #: "lifetime"``): a slot's fitness always belongs to the genome in it.
+    remembers_fitness: ClassVar[bool] = False
+    #: ``"last"``: a genome's fitness is its latest evaluation; ``"lifetime"``: the mean
+    #: of all its evaluations since it was born or the fitness last changed. Set by
+    #: :func:`evolution.selection.make`.
+    fitness_memory: str = "last"
 
     def __init__(self, population: int, operators: Operators,
                  network: NetworkSpec | None = None) -> None:
         self.population = population
         self.operators = operators
         self.network = network if network is not None else NetworkSpec()
+
+    @classmethod
+    def command_defaults(cls, paper: bool = False) -> dict[str, Any]:
+        """``pursuit evolve``'s defaults for this method: :attr:`cli_defaults`, over
+        :data:`LAST_FITNESS_RECIPE` for a method that cannot select on lifetime fitness
+        (not under ``--paper``, whose values are the paper's)."""
+        recipe = {} if paper or cls.remembers_fitness else LAST_FITNESS_RECIPE
+        return {**recipe, **cls.cli_defaults}
 
     @classmethod
     def evaluated_per_generation(cls, population: int) -> int:

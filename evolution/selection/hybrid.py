@@ -82,6 +82,7 @@ class Hybrid(AreaTournament):
     """``tournament-2d`` until the fitness changes, then CMA-ES on the best genome's weights."""
 
     needs_class_evaluation = True  # a candidate drives the whole team
+    remembers_fitness = False  # the CMA-ES phase puts new candidates in the slots
     #: GA generations after the first change of fitness (:data:`GA_AFTER_CHANGE`).
     ga_after_change: int = GA_AFTER_CHANGE
 

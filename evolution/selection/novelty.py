@@ -34,6 +34,7 @@ class NoveltyTournament(AreaTournament):
     """``tournament-2d`` selecting on fitness plus behavioural novelty (class evaluation)."""
 
     needs_class_evaluation = True
+    remembers_fitness = False  # a score is relative to the tournament it was drawn in
 
     def score(self, state: GAState, asked: np.ndarray, evaluation) -> np.ndarray:  # noqa: ANN001
         """``fitness + NOVELTY_WEIGHT * novelty`` of the asked genomes, (R, 16)."""
