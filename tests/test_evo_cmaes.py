@@ -204,7 +204,9 @@ def test_cli_defaults_sample_160_at_the_default_episode_budget():
     assert c.population == CMAES_POPULATION == 160 and c.generations == 600
     assert [st["generations"] for st in c.stages] == [200]
     assert _episodes(c) == 2000 * 16 * 10 + 4000 * 16 * 20 == 1_600_000
-    assert default.episodes_per_generation_played() == 16 * 20
+    # cmaes keeps the latest-evaluation recipe's budget (6,000 tournaments of 16 at 20
+    # episodes after the stage); the default's lifetime fitness plays 10 an evaluation
+    assert default.episodes_per_generation_played() == 16 * 10
     own = config_from_args(p.parse_args(["evolve", "--method", "cmaes", "--population", "40",
                                          "--generations", "100"]))
     assert own.population == 40 and own.generations == 100 and own.stages[0]["generations"] == 800

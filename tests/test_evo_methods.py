@@ -155,10 +155,12 @@ def test_cli_defaults_evolve_with_the_curriculum_and_paper_stays_literal():
     assert d.stages == curriculum.CURRICULA["encircle"]
     assert d.episodes_per_generation == DEFAULT_RECIPE["episodes_per_generation"]
     assert d.generations == DEFAULT_RECIPE["generations"]
-    assert d.env == {} and d.capture_bonus == 0.0 and d.method == "tournament-2d"
+    assert d.env == {} and d.capture_bonus == DEFAULT_RECIPE["capture_bonus"] == 3.0
+    assert d.method == "tournament-2d" and d.fitness_memory == "lifetime"
     lit = config_from_args(p.parse_args(["evolve", "--paper"]))
     assert lit.stages == () and lit.episodes_per_generation == 1 and lit.generations == 5000
     assert lit.operators.mutation_unit == "bit" and lit.network.ties == "lowest"
+    assert lit.capture_bonus == 0.0 and lit.fitness_memory == "last"
     own = config_from_args(p.parse_args(["evolve", "--curriculum", "none",
                                          "--episodes-per-generation", "3", "--method", "islands"]))
     assert own.stages == () and own.episodes_per_generation == 3 and own.population == 40
