@@ -30,6 +30,15 @@ class _Help(argparse.ArgumentDefaultsHelpFormatter):
         return super()._get_help_string(action)
 
 
+def _shown_defaults(method: type, config: type) -> dict:
+    """The defaults ``pursuit evolve --method M`` runs, as its help names them: the
+    method's own, with the generations it scales to its episode budget."""
+    shown = method.command_defaults()
+    generations = shown.get("generations", options.preset(config, "recipe")["generations"])
+    population = shown.get("population", config.population)
+    return {**shown, "generations": method.default_generations(generations, population)}
+
+
 def register(sub: argparse._SubParsersAction, config: type = EvolveConfig) -> None:
     """Register ``evolve`` and ``show-network``.
 
@@ -38,7 +47,7 @@ def register(sub: argparse._SubParsersAction, config: type = EvolveConfig) -> No
     """
     p = sub.add_parser("evolve", help="evolve descriptor networks with the paper's GA",
                        formatter_class=_Help)
-    options.add_flags(p, config, {m: cls.command_defaults() for m, cls in selection.registry.items()})
+    options.add_flags(p, config, {m: _shown_defaults(cls, config) for m, cls in selection.registry.items()})
     recipe = options.preset(config, "recipe").get("stages", "none")
     p.add_argument("--curriculum", choices=tuple(CURRICULA),
                    help=f"stages played before the run's own game (evolution.curriculum; "

@@ -150,16 +150,27 @@ def _shown(value: Any) -> str:
     return str(value)
 
 
+def _by_method(per_method: dict[Any, Any], recipe: Any) -> str:
+    """``"20 with --method cmaes, total; 40 with --method islands"``: the methods whose own
+    default differs from the recipe's, grouped by value."""
+    groups: dict[str, list[str]] = {}
+    for m, v in sorted(per_method.items()):
+        if v != recipe:
+            groups.setdefault(_shown(v), []).append(str(m))
+    return "; ".join(f"{v} with --method {', '.join(ms)}" for v, ms in groups.items())
+
+
 def _help(fl: Flag, per_method: dict[Any, Any]) -> str:
     opt, default = fl.option, fl.default
     recipe = default if opt.recipe is UNSET else opt.recipe
+    by = _by_method(per_method, recipe)
     if "{default}" in opt.help or "{recipe}" in opt.help:
         text = opt.help.format(default=_shown(default), recipe=_shown(recipe))
+        if by:
+            text = f"{text} ({by})"
     elif opt.negate:
         text = opt.help
-    elif per_method:
-        by = ", ".join(f"{v} with --method {m}" for m, v in sorted(per_method.items(),
-                                                                   key=lambda kv: kv[1]))
+    elif by:
         text = f"{opt.help} (default {_shown(default)}; {by})".lstrip()
     elif opt.recipe is not UNSET:
         text = f"{opt.help} (default {_shown(recipe)}, {_shown(default)} with --paper)".lstrip()

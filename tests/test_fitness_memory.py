@@ -135,3 +135,15 @@ def test_cli_default_is_lifetime_paper_and_other_methods_last():
         assert c.fitness_memory == "last", method
     c = config_from_args(p.parse_args(["evolve", "--paper", "--fitness-memory", "lifetime"]))
     assert c.fitness_memory == "lifetime"
+
+
+def test_help_names_the_defaults_of_the_methods_that_select_on_the_latest_evaluation(capsys):
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["evolve", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    others = "--method cmaes, hybrid, islands, map-elites, novelty, total"
+    assert f"(20 with {others})" in text  # --episodes-per-generation
+    assert f"(last with {others})" in text  # --fitness-memory
+    assert f"(0.0 with {others})" in text  # --capture-bonus
+    assert "(600 with --method cmaes; 6000 with --method hybrid, islands" in text  # --generations
+    assert "160 with --method cmaes; 40 with --method islands" in text  # --population
