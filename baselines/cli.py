@@ -29,7 +29,7 @@ def game_config(args: argparse.Namespace) -> PursuitConfig:
     """``--config`` (or the default game), then the individual game flags on top."""
     cfg = load_config(args.config)
     opts = game_options(args)
-    return dataclasses.replace(cfg, **opts) if opts else cfg
+    return cfg.replace(opts) if opts else cfg
 
 
 def load_config(path: str | None) -> PursuitConfig:

@@ -16,7 +16,6 @@ evaluated on. :func:`parse_curriculum` reads a named curriculum
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 from collections.abc import Sequence
@@ -62,11 +61,11 @@ class Stage:
         if b is not None and (isinstance(b, bool) or not isinstance(b, int | float)
                               or not math.isfinite(b) or not 0 <= b <= 1e6):
             raise ValueError(f"stage capture_bonus must be a number in [0, 1e6] or null, got {b!r}")
-        PursuitConfig.from_dict({**PursuitConfig().to_dict(), **self.game})  # names and values
+        PursuitConfig().replace(self.game)  # names and values
 
     def config(self, base: PursuitConfig) -> PursuitConfig:
         """``base`` with this stage's game options applied."""
-        return dataclasses.replace(base, **self.game) if self.game else base
+        return base.replace(self.game) if self.game else base
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON form, accepted back by :func:`parse_curriculum`."""

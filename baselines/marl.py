@@ -128,7 +128,7 @@ class MarlConfig:
 
     def game_config(self) -> PursuitConfig:
         """The run's own game (the default game with ``game`` applied)."""
-        return PursuitConfig.from_dict({**PursuitConfig().to_dict(), **self.game})
+        return PursuitConfig().replace(self.game)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON form (``config.json``, the checkpoint, the sidecar)."""

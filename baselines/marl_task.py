@@ -38,7 +38,7 @@ def check_task_config(config: dict[str, Any]) -> dict[str, Any]:
     if unknown:
         raise ValueError(f"unknown task config key(s) {unknown}; allowed: {list(TASK_KEYS)}")
     cfg = copy.deepcopy(config)
-    PursuitConfig.from_dict({**PursuitConfig().to_dict(), **dict(cfg.get("game") or {})})
+    PursuitConfig().replace(cfg.get("game"))
     return cfg
 
 
@@ -47,7 +47,7 @@ class PursuitTaskClass(TaskClass):
 
     def game(self) -> PursuitConfig:
         """The task's game."""
-        return PursuitConfig.from_dict({**PursuitConfig().to_dict(), **dict(self.config.get("game") or {})})
+        return PursuitConfig().replace(self.config.get("game"))
 
     def get_env_fun(self, num_envs: int, continuous_actions: bool, seed: int | None,
                     device: Any) -> Callable[[], EnvBase]:

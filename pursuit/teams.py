@@ -27,7 +27,6 @@ that ``pursuit eval`` uses, :func:`resolve_teams` the list form of
 
 from __future__ import annotations
 
-import dataclasses
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -92,7 +91,7 @@ def own_game(saved: PursuitConfig, options: dict[str, Any] | None, source: str) 
                              f"the team was trained with {name} {getattr(saved, name)!r} and its "
                              f"network reads those inputs; drop {flag} (the saved game is used "
                              f"by default)")
-    return dataclasses.replace(saved, **options) if options else saved
+    return saved.replace(options) if options else saved
 
 
 def resolve(spec: str, config: PursuitConfig | None = None, seed: int = 0,
@@ -117,7 +116,7 @@ def resolve(spec: str, config: PursuitConfig | None = None, seed: int = 0,
     if config is not None and options:
         raise ValueError("give config or options, not both")
     # Scripted teams read any observation layout: the default game, flags laid over it.
-    cfg = config or PursuitConfig.from_dict({**PursuitConfig().to_dict(), **(options or {})})
+    cfg = config or PursuitConfig().replace(options)
     head = body.split(":", 1)[0]
     if head in scripted.SCRIPTED_TEAMS:
         return Team(label or body, scripted.make_team(body, cfg, seed), cfg)

@@ -181,6 +181,16 @@ class PursuitConfig:
             d["grid_size"] = list(d["grid_size"])
         return d
 
+    def replace(self, overrides: dict[str, Any] | None = None) -> PursuitConfig:
+        """This config with ``overrides`` (option name -> value) applied: the one merge
+        of game options. Unknown names are refused by name; the deprecated ``prey_ties``
+        overrides this config's prey policy as ``prey_policy`` would."""
+        base = self.to_dict()
+        overrides = dict(overrides or {})
+        if "prey_ties" in overrides and "prey_policy" not in overrides:
+            base.pop("prey_policy")
+        return type(self).from_dict({**base, **overrides})
+
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> PursuitConfig:
         """Build a config from a dict, rejecting unknown keys by name.

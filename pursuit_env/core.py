@@ -138,7 +138,7 @@ class BatchedPursuit:
             raise TypeError(f"config must be a PursuitConfig or None, got "
                             f"{type(config).__name__} {config!r:.40}")
         elif options:
-            config = dataclasses.replace(config, **options)
+            config = config.replace(options)
         self.config = config
         self._token = object()  # marks the states this core made or stepped (see _check)
         self.rules = K.rules(config)
