@@ -23,6 +23,7 @@ from pursuit_env import kernels as PK
 from pursuit_env import rng as R
 from pursuit_env.config import PursuitConfig
 from pursuit_env.core import WorldState
+from pursuit_env.rng import GOLDEN, M2, mix_array
 
 TEAM_FILE = "team.npz"
 
@@ -62,7 +63,16 @@ class EvolvedTeam:
         genomes: (1, L) or (N, L) genomes.
         spec: their :class:`NetworkSpec`.
         env: the game they play (its observation layout).
-        seed: seeds the tie-breaking generator (``ties="random"``).
+        seed: seeds the tie-breaking draws (``ties="random"``).
+
+    Randomness. With a ``state``, the tie draws of world ``b`` come from a
+    generator keyed by a hash of the team's seed, the world's generator state
+    (``state.rng[b]``, unique to the world's episode) and its step
+    ``state.t[b]``, like the scripted and MARL teams' draws: they never advance
+    the world's generator and never depend on the batch size or on earlier
+    calls, so episode ``e`` of :func:`~pursuit_env.evaluate.run_episodes`
+    plays the same whatever ``batch`` is. Without a state (a bare observation
+    array) the team falls back to its own generator, seeded per call size.
     """
 
     def __init__(self, genomes: np.ndarray, spec: NetworkSpec, env: PursuitConfig,
@@ -98,12 +108,27 @@ class EvolvedTeam:
             raise ValueError(f"obs must have shape (B, {want[0]}, {want[1]}) for this team, "
                              f"got {obs.shape}")
         b = obs.shape[0]
-        if self._rng is None or len(self._rng) != b:
-            self._rng = R.seed_worlds(self.seed, b, 0)
+        if state is not None and len(state.rng) == b:
+            rng = self.world_keys(state)
+        else:
+            if self._rng is None or len(self._rng) != b:
+                self._rng = R.seed_worlds(self.seed, b, 0)
+            rng = self._rng
         out = np.empty(obs.shape[:2], np.int64)
         _act(np.ascontiguousarray(obs, np.float32), self.robot_net, self.nets.kernel_view(),
-             brain(self.spec), self._rng, self._where, out)
+             brain(self.spec), rng, self._where, out)
         return out
+
+    def world_keys(self, state: WorldState) -> np.ndarray:
+        """(B,) uint64 tie generators of this step: a hash of (seed, world generator, step).
+
+        A fresh array each call: the draws advance it, never ``state.rng``.
+        """
+        with np.errstate(over="ignore"):
+            key = mix_array(np.uint64(self.seed % 2**63) ^ mix_array(state.rng.astype(np.uint64)))
+            t = np.asarray(state.t).astype(np.uint64)
+            # A constant of its own (5) keeps these keys apart from the MARL team's (3).
+            return mix_array(key ^ mix_array(t * GOLDEN + M2 + np.uint64(5)))
 
     def save(self, path: str | Path, **meta: Any) -> None:
         """Write the team (genomes, network spec, game) atomically to ``path``."""
