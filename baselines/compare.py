@@ -17,11 +17,12 @@ import numpy as np
 
 from pursuit_common.atomic import atomic_savefig, atomic_write_csv, atomic_write_text
 from pursuit_env.config import PursuitConfig
-from pursuit_env.evaluate import TeamPolicy, run_episodes, summarize
+from pursuit_env.evaluate import HELD_OUT_SEED, TeamPolicy, run_episodes, summarize
 
-#: Default evaluation seed. Training (``pursuit baseline train``, the GA) uses
-#: small seeds; this one is kept for evaluation only ("held out").
-EVAL_SEED = 1_000_003
+#: Default evaluation seed: the one held-out protocol's
+#: (:data:`pursuit_env.evaluate.HELD_OUT_SEED`, that of ``pursuit eval`` and of
+#: every learner's final score), so a comparison row and ``pursuit eval`` agree.
+EVAL_SEED = HELD_OUT_SEED
 
 #: (row key, summary key, column title)
 COLUMNS = (
@@ -41,11 +42,16 @@ def compare(
     out_dir: str | os.PathLike = "results/compare",
     costs: dict[str, dict] | None = None,
     batch: int = 256,
+    games: dict[str, PursuitConfig] | None = None,
 ) -> list[dict[str, Any]]:
     """Evaluate every team on the same episodes; write compare.md/.csv/.png in ``out_dir``.
 
     Args:
         teams: label -> team policy, in table order.
+        games: label -> the game that team plays, where it is not ``config``:
+            the same world with the team's own inputs (observation, sensor
+            range; ``pursuit.teams.saved_game``), so the placements and moves
+            are those of ``config`` for every team.
         costs: label -> training cost (``env_steps``, ``agent_steps``,
             ``wall_seconds``, ``cpu_seconds``: the training process's CPU time,
             every thread counted) for the learners; missing entries print as ``-``.
@@ -62,14 +68,14 @@ def compare(
     rows = []
     for label, policy in teams.items():
         t0 = time.perf_counter()
-        summary = summarize(run_episodes(policy, cfg, episodes, seed, batch))
+        game = (games or {}).get(label, cfg)
+        summary = summarize(run_episodes(policy, game, episodes, seed, batch), game)
         row: dict[str, Any] = {"team": label, "episodes": summary["episodes"]}
         for key, skey, _ in COLUMNS:
             s = summary[skey]
-            # Student-t CI (the capture rate's: Wilson), clipped to the metric's range (>= 0; a rate <= 1)
+            # Student-t CI (the capture rate's: Wilson), clipped to the metric's range by summarize
             row[key] = s["mean"]
-            row[f"{key}_ci_low"] = max(0.0, s["ci_low"])
-            row[f"{key}_ci_high"] = min(1.0, s["ci_high"]) if key == "capture_rate" else s["ci_high"]
+            row[f"{key}_ci_low"], row[f"{key}_ci_high"] = s["ci_low"], s["ci_high"]
         cost = costs.get(label) or {}
         for k in COST_KEYS:
             row[k] = cost.get(k)
@@ -78,7 +84,8 @@ def compare(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     write_csv(rows, out / "compare.csv")
-    atomic_write_text(out / "compare.md", markdown_table(rows, cfg, episodes, seed))
+    inputs = {label: g for label, g in (games or {}).items() if g != cfg}
+    atomic_write_text(out / "compare.md", markdown_table(rows, cfg, episodes, seed, inputs))
     plot(rows, out / "compare.png", episodes, seed)
     return rows
 
@@ -108,13 +115,21 @@ def _seconds_or_dash(v: Any) -> str:
 
 
 def markdown_table(rows: list[dict[str, Any]], config: PursuitConfig, episodes: int,
-                   seed: int) -> str:
-    """The Markdown table: mean [95% CI] per metric, then the training cost."""
+                   seed: int, inputs: dict[str, PursuitConfig] | None = None) -> str:
+    """The Markdown table: mean [95% CI] per metric, then the training cost.
+
+    ``inputs``: label -> the game of a team that reads its own inputs (named
+    under the game line).
+    """
     lines = [
         f"Each team: {episodes} episodes, evaluation seed {seed} (the same placements for "
-        f"every team); mean [95% CI] (Student-t, clipped at 0; Wilson for the capture rate).",
+        f"every team); mean [95% CI] (Student-t, clipped to the metric's range; Wilson for "
+        f"the capture rate).",
         f"Game: {config.shape[0]}x{config.shape[1]} torus, {config.n_predators} predators, "
-        f"{config.n_prey} prey, {config.max_cycles} steps, move order {config.move_order}.",
+        f"{config.n_prey} prey, {config.max_cycles} steps, move order {config.move_order}, "
+        f"observation {config.observation}, sensor range {config.sensor_range}.",
+        *(f"{label} reads its own inputs: observation {g.observation}, sensor range "
+          f"{g.sensor_range}." for label, g in (inputs or {}).items()),
         "",
         "| team | team reward | captured steps | capture events | capture rate "
         "| training env steps | training agent-steps | training wall s | training CPU s |",

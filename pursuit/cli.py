@@ -73,7 +73,7 @@ def cmd_eval(a: argparse.Namespace) -> int:
     # The game flags change the team's own game (a saved model's or run's), not the default.
     policy, env = load_team(a.team, None, seed=a.seed, trust_model=a.trust_model,
                             options=game_options(a))
-    s = summarize(run_episodes(policy, env, a.episodes, seed=a.seed))
+    s = summarize(run_episodes(policy, env, a.episodes, seed=a.seed), env)
     s["team"] = a.team
     s["seed"] = a.seed
     if a.json:
@@ -103,8 +103,9 @@ def _register_compare(sub: argparse._SubParsersAction) -> None:
     cp.add_argument("--episodes", type=int_in(1, MAX_EPISODES), default=1000)
     cp.add_argument("--seed", type=int_in(0, MAX_EVAL_SEED), default=EVAL_SEED,
                     help=f"evaluation seed (default {EVAL_SEED}, held out from training)")
-    cp.add_argument("--team-seed", type=int_in(0, MAX_EVAL_SEED), default=0,
-                    help="seed of the scripted teams' own random choices")
+    cp.add_argument("--team-seed", type=int_in(0, MAX_EVAL_SEED), default=None,
+                    help="seed of the teams' own random choices (default: the evaluation "
+                         "seed, as pursuit eval plays them)")
     cp.add_argument("--out", default="results/compare", help="output directory")
     cp.add_argument("--batch", type=int_in(1, 100_000), default=256, help="worlds per batch")
     cp.add_argument("--force", action="store_true", help="overwrite an existing comparison")
@@ -118,9 +119,12 @@ def cmd_compare(args: argparse.Namespace) -> int:
     """``pursuit compare``."""
     from baselines import compare as cmp
     from baselines.cli import game_config
-    from pursuit.teams import resolve_teams
+    from pursuit.teams import INPUT_OPTIONS, resolve_games
 
     cfg = game_config(args)
+    # Input flags typed apply to every team (a model that reads others is refused, naming the
+    # flags that fit); untyped, each saved model reads its own inputs on the same world.
+    typed = set(game_options(args)) & set(INPUT_OPTIONS)
     out = Path(args.out)
     existing = [out / f for f in ("compare.md", "compare.csv", "compare.png") if (out / f).exists()]
     if existing and not args.force:
@@ -128,16 +132,19 @@ def cmd_compare(args: argparse.Namespace) -> int:
     specs = [s for s in (t.strip() for t in args.teams.split(",")) if s]
     if not specs:
         raise UsageError("--teams is empty")
-    teams, costs = resolve_teams(specs, cfg, seed=args.team_seed, trust_model=args.trust_model)
+    team_seed = args.seed if args.team_seed is None else args.team_seed
+    teams, costs, games = resolve_games(specs, cfg, seed=team_seed, trust_model=args.trust_model,
+                                        own_inputs=not typed)
     for label, team in teams.items():
         meta = getattr(team, "meta", None)
         if isinstance(meta, dict) and meta.get("seed") == args.seed:
             print(f"pursuit compare: warning: {label} was trained with seed {args.seed}, the "
                   "evaluation seed; its episodes are not held out", file=sys.stderr)
-        if isinstance(meta, dict) and "config" in meta and _game_of(meta["config"]) != cfg:
+        if isinstance(meta, dict) and "config" in meta and _game_of(meta["config"]) != games[label]:
             print(f"pursuit compare: warning: {label} was trained on another game config "
                   f"({meta['config']})", file=sys.stderr)
-    rows = cmp.compare(teams, cfg, args.episodes, args.seed, out, costs, batch=args.batch)
+    rows = cmp.compare(teams, cfg, args.episodes, args.seed, out, costs, batch=args.batch,
+                       games=games)
     print((out / "compare.md").read_text(), end="")
     print(f"wrote {out / 'compare.md'}, {out / 'compare.csv'}, {out / 'compare.png'} "
           f"({len(rows)} teams)")

@@ -94,21 +94,52 @@ def own_game(saved: PursuitConfig, options: dict[str, Any] | None, source: str) 
     return saved.replace(options) if options else saved
 
 
+def saved_game(saved: PursuitConfig, config: PursuitConfig | None,
+               options: dict[str, Any] | None, source: str, body: str,
+               own_inputs: bool = False) -> PursuitConfig:
+    """The game a saved team (trained on ``saved``, read from ``source``) plays.
+
+    Without ``config``: its own game with the game flags ``options`` laid over
+    it (:func:`own_game`, ``pursuit eval``). With ``config`` (one game for
+    every team, ``pursuit compare``): that game, whose inputs
+    (:data:`INPUT_OPTIONS`) must be the saved ones; where they differ the team
+    reads its own inputs if ``own_inputs`` (observations are a view of the
+    world: placements and moves stay those of ``config``), else it is an error
+    naming the flags that would fit.
+    """
+    if config is None:
+        return own_game(saved, options, source)
+    diff = [n for n in INPUT_OPTIONS if getattr(saved, n) != getattr(config, n)]
+    if not diff:
+        return config
+    if own_inputs:
+        return config.replace({n: getattr(saved, n) for n in diff})
+    mine = ", ".join(f"{n} {getattr(saved, n)!r}" for n in diff)
+    theirs = ", ".join(f"{n} {getattr(config, n)!r}" for n in diff)
+    flags = " ".join(f"--{n.replace('_', '-')} {getattr(saved, n)}" for n in diff)
+    raise ValueError(f"team {body!r} reads the inputs of {mine} ({source}) but the game gives "
+                     f"{theirs}: pass {flags}")
+
+
 def resolve(spec: str, config: PursuitConfig | None = None, seed: int = 0,
-            trust_model: bool = False, options: dict[str, Any] | None = None) -> Team:
+            trust_model: bool = False, options: dict[str, Any] | None = None,
+            own_inputs: bool = False) -> Team:
     """Resolve one team spec (see the module docstring).
 
     The game: ``config`` if given (``pursuit compare`` plays every team on one
-    game); else a saved team's own game (an SB3 ``model.json``, an
-    ``rllib.json``, an evolved run's config) or the default game for scripted
-    teams, with ``options`` (the game flags given, ``pursuit eval``) laid
-    over it (:func:`own_game`).
+    game); else a saved team's own game (an SB3 ``model.json``, a MARL
+    ``model.json``, an ``rllib.json``, an evolved run's config) or the default
+    game for scripted teams, with ``options`` (the game flags given,
+    ``pursuit eval``) laid over it (:func:`own_game`). Every kind plays the
+    game so chosen, or the call raises ValueError in one line naming the flag
+    that does not fit (:func:`saved_game`; ``own_inputs`` as there).
 
-    ``seed`` seeds the team's own random choices (scripted teams, tie draws).
-    ``trust_model`` lets an SB3 zip without its ``model.json`` sidecar load
-    through SB3's own loader, which unpickles (runs) code stored in the file
-    (``baselines.model_files``). An evolved team asked to play another game
-    than its own is checked to fit it (``evolution.teams.check_team_fits``).
+    ``seed`` seeds the team's own random choices (scripted teams, tie draws,
+    sampled actions). ``trust_model`` lets an SB3 zip without its
+    ``model.json`` sidecar load through SB3's own loader, which unpickles
+    (runs) code stored in the file (``baselines.model_files``). An evolved
+    team asked to play another game than its own is checked to fit it
+    (``evolution.teams.check_team_fits``).
     """
     label, body = split_label(spec.strip())
     if not body:
@@ -124,7 +155,10 @@ def resolve(spec: str, config: PursuitConfig | None = None, seed: int = 0,
     from baselines import marl_policy, rllib_agents
 
     if marl_policy.is_marl_model(path):
-        policy, game = marl_policy.load_policy(path, config, seed)
+        _, saved = marl_policy.load_policy(path, None, seed)
+        folder = path.parent if path.name in ("model.json", "model.npz") else path
+        game = saved_game(saved, config, options, str(folder / "model.json"), body, own_inputs)
+        policy, game = marl_policy.load_policy(path, game, seed)
         return Team(label or policy.meta["algo"].upper(), policy, game,
                     marl_policy.training_cost(path))
 
@@ -133,10 +167,11 @@ def resolve(spec: str, config: PursuitConfig | None = None, seed: int = 0,
             raise ValueError(f"team {body!r} is an RLlib checkpoint, whose module loads through "
                              "pickle (it can run code stored in the files): pass --trust-model "
                              "(trust_model=True) for a checkpoint you made yourself")
-        game = config or own_game(rllib_agents.config_of(path), options,
-                                  str(path / rllib_agents.SIDECAR if path.is_dir() else path))
+        game = saved_game(rllib_agents.config_of(path), config, options,
+                          str(path / rllib_agents.SIDECAR if path.is_dir() else path), body,
+                          own_inputs)
         try:
-            policy = rllib_agents.load_policy(path, game)
+            policy = rllib_agents.load_policy(path, game, seed=seed)
         except ImportError as exc:
             raise ValueError(f"team {body!r} is a saved RLlib model, which needs ray[rllib] and "
                              f"torch: {exc}") from None
@@ -147,23 +182,22 @@ def resolve(spec: str, config: PursuitConfig | None = None, seed: int = 0,
         except ImportError as exc:
             raise ValueError(f"team {body!r} is a saved SB3 model, which needs the rl extra "
                              f"(torch, stable-baselines3): {exc}") from None
-        if config is None:
-            # The model's own game from its sidecar (older sidecars without one: the default).
-            saved = sb3_agents.config_of(body)
-            if saved is not None:
-                cfg = own_game(saved, options,
-                               str(sb3_agents.sidecar_path(sb3_agents.resolve_model_path(body))))
-        policy = sb3_agents.load_policy(body, cfg, trust=trust_model)
+        # The model's own game from its sidecar (older sidecars without one: the default).
+        saved = sb3_agents.config_of(body)
+        if saved is not None:
+            cfg = saved_game(saved, config, options,
+                             str(sb3_agents.sidecar_path(sb3_agents.resolve_model_path(body))),
+                             body, own_inputs)
+        policy = sb3_agents.load_policy(body, cfg, seed=seed, trust=trust_model)
         meta = getattr(policy, "meta", {})
         return Team(label or str(meta.get("algo", "sb3")).upper(), policy, cfg,
                     sb3_agents.training_cost(body) or None)
     if path.is_dir() or path.suffix == ".npz":
         team = EvolvedTeam.load(path, seed)
-        if config is None and options:
-            config = own_game(team.env, options, str(path))
-        if config is not None and config != team.env:
-            check_team_fits(team.genomes, team.env, config)
-            team = EvolvedTeam(team.genomes, team.spec, config, seed)
+        game = saved_game(team.env, config, options, str(path), body, own_inputs)
+        if game != team.env:
+            check_team_fits(team.genomes, team.env, game)
+            team = EvolvedTeam(team.genomes, team.spec, game, seed)
         return Team(label or f"evolved:{_evolved_name(body)}", team, team.env,
                     evolved_cost(path))
     names = ", ".join(scripted.SCRIPTED_TEAMS)
@@ -180,23 +214,41 @@ def load_team(spec: str, config: PursuitConfig | None = None, seed: int = 0,
 
 
 def resolve_teams(specs: list[str], config: PursuitConfig, seed: int = 0,
-                  trust_model: bool = False) -> tuple[dict[str, TeamPolicy], dict[str, dict]]:
+                  trust_model: bool = False, own_inputs: bool = False
+                  ) -> tuple[dict[str, TeamPolicy], dict[str, dict]]:
     """Resolve every spec on one game; repeated labels get ``#2``, ``#3`` suffixes.
 
-    Returns ``(teams, costs)``: label -> policy, label -> training cost.
+    Returns ``(teams, costs)``: label -> policy, label -> training cost. With
+    ``own_inputs`` a saved model reads its own inputs (:func:`saved_game`);
+    :func:`resolve_games` gives each label's game.
     """
+    return _resolve_all(specs, config, seed, trust_model, own_inputs)[:2]
+
+
+def resolve_games(specs: list[str], config: PursuitConfig, seed: int = 0,
+                  trust_model: bool = False, own_inputs: bool = False
+                  ) -> tuple[dict[str, TeamPolicy], dict[str, dict], dict[str, PursuitConfig]]:
+    """:func:`resolve_teams` plus label -> the game the team plays (``pursuit compare``)."""
+    return _resolve_all(specs, config, seed, trust_model, own_inputs)
+
+
+def _resolve_all(specs: list[str], config: PursuitConfig, seed: int, trust_model: bool,
+                 own_inputs: bool
+                 ) -> tuple[dict[str, TeamPolicy], dict[str, dict], dict[str, PursuitConfig]]:
     teams: dict[str, TeamPolicy] = {}
     costs: dict[str, dict] = {}
+    games: dict[str, PursuitConfig] = {}
     for spec in specs:
-        team = resolve(spec, config, seed, trust_model)
+        team = resolve(spec, config, seed, trust_model, own_inputs=own_inputs)
         label, base, k = team.label, team.label, 2
         while label in teams:
             label = f"{base} #{k}"
             k += 1
         teams[label] = team.policy
+        games[label] = team.config
         if team.cost:
             costs[label] = team.cost
-    return teams, costs
+    return teams, costs, games
 
 
 def _evolved_name(spec: str) -> str:

@@ -110,11 +110,16 @@ def norm_sf(z: float) -> float:
     return 0.5 * math.erfc(z / math.sqrt(2.0))
 
 
-def mean_ci(x: np.ndarray, axis: int = 0, level: float = 0.95
+def mean_ci(x: np.ndarray, axis: int = 0, level: float = 0.95,
+            bounds: tuple[float | None, float | None] = (None, None)
             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Mean and the Student-t ``level`` CI along ``axis``: (mean, low, high).
 
-    With one sample the interval is the point itself.
+    With one sample the interval is the point itself. ``bounds`` ``(lo, hi)``
+    is the range of the quantity (``None``: unbounded on that side); the
+    interval is clipped to it, since a symmetric t-interval of a skewed sample
+    near a bound (say captured steps of a team that rarely captures) reaches
+    past values the quantity cannot take.
     """
     x = np.asarray(x, np.float64)
     n = x.shape[axis]
@@ -122,7 +127,10 @@ def mean_ci(x: np.ndarray, axis: int = 0, level: float = 0.95
     if n < 2:
         return m, m.copy(), m.copy()
     half = t_quantile(0.5 + level / 2, n - 1) * x.std(axis=axis, ddof=1) / math.sqrt(n)
-    return m, m - half, m + half
+    lo, hi = bounds
+    if lo is None and hi is None:
+        return m, m - half, m + half
+    return m, np.clip(m - half, lo, hi), np.clip(m + half, lo, hi)
 
 
 def wilson_ci(x: np.ndarray, level: float = 0.95) -> tuple[float, float, float]:

@@ -83,18 +83,59 @@ def run_episodes(
     return res
 
 
-def summarize(metrics: dict[str, np.ndarray]) -> dict[str, Any]:
+def metric_bounds(config: PursuitConfig | None, metrics: dict[str, np.ndarray] | None = None
+                  ) -> dict[str, tuple[float | None, float | None]]:
+    """The range ``(low, high)`` of each metric of :data:`METRICS` (``None``: unbounded).
+
+    Captured steps lie in ``[0, max_cycles]``, capture events are counts (>= 0),
+    ``captured`` is 0 or 1. A team reward is a sum of non-negative counts
+    weighted by ``reward_adjacent`` and ``reward_eat``: >= 0 when both weights
+    are. Without ``config`` the game's weights are unknown: the reward's floor
+    is 0 unless ``metrics`` holds a negative reward.
+    """
+    steps_hi = float(config.max_cycles) if config is not None else None
+    if config is not None:
+        reward_lo = 0.0 if min(config.reward_adjacent, config.reward_eat) >= 0 else None
+    else:
+        seen = metrics.get("team_reward") if metrics else None
+        reward_lo = 0.0 if seen is None or len(seen) == 0 or np.min(seen) >= 0 else None
+    return {"team_reward": (reward_lo, None), "captured_steps": (0.0, steps_hi),
+            "capture_events": (0.0, None), "captured": (0.0, 1.0)}
+
+
+def held_out_score(make_team: Callable[[int], TeamPolicy], config: PursuitConfig,
+                   episodes: int = HELD_OUT_EPISODES, batch: int = 256) -> dict[str, Any]:
+    """The held-out score of a team: what every learner's final line and summary.json report.
+
+    ``make_team(seed)`` builds the team with its own random choices seeded by
+    ``seed``; it is called with :data:`HELD_OUT_SEED`, and the team plays
+    ``episodes`` episodes of ``config`` from that seed, exactly as
+    ``pursuit eval FOLDER`` plays the saved team by default, so the two print
+    the same numbers. Returns :func:`summarize`'s dict plus ``seed``.
+    """
+    team = make_team(HELD_OUT_SEED)
+    out = summarize(run_episodes(team, config, episodes, seed=HELD_OUT_SEED, batch=batch), config)
+    out["seed"] = HELD_OUT_SEED
+    return out
+
+
+def summarize(metrics: dict[str, np.ndarray], config: PursuitConfig | None = None
+              ) -> dict[str, Any]:
     """Mean and 95% CI of each metric in :data:`METRICS`, plus the episode count.
 
-    CIs are Student-t intervals (``pursuit_common.stats.mean_ci``); ``captured``
-    is the fraction of episodes with a capture, and its CI is the Wilson score
-    interval for a proportion (``pursuit_common.stats.wilson_ci``), which stays
-    inside [0, 1].
+    CIs are Student-t intervals (``pursuit_common.stats.mean_ci``) clipped to
+    the metric's range (:func:`metric_bounds`; ``config`` is the game played,
+    for the exact range); ``captured`` is the fraction of episodes with a
+    capture, and its CI is the Wilson score interval for a proportion
+    (``pursuit_common.stats.wilson_ci``), which stays inside [0, 1].
     """
     out: dict[str, Any] = {"episodes": int(len(metrics["team_reward"]))}
+    bounds = metric_bounds(config, metrics)
     for k in METRICS:
-        ci = wilson_ci if k == "captured" else mean_ci
-        m, lo, hi = (float(v) for v in ci(metrics[k]))
+        if k == "captured":
+            m, lo, hi = (float(v) for v in wilson_ci(metrics[k]))
+        else:
+            m, lo, hi = (float(v) for v in mean_ci(metrics[k], bounds=bounds[k]))
         out[k] = {"mean": m, "ci_low": lo, "ci_high": hi}
     return out
 
