@@ -27,11 +27,28 @@ then the prey plane in the same frame (H * W) and the episode's elapsed
 fraction ``t / max_cycles`` (episodes end after a fixed number of steps, so the
 value depends on the time left). ``"grid"`` is the unrolled planes plus time.
 
-Seeding: after ``set_seed(s)`` the next full reset places world ``b`` from
-``(s, b)`` of the core's seed sequence, exactly as ``PursuitParallelEnv.reset(seed=s)``
-places its world for ``b = 0`` (and ``run_episodes`` its episode ``b``). Worlds
-reset through ``"_reset"`` (auto-reset after their episode) continue their own
-generator, as the ParallelEnv does on an unseeded reset.
+Seeding: after ``set_seed(s)`` the next reset places world ``b`` from ``(s, b)``
+of the core's seed sequence, exactly as ``PursuitParallelEnv.reset(seed=s)``
+places its world for ``b = 0`` (and ``run_episodes`` its episode ``b``); a
+partial reset (a ``"_reset"`` mask) re-places only the masked worlds, the others
+play on. Without a pending seed, worlds reset through ``"_reset"`` (auto-reset
+after their episode) continue their own generator, as the ParallelEnv does on an
+unseeded reset. ``_reset`` reports each world's real ``done`` /
+``terminated`` / ``truncated``: False for the worlds it re-placed, where its
+episode stands for a world a partial reset left running (so a finished world
+outside the mask stays done). A held world (:meth:`PursuitTorchEnv.hold`) is
+returned as it is by the next full reset, except that worlds whose episode is
+over start their next one (continuing their generator): a reset never returns
+a done world, as TorchRL requires.
+
+Checks: by default every step checks the actions (shape, integers 0..4: a
+value such as 99, ``2**40`` or a ``uint8`` 255 raises ValueError) and every
+held world (:meth:`PursuitTorchEnv.hold`: this game's grid, robots and batch,
+every robot on the grid, the grid marking exactly the robots) before the
+compiled kernels read them. ``validate=False`` skips the per-step action check,
+for a trusted training loop whose actions come from a ``Categorical(5)``
+policy; a bad action then reaches the kernel unchecked (undefined behaviour,
+possibly a crash). Held worlds are checked either way.
 
 Needs torch and torchrl (the ``marl`` extra).
 """
@@ -47,8 +64,10 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
+from pursuit_env import validate as V
 from pursuit_env.config import PursuitConfig
 from pursuit_env.core import BatchedPursuit, WorldState
+from pursuit_env.world import NAMES
 
 REWARD_MODES = ("own", "team")
 STATE_MODES = ("prey_centred", "grid")
@@ -109,13 +128,14 @@ class PursuitTorchEnv(EnvBase):
         capture_bonus: reward per encircled step, split over the N predators.
         state: ``"prey_centred"`` or ``"grid"``.
         device: torch device of the returned tensors (the game runs on the CPU).
+        validate: check every step's actions (default; see the module docstring).
     """
 
     batch_locked = True
 
     def __init__(self, n_worlds: int = 64, config: PursuitConfig | None = None, seed: int = 0,
                  reward: str = "team", capture_bonus: float = 0.0, state: str = "prey_centred",
-                 device: Any = "cpu") -> None:
+                 device: Any = "cpu", validate: bool = True) -> None:
         if isinstance(n_worlds, bool) or not isinstance(n_worlds, int | np.integer) or n_worlds < 1:
             raise ValueError(f"n_worlds must be an integer >= 1, got {n_worlds!r}")
         if config is not None and not isinstance(config, PursuitConfig):
@@ -134,8 +154,9 @@ class PursuitTorchEnv(EnvBase):
         self.reward_mode = reward
         self.capture_bonus = bonus
         self.state_mode = state
-        self.world: WorldState | None = None
-        self._seed: int | None = int(seed)
+        self.validate = bool(validate)
+        self._world: WorldState | None = None
+        self._seed: int | None = V.check_seed(seed)
         self._make_specs()
 
     # -- specs -------------------------------------------------------------------
@@ -180,57 +201,127 @@ class PursuitTorchEnv(EnvBase):
         self.core = _serial_core(config)
         self.config = config  # the running worlds go on under the new rules
 
+    @property
+    def world(self) -> WorldState | None:
+        """The B worlds being played (None before the first reset)."""
+        return self._world
+
+    @world.setter
+    def world(self, world: WorldState) -> None:
+        # A world set from outside is checked as a held one: the kernels read it unchecked.
+        self._check_world(world)
+        self._world = world
+
     def hold(self, world: WorldState) -> None:
-        """Adopt ``world`` (a restored checkpoint's): the next full reset returns it as it is."""
-        self.world = world
+        """Adopt ``world`` (a restored checkpoint's): the next full reset returns it as it is.
+
+        Raises ValueError unless ``world`` is a state of this env's game and
+        batch (every array's shape and dtype, every robot on the grid, the grid
+        marking exactly the robots), so no bad world reaches the kernels.
+        """
+        self._check_world(world)
+        self._world = world
         self._held = True
+
+    def _check_world(self, world: WorldState) -> None:
+        if not isinstance(world, WorldState):
+            raise TypeError(f"world must be a WorldState, got {type(world).__name__}")
+        try:
+            V.check_state(world, self.config, consistent=False)
+        except ValueError as exc:
+            raise ValueError(f"held world does not fit this env's game: {exc}") from None
+        if world.n_worlds != self.n_worlds:
+            raise ValueError(f"held world has {world.n_worlds} worlds, this env {self.n_worlds}")
 
     # -- TorchRL API -------------------------------------------------------------
     def _set_seed(self, seed: int | None) -> int | None:
-        self._seed = None if seed is None else int(seed)
+        self._seed = None if seed is None else V.check_seed(seed)
         return seed
 
-    def _observation_td(self, done: np.ndarray) -> TensorDict:
+    def _observation_td(self, terminated: np.ndarray, truncated: np.ndarray) -> TensorDict:
         obs = self.core.observe(self.world, validate=False)
         st = global_state(self.world, self.config, self.state_mode)
-        d = torch.from_numpy(done.reshape(-1, 1))
+        term = torch.from_numpy(np.ascontiguousarray(terminated.reshape(-1, 1)))
+        trunc = torch.from_numpy(np.ascontiguousarray(truncated.reshape(-1, 1)))
         return TensorDict(
             {GROUP: TensorDict({"observation": torch.from_numpy(obs)},
                                batch_size=(self.n_worlds, self.config.n_predators)),
              "state": torch.from_numpy(st),
-             "done": d, "terminated": torch.zeros_like(d), "truncated": d.clone()},
+             "done": term | trunc, "terminated": term, "truncated": trunc},
             batch_size=self.batch_size, device=self.device)
+
+    def ended(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(terminated, truncated)`` (B,) bool of the current worlds, read from their state.
+
+        As :meth:`~pursuit_env.core.BatchedPursuit.step` reports them: with
+        ``end_on_capture`` a world whose last step encircled a prey is
+        terminated; a world at ``max_cycles`` steps (and not terminated) is
+        truncated; a fresh world is neither.
+        """
+        w = self.world
+        if self.config.end_on_capture:
+            term = (w.t > 0) & w.encircled.any(axis=1)
+        else:
+            term = np.zeros(w.n_worlds, np.bool_)
+        return term, (w.t >= self.config.max_cycles) & ~term
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs: Any) -> TensorDictBase:
         mask = None
         if tensordict is not None and "_reset" in tensordict.keys():
-            mask = tensordict.get("_reset").reshape(self.n_worlds).cpu().numpy().astype(np.bool_)
+            raw = tensordict.get("_reset")
+            if raw.numel() != self.n_worlds:
+                raise ValueError(f"_reset must hold one flag per world ({self.n_worlds}), got "
+                                 f"shape {tuple(raw.shape)}")
+            mask = raw.reshape(self.n_worlds).cpu().numpy().astype(np.bool_)
         if getattr(self, "_held", False) and mask is None:
-            self._held = False  # a restored world: observe it, do not re-place it
-        elif self.world is None or self._seed is not None:
+            self._held = False  # a restored world: observe it, do not re-place it ...
+            over = np.logical_or(*self.ended())
+            if over.any():  # ... except a finished episode: a reset never returns a done world
+                self.core.reset_done(self._world, over, validate=False)
+        elif self.world is None or (self._seed is not None and mask is None):
             # A fresh batch: world b from (seed, b) of the seed sequence.
-            self.world = self.core.reset(seed=self._seed, n_worlds=self.n_worlds)
+            self._world = self.core.reset(seed=self._seed, n_worlds=self.n_worlds)
+            self._seed = None
+        elif self._seed is not None:
+            # A seeded partial reset: only the masked worlds, each from (seed, b).
+            fresh = self.core.reset(seed=self._seed, n_worlds=self.n_worlds)
+            for name in NAMES:
+                getattr(self.world, name)[mask] = getattr(fresh, name)[mask]
             self._seed = None
         else:
             # Re-place the masked worlds (all without a mask); each continues its generator.
             self.core.reset_done(self.world, np.ones(self.n_worlds, np.bool_) if mask is None else mask,
                                  validate=False)
-        return self._observation_td(np.zeros(self.n_worlds, np.bool_))
+        return self._observation_td(*self.ended())
+
+    def _actions(self, tensordict: TensorDictBase) -> np.ndarray:
+        """The (B, N) int64 actions of a step, checked unless ``validate=False``."""
+        actions = tensordict.get((GROUP, "action"))
+        want = (self.n_worlds, self.config.n_predators)
+        if not self.validate:
+            return actions.reshape(want).cpu().numpy().astype(np.int64)
+        if not isinstance(actions, torch.Tensor) or actions.numel() != want[0] * want[1]:
+            shape = tuple(actions.shape) if hasattr(actions, "shape") else type(actions).__name__
+            raise ValueError(f"actions must be a {want} tensor of integers 0..4 (worlds, "
+                             f"predators), got {shape}")
+        if actions.dtype == torch.bool or actions.is_complex():
+            raise ValueError(f"actions must be integers 0..4, got dtype {actions.dtype}")
+        # numpy sees the exact values (uint8 255 stays 255, 2**40 stays 2**40): the core's
+        # check names any value outside 0..4 before a kernel indexes with it.
+        return self.core.check_actions(actions.reshape(want).cpu().numpy(), want[0])
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        actions = tensordict.get((GROUP, "action"))
-        a = actions.reshape(self.n_worlds, self.config.n_predators).cpu().numpy().astype(np.int64)
-        self.world, out = self.core.step(self.world, a, inplace=True, validate=False)
+        if self._world is None:
+            raise RuntimeError("PursuitTorchEnv.step before reset(): call reset() first")
+        a = self._actions(tensordict)
+        self._world, out = self.core.step(self._world, a, inplace=True, validate=False)
         n = self.config.n_predators
         rew = out.rewards
         if self.reward_mode == "team":
             rew = np.repeat(rew.mean(axis=1, keepdims=True), n, axis=1)
         if self.capture_bonus:
             rew = rew + (self.capture_bonus / n) * out.encircled.sum(axis=1, keepdims=True)
-        done = out.terminated | out.truncated
-        td = self._observation_td(done)
-        td.set("terminated", torch.from_numpy(out.terminated.reshape(-1, 1).copy()))
-        td.set("truncated", torch.from_numpy(out.truncated.reshape(-1, 1).copy()))
+        td = self._observation_td(out.terminated, out.truncated)
         td.get(GROUP).set("reward", torch.from_numpy(rew.astype(np.float32).reshape(
             self.n_worlds, n, 1)))
         return td
