@@ -97,7 +97,9 @@ def _register_compare(sub: argparse._SubParsersAction) -> None:
                     "and compare.png. Team specs: a scripted name (random, greedy, distributed, "
                     "distributed:nearest ...), a saved SB3 model (.zip or its directory), an RLlib "
                     "PPO folder (examples/rllib_ppo.py; with --trust-model), or an evolved run "
-                    "folder / team.npz; prefix LABEL= to name a row.")
+                    "folder / team.npz; prefix LABEL= to name a row. Every team plays one "
+                    "world (the game flags or --config); a saved model reads its own inputs "
+                    "there unless --observation / --sensor-range is given.")
     cp.add_argument("--teams", default="random,greedy,distributed",
                     help="comma-separated team specs (default: random,greedy,distributed)")
     cp.add_argument("--episodes", type=int_in(1, MAX_EPISODES), default=1000)

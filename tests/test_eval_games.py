@@ -192,3 +192,28 @@ def test_negative_reward_weights_keep_the_unclipped_floor():
     game = PursuitConfig(reward_adjacent=-1.0)
     assert metric_bounds(game)["team_reward"] == (None, None)
     assert metric_bounds(None, {"team_reward": np.array([-1.0, 2.0])})["team_reward"] == (None, None)
+
+
+@pytest.mark.rl
+def test_a_sensors16_sb3_model_in_eval_and_compare(tmp_path, capsys):
+    pytest.importorskip("stable_baselines3")
+    from baselines import sb3_agents
+
+    game = PursuitConfig(grid_size=7, n_predators=5, max_cycles=6, observation="sensors16")
+    model = tmp_path / "ppo"
+    sb3_agents.train("ppo", 200, seed=0, out=model, config=game, progress=False,
+                     tensorboard=False, n_worlds=1, n_steps=20, batch_size=50, n_epochs=1,
+                     warm_start_episodes=2)
+    got = _eval_json(capsys, str(model), "--episodes", "6", "--grid-size", "9")
+    played = game.replace({"grid_size": 9})
+    team = sb3_agents.load_policy(str(model / "model.zip"), played, seed=HELD_OUT_SEED)
+    want = _expected(team, played, 6)
+    assert {k: got[k] for k in want} == want
+    out = tmp_path / "c"
+    assert pursuit(["compare", "--teams", f"sb3={model},greedy", "--episodes", "6",
+                    "--out", str(out)]) == 0
+    assert "sb3 reads its own inputs: observation sensors16" in (out / "compare.md").read_text()
+    capsys.readouterr()
+    err = _one_line_error(capsys, ["compare", "--teams", f"{model},greedy", "--episodes", "6",
+                                   "--observation", "paper32", "--out", str(tmp_path / "d")])
+    assert "pass --observation sensors16" in err
