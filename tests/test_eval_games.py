@@ -195,6 +195,7 @@ def test_negative_reward_weights_keep_the_unclipped_floor():
 
 
 @pytest.mark.rl
+@pytest.mark.slow
 def test_a_sensors16_sb3_model_in_eval_and_compare(tmp_path, capsys):
     pytest.importorskip("stable_baselines3")
     from baselines import sb3_agents
