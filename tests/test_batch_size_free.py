@@ -79,6 +79,7 @@ def test_the_evolved_teams_ties_are_drawn_and_keyed_by_its_seed():
 
 
 @pytest.mark.rl
+@pytest.mark.slow
 def test_an_sb3_team_is_batch_size_free():
     pytest.importorskip("stable_baselines3")
     from stable_baselines3 import PPO
