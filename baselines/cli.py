@@ -61,11 +61,24 @@ def _parse_sets(items: list[str] | None) -> dict[str, Any]:
     return out
 
 
-MARL_ALGOS = ("mappo", "ippo", "qmix")
+def _marl_algos() -> tuple[str, ...]:
+    from baselines.marl_algorithms import ALGOS
+
+    return ALGOS
+
+
+def _marl_budgets() -> list[tuple[str, int]]:
+    from baselines.marl_algorithms import REGISTRY
+
+    return [(name, a.agent_steps) for name, a in REGISTRY.items()]
+
+
+#: The MARL algorithms (one file each in baselines/marl_algorithms).
+MARL_ALGOS = _marl_algos()
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    """``pursuit baseline train {ppo,dqn,mappo,ippo,qmix}``."""
+    """``pursuit baseline train ALGO``: an SB3 agent (ppo, dqn) or a MARL algorithm."""
     if args.algo in MARL_ALGOS:
         return cmd_train_marl(args)
     if args.resume:
@@ -88,7 +101,8 @@ def cmd_train(args: argparse.Namespace) -> int:
         from baselines import sb3_agents
     except ImportError as exc:
         raise UsageError(f"training needs the rl extra (pip install -e '.[rl]'): {exc}") from None
-    meta = sb3_agents.train(args.algo, args.timesteps, seed=args.seed, out=out, vec=args.vec,
+    meta = sb3_agents.train(args.algo, args.timesteps, seed=0 if args.seed is None else args.seed,
+                            out=out, vec=args.vec,
                             config=cfg, progress=not args.no_progress,
                             **({} if args.reward is None else {"reward": args.reward}),
                             **({} if args.curriculum is None else {"curriculum": args.curriculum}),
@@ -102,9 +116,11 @@ def cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
-def marl_config(args: argparse.Namespace) -> Any:
-    """The :class:`~baselines.marl.MarlConfig` of ``pursuit baseline train mappo|ippo|qmix``."""
+def marl_overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """The :class:`~baselines.marl.MarlConfig` settings given on the command line (unset
+    flags left out); ``--set`` keys of the algorithm's own settings go into ``options``."""
     from baselines.marl import MarlConfig
+    from baselines.marl_algorithms import get
 
     if args.warm_start not in (None, "none"):
         raise UsageError(f"--warm-start is for PPO; {args.algo} learns from scratch")
@@ -113,72 +129,117 @@ def marl_config(args: argparse.Namespace) -> Any:
     if args.eval_every is not None or args.eval_episodes is not None:
         raise UsageError(f"--eval-every / --eval-episodes are for PPO and DQN; {args.algo} evaluates "
                          "every eval_every iterations on eval_episodes episodes (--set eval_every=K)")
-    game = game_config(args)
+    own = get(args.algo).settings
     fields = {f.name for f in dataclasses.fields(MarlConfig)} - {"algo", "game"}
-    sets = _parse_sets(args.set)
-    unknown = sorted(set(sets) - fields)
-    if unknown:
-        raise UsageError(f"--set: unknown key(s) {unknown} for {args.algo}; allowed: {sorted(fields)}")
-    opts: dict[str, Any] = dict(sets)
+    opts: dict[str, Any] = {}
+    options: dict[str, Any] = {}
+    for k, v in _parse_sets(args.set).items():
+        if k in own:
+            options[k] = v
+        elif k in fields:
+            opts[k] = v
+        else:
+            raise UsageError(f"--set: unknown key {k!r} for {args.algo}; allowed: "
+                             f"{sorted(fields | set(own))}")
+    if options:
+        opts["options"] = {**opts.get("options", {}), **options}
     for flag, key in (("timesteps", "agent_steps"), ("n_worlds", "n_worlds"), ("reward", "reward"),
-                      ("curriculum", "curriculum")):
+                      ("curriculum", "curriculum"), ("seed", "seed")):
         if getattr(args, flag) is not None:
             opts[key] = getattr(args, flag)
-    opts["seed"] = args.seed
-    default = PursuitConfig().to_dict()
-    opts["game"] = {k: v for k, v in game.to_dict().items() if v != default.get(k)}
-    return MarlConfig(algo=args.algo, **opts)
+    game = game_options(args)
+    if args.config is not None or game:
+        default = PursuitConfig().to_dict()
+        opts["game"] = {k: v for k, v in game_config(args).to_dict().items() if v != default.get(k)}
+    return opts
+
+
+def marl_config(args: argparse.Namespace, saved: dict[str, Any] | None = None) -> Any:
+    """The :class:`~baselines.marl.MarlConfig` of ``pursuit baseline train <marl algo>``: the
+    flags over the defaults, or (``saved``, a run's ``config.json``) over the run's own
+    settings, where only :data:`baselines.marl.RESUMABLE` may change."""
+    from baselines.marl import RESUMABLE, MarlConfig
+
+    given = marl_overrides(args)
+    if saved is None:
+        return MarlConfig(algo=args.algo, **given)
+    run = MarlConfig.from_dict(saved)
+    if run.algo != args.algo:
+        raise UsageError(f"--resume: the run in --out trained {run.algo}, not {args.algo}")
+    new = MarlConfig.from_dict({**run.to_dict(), **given})
+    old_d, new_d = run.to_dict(), new.to_dict()
+    changed = sorted(k for k in new_d if k not in RESUMABLE and new_d[k] != old_d[k])
+    if changed:
+        k = changed[0]
+        raise UsageError(f"--resume: {k} is {old_d[k]!r} in the run, {new_d[k]!r} given; a resumed "
+                         f"run keeps its settings (only {', '.join(RESUMABLE)} may change)")
+    return new
+
+
+def _saved_config(out: Path) -> dict[str, Any]:
+    from pursuit_common.schema import read_json
+
+    return read_json(out / "config.json", f"{out / 'config.json'}", kind=dict)
 
 
 def cmd_train_marl(args: argparse.Namespace) -> int:
-    """``pursuit baseline train mappo|ippo|qmix`` (BenchMARL; the marl extra)."""
+    """``pursuit baseline train <marl algo>`` (BenchMARL; the marl extra)."""
     try:
         from baselines import marl
     except ImportError as exc:
         raise UsageError(f"{args.algo} needs the marl extra (pip install -e '.[marl]'): {exc}") from None
-    cfg = marl_config(args)
     out = Path(args.out)
     ck = out / marl.CHECKPOINT
-    finished = (out / "model.json").exists()
+    # Finished: the model is written and its checkpoint removed (a run killed while
+    # writing its final files keeps the checkpoint, and --resume completes it).
+    finished = (out / "model.json").exists() and not ck.exists()
     if args.resume:
         if finished:
             raise UsageError(f"--resume: {out} holds a finished run (model.json); give a new --out "
                              "(or --force without --resume to train it again from scratch)")
         if not ck.is_file():
             raise UsageError(f"--resume: {ck} does not exist; start a run with --out {out}")
-    elif (finished or ck.exists()) and not args.force:
-        what = ("a finished run (model.json); give a new --out or pass --force to train again"
-                if finished else "an unfinished run; continue it with --resume, pass --force "
-                "to start again, or give a new --out")
-        raise UsageError(f"{out} already holds {what}")
+        cfg = marl_config(args, _saved_config(out))
+    else:
+        cfg = marl_config(args)
+        if (finished or ck.exists()) and not args.force:
+            what = ("a finished run (model.json); give a new --out or pass --force to train again"
+                    if finished else "an unfinished run; continue it with --resume, pass --force "
+                    "to start again, or give a new --out")
+            raise UsageError(f"{out} already holds {what}")
+        if args.force:
+            ck.unlink(missing_ok=True)
     summary = marl.train(cfg, out, resume=args.resume, progress=not args.no_progress)
     tr, cr = summary["team_reward"], summary["capture_rate"]
     print(f"saved {out / 'model.npz'} + model.json ({args.algo}, {summary['agent_steps']:,} agent-steps, "
           f"{summary['wall_seconds']:.0f} s); held out ({summary['eval_episodes']} episodes, seed "
-          f"{summary['eval_seed']}): team reward {tr['mean']:.1f} [{tr['ci_low']:.1f}, "
-          f"{tr['ci_high']:.1f}], capture rate {cr['mean']:.0%}")
+          f"{summary['eval_seed']}): team reward {tr['mean']:.2f} [{tr['ci_low']:.2f}, "
+          f"{tr['ci_high']:.2f}], capture rate {cr['mean']:.1%}")
     return 0
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Register ``baseline`` (with ``train``)."""
-    base = sub.add_parser("baseline", help="train RL baselines: PPO, DQN (Stable-Baselines3); MAPPO, "
-                          "IPPO, QMIX (BenchMARL)",
+    marl_names = ", ".join(a.upper() for a in MARL_ALGOS)
+    base = sub.add_parser("baseline", help="train RL baselines: PPO, DQN (Stable-Baselines3); "
+                          f"{marl_names} (BenchMARL)",
                           description="RL baselines: one policy shared by all predators.")
     bsub = base.add_subparsers(dest="baseline_command", required=True)
     tr = bsub.add_parser(
-        "train", help="train PPO, DQN, MAPPO, IPPO or QMIX and save the model",
+        "train", help=f"train PPO, DQN, {marl_names} and save the model",
         description="ppo, dqn: an SB3 agent; writes OUT/model.zip, OUT/model.json (algorithm, "
-                    "config, training cost) and TensorBoard logs in OUT/tb. mappo, ippo, qmix: "
+                    f"config, training cost) and TensorBoard logs in OUT/tb. {', '.join(MARL_ALGOS)}: "
                     "BenchMARL on the native batched env, from scratch, with the encircle "
                     "curriculum; writes OUT/model.npz (weights), OUT/model.json, metrics.csv, "
                     "reward.png, summary.json and a checkpoint (--resume).")
     tr.add_argument("algo", choices=("ppo", "dqn", *MARL_ALGOS))
     tr.add_argument("--timesteps", type=int_in(1, 10**11), default=None,
                     help="agent-steps to train (one per predator per step; default: "
-                         "4,000,000 for PPO, 1,000,000 for DQN, 20,000,000 for MAPPO / IPPO, "
-                         "10,000,000 for QMIX)")
-    tr.add_argument("--seed", type=int_in(0, 2**32 - 1), default=0)
+                         "4,000,000 for PPO, 1,000,000 for DQN, " + ", ".join(
+                             f"{steps:,} for {name.upper()}" for name, steps in _marl_budgets())
+                         + ")")
+    tr.add_argument("--seed", type=int_in(0, 2**32 - 1), default=None,
+                    help="seeds the training worlds and the networks (default 0)")
     tr.add_argument("--out", required=True, help="output directory")
     tr.add_argument("--vec", choices=("native", "supersuit"), default="native",
                     help="vector env route (default: native, the batched core)")
@@ -205,8 +266,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--eval-episodes", type=int_in(1, 1_000_000), default=None,
                     help="PPO / DQN: episodes of each held-out evaluation (default 200)")
     tr.add_argument("--resume", action="store_true",
-                    help="MARL: continue the run in --out from its checkpoint (same result as an "
-                         "uninterrupted run)")
+                    help="MARL: continue the run in --out from its checkpoint with the settings "
+                         "in its config.json (same result as an uninterrupted run); other flags "
+                         "may change only --set threads / checkpoint_seconds")
     tr.add_argument("--no-progress", action="store_true", help="no progress bar")
     tr.add_argument("--force", action="store_true", help="overwrite an existing model")
     add_config_arg(tr)

@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from baselines import marl_algorithms
 from pursuit_common.atomic import atomic_write
 from pursuit_env.config import PursuitConfig
 from pursuit_env.core import WorldState
@@ -39,7 +40,7 @@ from pursuit_env.rng import GOLDEN, M2, mix_array
 
 FORMAT = "pursuit-marl-policy"
 VERSION = 1
-ALGOS = ("mappo", "ippo", "qmix")
+ALGOS = marl_algorithms.ALGOS
 ACTIVATIONS = ("tanh", "relu")
 ACTS = ("sample", "argmax")
 SIDECAR_KEYS = {"format", "version", "algo", "layers", "activation", "act", "config",

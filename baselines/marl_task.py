@@ -11,15 +11,26 @@ and discrete actions. Its config holds the game and the env's options::
 
 ``game`` is a dict of :class:`~pursuit_env.config.PursuitConfig` fields
 (observation, prey policy, grid, ...); ``reward``, ``capture_bonus`` and
-``state`` are :class:`PursuitTorchEnv`'s. Needs the ``marl`` extra.
+``state`` are :class:`PursuitTorchEnv`'s.
+
+The task is declared the way BenchMARL declares its own: :class:`TaskConfig` (the
+typed config) and its YAML shipped in the package (``baselines/conf/task/pursuit/
+pursuit.yaml``), so ``PursuitTask.PURSUIT.get_from_yaml()`` loads the default
+task, and importing this module registers ``"pursuit/pursuit"`` in BenchMARL's
+``task_config_registry`` beside vmas and the others (BenchMARL's ``Benchmark``
+takes the task like any of them). Needs the ``marl`` extra.
 """
 
 from __future__ import annotations
 
 import copy
+import dataclasses
 from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
+from benchmarl.environments import task_config_registry
 from benchmarl.environments.common import Task, TaskClass
 from torchrl.data import Composite
 from torchrl.envs import EnvBase
@@ -28,6 +39,39 @@ from baselines.torchrl_env import GROUP, PursuitTorchEnv
 from pursuit_env.config import PursuitConfig
 
 TASK_KEYS = ("game", "reward", "capture_bonus", "state")
+#: The task's YAML (package data).
+YAML = Path(__file__).parent / "conf" / "task" / "pursuit" / "pursuit.yaml"
+
+
+@dataclass
+class TaskConfig:
+    """The pursuit task's config, typed (BenchMARL checks a task's YAML against such a class).
+
+    Attributes:
+        game: game options (:class:`~pursuit_env.config.PursuitConfig` fields).
+        reward: ``"team"`` (every predator gets its world's mean reward) or ``"own"``.
+        capture_bonus: reward per step a prey is encircled, split over the predators.
+        state: the global state of centralised critics: ``"prey_centred"`` or ``"grid"``.
+    """
+
+    game: dict[str, Any] = field(default_factory=dict)
+    reward: str = "team"
+    capture_bonus: float = 0.0
+    state: str = "prey_centred"
+
+    def __post_init__(self) -> None:
+        from baselines.torchrl_env import REWARD_MODES, STATE_MODES
+
+        if not isinstance(self.game, dict):
+            raise ValueError(f"task game must be a dict of game options, got {self.game!r}")
+        PursuitConfig().replace(self.game)
+        if self.reward not in REWARD_MODES:
+            raise ValueError(f"task reward must be one of {REWARD_MODES}, got {self.reward!r}")
+        if self.state not in STATE_MODES:
+            raise ValueError(f"task state must be one of {STATE_MODES}, got {self.state!r}")
+        b = self.capture_bonus
+        if isinstance(b, bool) or not isinstance(b, int | float) or not 0 <= b <= 1e6:
+            raise ValueError(f"task capture_bonus must be a number in [0, 1e6], got {b!r}")
 
 
 def check_task_config(config: dict[str, Any]) -> dict[str, Any]:
@@ -116,5 +160,29 @@ class PursuitTask(Task):
         """The task class."""
         return PursuitTaskClass
 
+    @staticmethod
+    def env_name() -> str:
+        """The environment's name (its folder under ``conf/task``)."""
+        return "pursuit"
 
-__all__ = ["PursuitTask", "PursuitTaskClass", "TASK_KEYS", "check_task_config"]
+    def get_from_yaml(self, path: str | None = None) -> PursuitTaskClass:
+        """The task with its config from ``path`` (default: the YAML shipped in the package),
+        checked by :class:`TaskConfig`."""
+        import yaml
+
+        with open(YAML if path is None else path) as f:
+            raw = yaml.safe_load(f) or {}
+        if not isinstance(raw, dict):
+            raise ValueError(f"{path or YAML}: a task config must be a mapping of {TASK_KEYS}")
+        raw.pop("defaults", None)  # hydra's composition list, not a setting
+        unknown = sorted(set(raw) - set(TASK_KEYS))
+        if unknown:
+            raise ValueError(f"{path or YAML}: unknown task config key(s) {unknown}; allowed: "
+                             f"{list(TASK_KEYS)}")
+        return self.get_task(dataclasses.asdict(TaskConfig(**raw)))
+
+
+# BenchMARL's registry of tasks by "<environment>/<task>" (its hydra runner's lookup).
+task_config_registry.setdefault("pursuit/pursuit", PursuitTask.PURSUIT)
+
+__all__ = ["PursuitTask", "PursuitTaskClass", "TASK_KEYS", "TaskConfig", "YAML", "check_task_config"]

@@ -3,9 +3,10 @@
 - ``PursuitTorchEnv`` passes TorchRL's ``check_env_specs`` and plays the ParallelEnv's
   game step for step (observations, rewards, ends, the global state, auto-reset);
   team reward, capture bonus and the prey-centred state on hand-worked layouts.
-- ``pursuit baseline train mappo|ippo|qmix`` end to end (tiny budgets), then
-  ``pursuit eval`` of the saved folder; a run stopped by SIGINT resumes to the same
-  model, byte for byte.
+- ``pursuit baseline train <algo>`` end to end for every algorithm of the registry
+  (tiny budgets), then ``pursuit eval`` of the saved folder prints the trainer's own
+  numbers; a run stopped by SIGINT resumes to the same model, byte for byte (MAPPO
+  and QMIX, whose replay memory is saved only as far as it is filled).
 - Saved models: the numpy team equals the torch policy; a missing or altered sidecar,
   altered weights or a pickled array are refused with one line and exit code 2, and
   nothing in the files runs.
@@ -142,7 +143,8 @@ def test_env_rejects_bad_arguments():
         PursuitTorchEnv(2, capture_bonus=float("nan"))
 
 
-@pytest.mark.parametrize("algo", ["mappo", "ippo", "qmix"])
+@pytest.mark.slow
+@pytest.mark.parametrize("algo", marl.marl_algorithms.ALGOS)
 def test_train_then_eval_end_to_end(algo, tmp_path, capsys):
     out = tmp_path / algo
     assert main(["baseline", "train", algo, "--timesteps", "4800", "--out", str(out), *TINY]) == 0
@@ -150,34 +152,56 @@ def test_train_then_eval_end_to_end(algo, tmp_path, capsys):
         assert (out / name).is_file(), name
     meta = json.loads((out / "model.json").read_text())
     assert meta["algo"] == algo and meta["training"]["agent_steps"] == 4800
-    assert meta["act"] == ("argmax" if algo == "qmix" else "sample")
+    assert meta["act"] == ("sample" if algo in ("mappo", "ippo") else "argmax")  # PPO samples
     rows = (out / "metrics.csv").read_text().splitlines()
     assert len(rows) == 1 + 3 and "eval_team_reward" in rows[0]
-    capsys.readouterr()
-    assert main(["eval", str(out), "--episodes", "20", "--json"]) == 0
+    line = capsys.readouterr().out.strip().splitlines()[-1]
+    summary = json.loads((out / "summary.json").read_text())
+    tr = summary["team_reward"]
+    assert f"team reward {tr['mean']:.2f} [{tr['ci_low']:.2f}, {tr['ci_high']:.2f}]" in line
+    assert f"capture rate {summary['capture_rate']['mean']:.1%}" in line
+    assert not (out / "checkpoint.pt").exists()  # a finished run leaves nothing to resume
+    # pursuit eval on the folder: the same protocol, the same numbers as the final line.
+    assert main(["eval", str(out), "--episodes", "16", "--json"]) == 0
     res = json.loads(capsys.readouterr().out)
-    assert res["episodes"] == 20 if "episodes" in res else True
+    assert res["team_reward"]["mean"] == pytest.approx(tr["mean"], abs=1e-9)
+    assert res["captured"]["mean"] == pytest.approx(summary["capture_rate"]["mean"], abs=1e-9)
 
 
-def test_resume_after_sigint_is_identical(tmp_path, monkeypatch):
-    cfg = dict(algo="mappo", agent_steps=4 * 20 * 20 * 3, n_worlds=4, minibatch_frames=40, eval_every=1,
-               eval_episodes=8, final_episodes=16, hidden=(16,), critic_hidden=(16,), checkpoint_seconds=1e6)
-    marl.train(marl.MarlConfig(**cfg), tmp_path / "whole", progress=False)
-    real = marl.train_iteration
+def _interrupt_at(monkeypatch, n):
+    """SIGINT during the n-th held-out evaluation (eval_every=1: the n-th iteration's end)."""
+    real = marl.evaluate_team
     calls = []
 
-    def interrupting(exp, batch):
+    def interrupting(*args, **kwargs):
         calls.append(1)
-        res = real(exp, batch)
-        if len(calls) == 2:
+        res = real(*args, **kwargs)
+        if len(calls) == n:
             signal.raise_signal(signal.SIGINT)
         return res
 
-    monkeypatch.setattr(marl, "train_iteration", interrupting)
+    monkeypatch.setattr(marl, "evaluate_team", interrupting)
+    return lambda: monkeypatch.setattr(marl, "evaluate_team", real)
+
+
+RESUME_CFG = dict(agent_steps=4 * 20 * 20 * 3, n_worlds=4, minibatch_frames=40, eval_every=1,
+                  eval_episodes=8, final_episodes=16, hidden=(16,), critic_hidden=(16,),
+                  checkpoint_seconds=1e6, updates_per_iteration=2, batch_frames=16)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("algo", ["mappo", "qmix"])
+def test_resume_after_sigint_is_identical(algo, tmp_path, monkeypatch):
+    cfg = dict(RESUME_CFG, algo=algo)
+    marl.train(marl.MarlConfig(**cfg), tmp_path / "whole", progress=False)
+    restore = _interrupt_at(monkeypatch, 2)
     with pytest.raises(RunInterrupted):
         marl.train(marl.MarlConfig(**cfg), tmp_path / "cut", progress=False)
     assert not (tmp_path / "cut" / "model.npz").exists()
-    monkeypatch.setattr(marl, "train_iteration", real)
+    # Only the filled part of the replay memory is saved (QMIX's default memory is
+    # 200,000 frames, about 1.5 GB preallocated).
+    assert (tmp_path / "cut" / "checkpoint.pt").stat().st_size < 20 * 2**20
+    restore()
     marl.train(marl.MarlConfig(**cfg), tmp_path / "cut", resume=True, progress=False)
     assert (tmp_path / "cut" / "model.npz").read_bytes() == (tmp_path / "whole" / "model.npz").read_bytes()
     assert _rows(tmp_path / "cut") == _rows(tmp_path / "whole")

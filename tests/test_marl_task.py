@@ -1,0 +1,72 @@
+"""The pursuit task the BenchMARL way: its typed config and the YAML shipped in the package,
+``PursuitTask.PURSUIT.get_from_yaml()``, the task registry, and BenchMARL's own
+``Benchmark`` running MAPPO and IPPO on it (a tiny budget)."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+pytest.importorskip("benchmarl")
+
+from baselines.marl_task import YAML, PursuitTask, TaskConfig  # noqa: E402
+
+pytestmark = pytest.mark.marl
+
+
+def test_get_from_yaml_loads_the_shipped_task():
+    assert YAML.is_file()
+    task = PursuitTask.PURSUIT.get_from_yaml()
+    assert task.config == {"game": {}, "reward": "team", "capture_bonus": 0.0, "state": "prey_centred"}
+    assert task.game().n_predators == 20
+
+
+def test_task_yaml_is_checked(tmp_path):
+    p = tmp_path / "t.yaml"
+    p.write_text("game: {grid_size: 7, n_predators: 6}\nreward: own\n")
+    task = PursuitTask.PURSUIT.get_from_yaml(str(p))
+    assert task.game().shape == (7, 7) and task.config["reward"] == "own"
+    for text, match in (("reward: mine\n", "task reward"), ("colour: 3\n", "unknown task config"),
+                        ("game: {grid_size: -1}\n", "grid_size"), ("state: x\n", "task state")):
+        p.write_text(text)
+        with pytest.raises(ValueError, match=match):
+            PursuitTask.PURSUIT.get_from_yaml(str(p))
+    with pytest.raises(ValueError, match="capture_bonus"):
+        TaskConfig(capture_bonus=float("nan"))
+
+
+def test_task_is_in_benchmarls_registry():
+    from benchmarl.environments import task_config_registry
+
+    assert task_config_registry["pursuit/pursuit"] is PursuitTask.PURSUIT
+
+
+@pytest.mark.slow
+def test_benchmark_runs_mappo_and_ippo(tmp_path, monkeypatch):
+    import torch.nn as nn
+    from benchmarl.algorithms import IppoConfig, MappoConfig
+    from benchmarl.benchmark import Benchmark
+    from benchmarl.experiment import ExperimentConfig
+    from benchmarl.models.mlp import MlpConfig
+
+    monkeypatch.chdir(tmp_path)  # nothing may land in the working directory but save_folder
+    ec = ExperimentConfig.get_from_yaml()
+    ec.sampling_device = ec.train_device = "cpu"
+    ec.max_n_frames = ec.on_policy_collected_frames_per_batch = 2 * 500  # one iteration
+    ec.on_policy_n_envs_per_worker = 2
+    ec.on_policy_n_minibatch_iters, ec.on_policy_minibatch_size = 1, 500
+    ec.loggers, ec.create_json, ec.evaluation, ec.render = [], False, False, False
+    ec.checkpoint_at_end = True  # the proof that each experiment ran to its end
+    ec.save_folder = str(tmp_path / "runs")
+    os.makedirs(ec.save_folder)
+    model = MlpConfig(num_cells=[8], activation_class=nn.Tanh, layer_class=nn.Linear)
+    bench = Benchmark(algorithm_configs=[MappoConfig.get_from_yaml(), IppoConfig.get_from_yaml()],
+                      tasks=[PursuitTask.PURSUIT.get_from_yaml()], seeds={0},
+                      experiment_config=ec, model_config=model, critic_model_config=model)
+    bench.run_sequential()
+    assert sorted(os.listdir(tmp_path)) == ["runs"]
+    runs = sorted(os.listdir(tmp_path / "runs"))
+    assert [r.split("_")[0] for r in runs] == ["ippo", "mappo"]  # one folder per experiment
+    for r in runs:
+        assert os.listdir(tmp_path / "runs" / r / "checkpoints") == ["checkpoint_1000.pt"]
