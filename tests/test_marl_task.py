@@ -70,3 +70,21 @@ def test_benchmark_runs_mappo_and_ippo(tmp_path, monkeypatch):
     assert [r.split("_")[0] for r in runs] == ["ippo", "mappo"]  # one folder per experiment
     for r in runs:
         assert os.listdir(tmp_path / "runs" / r / "checkpoints") == ["checkpoint_1000.pt"]
+
+
+def _docs_block(marker):
+    from pathlib import Path
+
+    text = (Path(__file__).parent.parent / "docs" / "baselines.md").read_text()
+    blocks = text.split("```python\n")[1:]
+    return next(b.split("```")[0] for b in blocks if marker in b)
+
+
+@pytest.mark.slow
+def test_docs_benchmarl_block_runs_and_leaves_the_working_directory_alone(tmp_path, monkeypatch):
+    """docs/baselines.md's BenchMARL block as printed: no wandb or csv logger needed, no
+    config.pkl folder left in the working directory."""
+    block = _docs_block("from benchmarl.algorithms import MappoConfig")
+    monkeypatch.chdir(tmp_path)
+    exec(compile(block, "docs/baselines.md", "exec"), {})
+    assert list(tmp_path.iterdir()) == []
