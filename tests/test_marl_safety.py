@@ -28,9 +28,9 @@ from pursuit.cli import main  # noqa: E402
 
 pytestmark = [pytest.mark.marl]
 
-#: Three iterations of 4 worlds x 20 steps (max_cycles 20) on the default 20-predator game,
-#: started with flags off their defaults (seed, game, curriculum, network sizes).
-FLAGS = ["--timesteps", "4800", "--n-worlds", "4", "--seed", "3", "--max-cycles", "20",
+#: Three iterations of 4 worlds x 20 steps x 20 predators, started with flags off their
+#: defaults (seed, a game option, curriculum, network sizes).
+FLAGS = ["--timesteps", "4800", "--n-worlds", "4", "--seed", "3", "--reward-eat", "2",
          "--curriculum", "random-ties", "--no-progress", "--set", "minibatch_frames=40",
          "--set", "eval_every=1", "--set", "eval_episodes=4", "--set", "final_episodes=8",
          "--set", "hidden=[8]", "--set", "critic_hidden=[8]", "--set", "checkpoint_seconds=1e6"]
@@ -156,7 +156,7 @@ def test_the_printed_resume_command_continues_a_non_default_run(cut, tmp_path, c
     assert hint == f"pursuit baseline train mappo --out {out} --resume"
     d = _copy(cut, tmp_path)
     # A changed setting is refused by name, before anything is trained.
-    for extra, name in ((["--seed", "4"], "seed"), (["--max-cycles", "30"], "game"),
+    for extra, name in ((["--seed", "4"], "seed"), (["--reward-eat", "3"], "game"),
                         (["--set", "lr=0.01"], "lr")):
         rc, err = _resume(d, capsys, *extra)
         assert rc == 2 and len(err.splitlines()) == 1 and f"--resume: {name} is" in err, err
@@ -164,7 +164,7 @@ def test_the_printed_resume_command_continues_a_non_default_run(cut, tmp_path, c
     argv = hint.replace(str(out), str(d)).split()[1:]
     assert main([*argv, "--no-progress", "--set", "threads=1"]) == 0
     cfg = json.loads((d / "config.json").read_text())
-    assert cfg["seed"] == 3 and cfg["game"] == {"max_cycles": 20} and cfg["hidden"] == [8]
+    assert cfg["seed"] == 3 and cfg["game"] == {"reward_eat": 2} and cfg["hidden"] == [8]
     assert (d / "reward.png").is_file() and not (d / "checkpoint.pt").exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
 
