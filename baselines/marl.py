@@ -1,4 +1,4 @@
-"""Cooperative multi-agent RL for the pursuit game through BenchMARL (MAPPO, IPPO, QMIX, VDN, IQL).
+"""Cooperative multi-agent RL for the pursuit game through BenchMARL (MAPPO, IPPO, QMIX, VDN, IQL, ...).
 
 The algorithms are BenchMARL's (on TorchRL), one file each in
 :mod:`baselines.marl_algorithms`; this module is the training program around them,

@@ -29,7 +29,7 @@ class MarlConfig:
 
     Attributes:
         algo: a name of :data:`baselines.marl_algorithms.ALGOS` (``mappo``, ``ippo``,
-            ``qmix``, ``vdn``, ``iql``).
+            ``qmix``, ``vdn``, ``iql``, ``masac``, ``isac``).
         agent_steps: training budget in agent-steps (env steps x predators); ``0``: the
             algorithm's default.
         n_worlds: worlds stepped per call; one iteration collects one episode of each.

@@ -1,8 +1,8 @@
 """A trained MARL policy as plain arrays: saved, loaded and played without torch.
 
-The shared policy of the MARL trainers (``baselines.marl``: MAPPO, IPPO, QMIX, VDN, IQL) is a
+The shared policy of the MARL trainers (``baselines.marl``) is a
 multi-layer perceptron from one predator's observation to five action scores
-(logits for MAPPO / IPPO, Q-values for QMIX / VDN / IQL). It is saved as two files in the
+(logits for MAPPO / IPPO / MASAC / ISAC, Q-values for QMIX / VDN / IQL). It is saved as two files in the
 model folder:
 
 - ``model.npz``: the weights only, ``w0, b0, w1, b1, ...`` (float32), read with

@@ -152,7 +152,8 @@ def test_train_then_eval_end_to_end(algo, tmp_path, capsys):
         assert (out / name).is_file(), name
     meta = json.loads((out / "model.json").read_text())
     assert meta["algo"] == algo and meta["training"]["agent_steps"] == 4800
-    assert meta["act"] == ("sample" if algo in ("mappo", "ippo") else "argmax")  # PPO samples
+    # PPO and SAC sample their policy's softmax; the Q-learners take the best Q-value.
+    assert meta["act"] == ("sample" if algo in ("mappo", "ippo", "masac", "isac") else "argmax")
     rows = (out / "metrics.csv").read_text().splitlines()
     assert len(rows) == 1 + 3 and "eval_team_reward" in rows[0]
     line = capsys.readouterr().out.strip().splitlines()[-1]

@@ -27,7 +27,8 @@ BAD = {
     "hidden": st.one_of(st.just(()), st.lists(st.integers(max_value=0), min_size=1, max_size=3),
                         st.lists(st.integers(min_value=4097), min_size=1, max_size=3)),
     "reward": st.text(max_size=8).filter(lambda s: s not in ("team", "own")),
-    "algo": st.text(max_size=8).filter(lambda s: s not in ("mappo", "ippo", "qmix", "vdn", "iql")),
+    "algo": st.text(max_size=8).filter(
+        lambda s: s not in ("mappo", "ippo", "qmix", "vdn", "iql", "masac", "isac")),
 }
 
 

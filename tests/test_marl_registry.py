@@ -20,7 +20,7 @@ def test_every_file_is_one_registered_algorithm():
     files = sorted(p.stem for p in (ROOT / "baselines" / "marl_algorithms").glob("*.py")
                    if not p.stem.startswith("_"))
     assert sorted(ALGOS) == files
-    assert set(ALGOS) >= {"mappo", "ippo", "qmix", "vdn", "iql"}
+    assert set(ALGOS) >= {"mappo", "ippo", "qmix", "vdn", "iql", "masac", "isac"}
     assert ALGOS[:3] == ("mappo", "ippo", "qmix")  # the CLI lists them in the files' order
 
 
