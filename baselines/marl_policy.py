@@ -1,8 +1,8 @@
 """A trained MARL policy as plain arrays: saved, loaded and played without torch.
 
-The shared policy of the MAPPO / IPPO / QMIX trainers (``baselines.marl``) is a
+The shared policy of the MARL trainers (``baselines.marl``) is a
 multi-layer perceptron from one predator's observation to five action scores
-(logits for MAPPO / IPPO, Q-values for QMIX). It is saved as two files in the
+(logits for MAPPO / IPPO / MASAC / ISAC, Q-values for QMIX / VDN / IQL). It is saved as two files in the
 model folder:
 
 - ``model.npz``: the weights only, ``w0, b0, w1, b1, ...`` (float32), read with
@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from baselines import marl_algorithms
 from pursuit_common.atomic import atomic_write
 from pursuit_env.config import PursuitConfig
 from pursuit_env.core import WorldState
@@ -39,7 +40,7 @@ from pursuit_env.rng import GOLDEN, M2, mix_array
 
 FORMAT = "pursuit-marl-policy"
 VERSION = 1
-ALGOS = ("mappo", "ippo", "qmix")
+ALGOS = marl_algorithms.ALGOS
 ACTIVATIONS = ("tanh", "relu")
 ACTS = ("sample", "argmax")
 SIDECAR_KEYS = {"format", "version", "algo", "layers", "activation", "act", "config",
