@@ -17,7 +17,7 @@ from pursuit_env.config import PursuitConfig
 from pursuit_env.evaluate import run_episodes
 
 GAME = PursuitConfig(grid_size=7, n_predators=5, max_cycles=8)
-MODELS = Path(__file__).resolve().parents[1] / "docs" / "baselines_marl"
+MODELS = Path(__file__).resolve().parents[1] / "results" / "models" / "marl"
 EPISODES = 9
 BATCHES = st.lists(st.sampled_from([1, 2, 3, 7, 256, 2000]), min_size=2, max_size=3)
 SETTINGS = settings(max_examples=6, deadline=None,

@@ -25,7 +25,7 @@ from pursuit_env.evaluate import (
     summarize,
 )
 
-MARL = Path(__file__).resolve().parents[1] / "docs" / "baselines_marl" / "mappo_s0"
+MARL = Path(__file__).resolve().parents[1] / "results" / "models" / "marl" / "mappo_s0"
 FLAGS = {"--grid-size": ("grid_size", 12), "--n-predators": ("n_predators", 6),
          "--prey-policy": ("prey_policy", "stationary"), "--max-cycles": ("max_cycles", 7)}
 
