@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import json
 import math
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -32,18 +31,56 @@ MAX_JSON_DEPTH = 64
 #: Largest JSON document read back (text characters).
 MAX_JSON_CHARS = 64 * 2**20
 
-_STRING = re.compile(r'"(?:[^"\\]|\\.)*"', re.S)
+#: Characters scanned per block by :func:`json_depth` (bounds its memory, not its result).
+_SCAN_BLOCK = 1 << 20
+_BACKSLASH, _QUOTE = ord("\\"), ord('"')
+_OPEN, _CLOSE = (ord("["), ord("{")), (ord("]"), ord("}"))
 
 
-def json_depth(text: str) -> int:
-    """Deepest ``[``/``{`` nesting of JSON ``text`` (strings skipped), without parsing it."""
-    bare = _STRING.sub("", text)
-    if "[" not in bare and "{" not in bare:
-        return 0
-    b = np.frombuffer(bare.encode("latin-1", "replace"), np.uint8)
-    step = (np.isin(b, (ord("["), ord("{"))).astype(np.int64)
-            - np.isin(b, (ord("]"), ord("}"))).astype(np.int64))
-    return int(np.cumsum(step).max(initial=0))
+def json_depth(text: str | bytes, blocks: list[int] | None = None) -> int:
+    """Deepest ``[``/``{`` nesting of JSON ``text`` (strings skipped), without parsing it.
+
+    One linear pass, block by block, whatever the text holds: a character is
+    escaped when an odd run of backslashes precedes it, an unescaped quote
+    toggles "inside a string", and brackets count only outside strings. (A
+    regular expression over strings backtracks quadratically on an unterminated
+    string of escaped quotes.) ``blocks``, if given, receives the length of each
+    block scanned: the work done, for tests.
+    """
+    data = text if isinstance(text, bytes | bytearray) else text.encode("utf-8", "surrogatepass")
+    # UTF-8 multi-byte sequences never hold ASCII bytes, so the structure is byte-level.
+    depth = best = 0
+    in_string = False
+    odd_run = False  # the previous block ended in an odd run of backslashes
+    for lo in range(0, len(data), _SCAN_BLOCK):
+        b = np.frombuffer(data, np.uint8, count=min(_SCAN_BLOCK, len(data) - lo), offset=lo)
+        if blocks is not None:
+            blocks.append(len(b))
+        bs = b == _BACKSLASH
+        idx = np.arange(1, len(b) + 1, dtype=np.int64)
+        # Length of the run of backslashes ending at each byte (0 where it is not one).
+        last_other = np.maximum.accumulate(np.where(bs, 0, idx))
+        run = idx - last_other
+        if odd_run:  # the run continues one from the previous block
+            first = ~bs
+            first_break = int(np.argmax(first)) if first.any() else len(b)
+            run[:first_break] += 1
+        # Escaped: the byte before it ends an odd run of backslashes.
+        escaped = np.empty(len(b), bool)
+        escaped[0] = odd_run
+        escaped[1:] = (run[:-1] % 2 == 1) & bs[:-1]
+        quote = (b == _QUOTE) & ~escaped
+        # Quotes before each byte (exclusive), offset by the state carried in.
+        before = np.cumsum(quote, dtype=np.int64) - quote + in_string
+        outside = before % 2 == 0
+        step = (np.isin(b, _OPEN).astype(np.int64) - np.isin(b, _CLOSE).astype(np.int64)) * outside
+        if step.any():
+            level = depth + np.cumsum(step)
+            best = max(best, int(level.max()))
+            depth = int(level[-1])
+        in_string = bool((int(quote.sum()) + in_string) % 2)
+        odd_run = bool(bs[-1] and run[-1] % 2 == 1)
+    return best
 
 
 def loads(text: str | bytes, what: str, kind: type | None = None,
@@ -182,22 +219,6 @@ class Opt(Spec):
 
     def check(self, value: Any, where: str) -> Any:  # noqa: D102
         return None if value is None else self.spec.check(value, where)
-
-
-@dataclass(frozen=True)
-class OneOf(Spec):
-    """The first of ``specs`` that accepts the value."""
-
-    specs: tuple[Spec, ...]
-    want: str
-
-    def check(self, value: Any, where: str) -> Any:  # noqa: D102
-        for s in self.specs:
-            try:
-                return s.check(value, where)
-            except ValueError:
-                continue
-        raise _bad(where, self.want, value)
 
 
 @dataclass(frozen=True)
