@@ -74,11 +74,11 @@ def cmd_train(args: argparse.Namespace) -> int:
         raise UsageError("--eval-episodes needs --eval-every (the held-out evaluations' interval)")
     cfg = game_config(args)
     out = Path(args.out)
-    if (out / "model.zip").exists() and not args.force:
-        raise UsageError(f"{out / 'model.zip'} exists; pass --force to overwrite it")
     overrides = _parse_sets(args.set)
-    if args.n_worlds is not None:
-        overrides["n_worlds"] = args.n_worlds
+    seed = _flag_or_set(args, overrides, "seed", "seed", default=0)
+    n_worlds = _flag_or_set(args, overrides, "n_worlds", "n_worlds")
+    if n_worlds is not None:
+        overrides["n_worlds"] = n_worlds
     if args.warm_start is not None:
         overrides["warm_start"] = args.warm_start
     from baselines.checks import check_overrides
@@ -88,18 +88,41 @@ def cmd_train(args: argparse.Namespace) -> int:
         from baselines import sb3_agents
     except ImportError as exc:
         raise UsageError(f"training needs the rl extra (pip install -e '.[rl]'): {exc}") from None
-    meta = sb3_agents.train(args.algo, args.timesteps, seed=args.seed, out=out, vec=args.vec,
-                            config=cfg, progress=not args.no_progress,
-                            **({} if args.reward is None else {"reward": args.reward}),
-                            **({} if args.curriculum is None else {"curriculum": args.curriculum}),
-                            eval_every=args.eval_every or 0,
-                            **({} if args.eval_episodes is None
-                               else {"eval_episodes": args.eval_episodes}),
-                            **overrides)
+    from baselines.run_folders import program
+    from pursuit_common.runfolder import locked
+
+    prog = program(args.algo)
+    # --force trains again over this learner's own files only: another program's or a
+    # user's folder is refused untouched by the claim itself.
+    with locked(out, prog, fresh=True, check=(lambda o: None) if args.force else None):
+        meta = sb3_agents.train(args.algo, args.timesteps, seed=seed, out=out, vec=args.vec,
+                                config=cfg, progress=not args.no_progress,
+                                **({} if args.reward is None else {"reward": args.reward}),
+                                **({} if args.curriculum is None
+                                   else {"curriculum": args.curriculum}),
+                                eval_every=args.eval_every or 0,
+                                **({} if args.eval_episodes is None
+                                   else {"eval_episodes": args.eval_episodes}),
+                                **overrides)
     print(f"saved {out / 'model.zip'} ({meta['algo']}, {meta['agent_steps']:,} agent-steps = "
           f"{meta['env_steps']:,} env steps, {meta['wall_seconds']:.1f} s); "
           f"TensorBoard logs in {out / 'tb'}")
     return 0
+
+
+def _flag_or_set(args: argparse.Namespace, sets: dict[str, Any], flag: str, key: str,
+                 default: Any = None) -> Any:
+    """The value of ``--FLAG`` or of ``--set KEY=...`` (removed from ``sets``), whichever
+    is given; both with different values is a one-line error, neither is ``default``."""
+    given = getattr(args, flag)
+    if key not in sets:
+        return default if given is None else given
+    value = sets.pop(key)
+    dashed = "--" + flag.replace("_", "-")
+    if given is not None and value != given:
+        raise UsageError(f"--set {key}={value!r} conflicts with {dashed} {given!r}; give one "
+                         "of them")
+    return value
 
 
 def marl_config(args: argparse.Namespace) -> Any:
@@ -120,11 +143,12 @@ def marl_config(args: argparse.Namespace) -> Any:
     if unknown:
         raise UsageError(f"--set: unknown key(s) {unknown} for {args.algo}; allowed: {sorted(fields)}")
     opts: dict[str, Any] = dict(sets)
+    # A flag and a --set of the same field: honour whichever is given, refuse a conflict.
     for flag, key in (("timesteps", "agent_steps"), ("n_worlds", "n_worlds"), ("reward", "reward"),
-                      ("curriculum", "curriculum")):
-        if getattr(args, flag) is not None:
-            opts[key] = getattr(args, flag)
-    opts["seed"] = args.seed
+                      ("curriculum", "curriculum"), ("seed", "seed")):
+        value = _flag_or_set(args, opts, flag, key)
+        if value is not None:
+            opts[key] = value
     default = PursuitConfig().to_dict()
     opts["game"] = {k: v for k, v in game.to_dict().items() if v != default.get(k)}
     return MarlConfig(algo=args.algo, **opts)
@@ -138,6 +162,29 @@ def cmd_train_marl(args: argparse.Namespace) -> int:
         raise UsageError(f"{args.algo} needs the marl extra (pip install -e '.[marl]'): {exc}") from None
     cfg = marl_config(args)
     out = Path(args.out)
+    if args.resume and not out.is_dir():
+        raise UsageError(f"--resume: {out} does not exist; start a run with --out {out}")
+    from baselines.run_folders import program
+    from pursuit_common.runfolder import locked
+
+    # Claimed like ``pursuit evolve``'s folders: another program's or a user's files are
+    # refused untouched, and a second run on the folder stops at once.
+    with locked(out, program(args.algo), fresh=True, check=lambda o: _check_marl_folder(o, args)):
+        summary = marl.train(cfg, out, resume=args.resume, progress=not args.no_progress)
+    tr, cr = summary["team_reward"], summary["capture_rate"]
+    print(f"saved {out / 'model.npz'} + model.json ({args.algo}, {summary['agent_steps']:,} agent-steps, "
+          f"{summary['wall_seconds']:.0f} s); held out ({summary['eval_episodes']} episodes, seed "
+          f"{summary['eval_seed']}): team reward {tr['mean']:.1f} [{tr['ci_low']:.1f}, "
+          f"{tr['ci_high']:.1f}], capture rate {cr['mean']:.0%}")
+    return 0
+
+
+def _check_marl_folder(out: Path, args: argparse.Namespace) -> None:
+    """Under the lock: ``out`` may take this MARL run (fresh, ``--force`` or ``--resume``)."""
+    from baselines import marl
+    from baselines.run_folders import program
+    from pursuit_common.runfolder import check_fresh
+
     ck = out / marl.CHECKPOINT
     finished = (out / "model.json").exists()
     if args.resume:
@@ -146,18 +193,15 @@ def cmd_train_marl(args: argparse.Namespace) -> int:
                              "(or --force without --resume to train it again from scratch)")
         if not ck.is_file():
             raise UsageError(f"--resume: {ck} does not exist; start a run with --out {out}")
-    elif (finished or ck.exists()) and not args.force:
+        return
+    if args.force:
+        return  # this learner's own files only (the claim refused anything else)
+    if finished or ck.exists():
         what = ("a finished run (model.json); give a new --out or pass --force to train again"
                 if finished else "an unfinished run; continue it with --resume, pass --force "
                 "to start again, or give a new --out")
         raise UsageError(f"{out} already holds {what}")
-    summary = marl.train(cfg, out, resume=args.resume, progress=not args.no_progress)
-    tr, cr = summary["team_reward"], summary["capture_rate"]
-    print(f"saved {out / 'model.npz'} + model.json ({args.algo}, {summary['agent_steps']:,} agent-steps, "
-          f"{summary['wall_seconds']:.0f} s); held out ({summary['eval_episodes']} episodes, seed "
-          f"{summary['eval_seed']}): team reward {tr['mean']:.1f} [{tr['ci_low']:.1f}, "
-          f"{tr['ci_high']:.1f}], capture rate {cr['mean']:.0%}")
-    return 0
+    check_fresh(out, program(args.algo))
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -178,7 +222,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                     help="agent-steps to train (one per predator per step; default: "
                          "4,000,000 for PPO, 1,000,000 for DQN, 20,000,000 for MAPPO / IPPO, "
                          "10,000,000 for QMIX)")
-    tr.add_argument("--seed", type=int_in(0, 2**32 - 1), default=0)
+    tr.add_argument("--seed", type=int_in(0, 2**32 - 1), default=None,
+                    help="seeds the training (default 0; or --set seed=N)")
     tr.add_argument("--out", required=True, help="output directory")
     tr.add_argument("--vec", choices=("native", "supersuit"), default="native",
                     help="vector env route (default: native, the batched core)")

@@ -1,5 +1,8 @@
 """Safe run folders: one writer at a time, results never overwritten, clean interruption.
 
+- **Foreign folders**: a folder holding a file a run never writes, or a
+  ``config.json`` that is not a GA run's, is refused untouched
+  (:mod:`pursuit_common.runfolder`, shared by every trainer and experiment).
 - **Lock**: a run holds an exclusive ``flock`` on ``OUT/.lock`` while it writes;
   a second run on the same folder fails at once, before writing anything.
 - **Fresh start** only in an empty folder (or one holding nothing but a
@@ -17,25 +20,25 @@
 - **Temp files** (``.NAME.XXXXXXXX.tmp`` of interrupted atomic writes of a run's
   own files) are removed once the lock is held and the folder is known to be
   this run's: no writer can be using them then. No other file is removed.
-- **Recovery**: a lost or damaged ``config.json`` is rebuilt from the copy in
-  ``checkpoint.npz``; a folder is never left that both a fresh start and
+- **Recovery**: a lost ``config.json``, or one that is not JSON, is rebuilt from the
+  copy in ``checkpoint.npz`` (one with unknown or out-of-range values is refused,
+  naming the field); a folder is never left that both a fresh start and
   ``--resume`` refuse without saying which files to move.
 """
 
 from __future__ import annotations
 
-import os
-import re
 import shlex
 import signal
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+from pursuit_common import runfolder as _rf
+from pursuit_common.runfolder import LOCK_FILE, open_lock  # noqa: F401 - this module's API
 from pursuit_common.signals import RunInterrupted
 from pursuit_common.signals import StopSignals as _StopSignals
 
-LOCK_FILE = ".lock"
 CONFIG_FILE, CHECKPOINT_FILE = "config.json", "checkpoint.npz"
 #: Files that hold a run's results: never overwritten by a restart from 0.
 RESULT_FILES = ("metrics.csv", "population.npz", "team.npz", "summary.json")
@@ -50,134 +53,56 @@ def resume_command(out: Path) -> str:
 RUN_FILES = (CONFIG_FILE, CHECKPOINT_FILE, *RESULT_FILES, "reward.png", "best_episode.gif")
 
 
+def is_evolve_folder(out: Path) -> bool:
+    """The folder's ``config.json``, if any, is a GA run's (or a checkpoint is there to
+    rebuild a damaged one from): not another program's or a user's file of that name."""
+    if not (out / CONFIG_FILE).exists() or (out / CHECKPOINT_FILE).is_file():
+        return True
+    from evolution import files
+
+    try:
+        files.read_config(out / CONFIG_FILE)
+    except ValueError:
+        return False
+    return True
+
+
+#: ``pursuit evolve`` as a :class:`pursuit_common.runfolder.Program`.
+PROGRAM = _rf.Program("pursuit evolve", (*RUN_FILES, "snapshots"), mine=is_evolve_folder,
+                      first=CONFIG_FILE, restartable=(CONFIG_FILE,))
+
+
 def _own_temp(name: str) -> bool:
-    """``name`` is the temp file of an atomic write of one of :data:`RUN_FILES`
-    (``pursuit_common.atomic``: ``.NAME.<random letters>.tmp``)."""
-    return any(re.fullmatch(rf"\.{re.escape(f)}\.[A-Za-z0-9_]+\.tmp", name)
-               for f in RUN_FILES)
+    """``name`` is the temp file of an atomic write of one of :data:`RUN_FILES`."""
+    return _rf.own_temp(name, PROGRAM)
 
 
 def clean_temp_files(out: Path) -> list[str]:
     """Remove the debris of this toolkit's interrupted atomic writes of a run's own files
     in ``out`` (never any other file); returns the names removed. Call with the lock held."""
-    gone = []
-    for p in out.iterdir():
-        if _own_temp(p.name) and p.is_file() and not p.is_symlink():
-            p.unlink(missing_ok=True)
-            gone.append(p.name)
-    return gone
-
-
-def _make_folder(out: Path) -> bool:
-    """Create ``out`` if needed; True if this call created it (an atomic ``mkdir``)."""
-    if out.is_symlink() and not out.is_dir():
-        raise NotADirectoryError(f"--out {out} is a symbolic link to no folder")
-    if out.exists() and not out.is_dir():
-        raise NotADirectoryError(f"--out {out} exists and is not a folder")
-    created = False
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.mkdir()
-        created = True
-    except FileExistsError:
-        if not out.is_dir():
-            raise NotADirectoryError(f"--out {out} exists and is not a folder") from None
-    except OSError as exc:
-        raise PermissionError(f"--out {out} cannot be created: {exc.strerror or exc}") from None
-    if not os.access(out, os.W_OK):
-        raise PermissionError(f"--out {out} is not writable")
-    return created
-
-
-def open_lock(out: Path) -> tuple[int, bool]:
-    """Open ``out/.lock`` for writing, never through a symbolic link; returns the file
-    descriptor and whether this call created the file (``O_EXCL``)."""
-    import stat
-
-    path = out / LOCK_FILE
-    flags = os.O_RDWR | os.O_NOFOLLOW | getattr(os, "O_CLOEXEC", 0)
-    try:
-        try:
-            fd, made = os.open(path, flags | os.O_CREAT | os.O_EXCL, 0o666), True
-        except FileExistsError:
-            fd, made = os.open(path, flags), False
-    except OSError as exc:
-        if path.is_symlink():
-            raise ValueError(f"{path} is a symbolic link; refusing to follow it (remove it "
-                             "and run again)") from None
-        raise PermissionError(f"{path} cannot be opened: {exc.strerror or exc}") from None
-    if not stat.S_ISREG(os.fstat(fd).st_mode):
-        os.close(fd)
-        raise ValueError(f"{path} is not a regular file; refusing to use it as the lock")
-    return fd, made
-
-
-def _same_file(fd: int, path: Path) -> bool:
-    """The open ``fd`` is still the file at ``path`` (not unlinked or replaced since)."""
-    try:
-        a, b = os.fstat(fd), os.lstat(path)
-    except OSError:
-        return False
-    return (a.st_dev, a.st_ino) == (b.st_dev, b.st_ino)
+    return _rf.clean_temp_files(out, PROGRAM)
 
 
 @contextmanager
 def locked(out: Path, fresh: bool = False, what: str = "run",
            check: Callable[[Path], None] | None = None) -> Iterator[None]:
-    """Hold the exclusive lock on run folder ``out`` (created if needed) for the block.
-
-    The lock is taken before anything in the folder is read, written or
-    deleted, and the lock file is never opened through a symbolic link. A
-    folder held by another process is left exactly as it is. With ``fresh``
-    the folder must then be empty (``check``, default :func:`check_fresh`), before any temp file
-    is cleaned; otherwise only this toolkit's own temp files of a run are
-    removed. If the block fails in a folder this call created and nothing
-    but the lock is in it, the folder is removed again (still under the lock).
-    """
-    import fcntl
-
-    created = _make_folder(out)
-    fd, made_lock = open_lock(out)
-    try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            if not _same_file(fd, out / LOCK_FILE):  # a refused run removed it meanwhile
-                raise OSError
-        except OSError:
-            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "another process"
-            raise ValueError(f"{out} is in use by another {what} (pid {holder}); wait for it to "
-                             "end or choose another --out") from None
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
-        try:
-            if fresh:
-                (check or check_fresh)(out)
-            clean_temp_files(out)
-            yield
-        except BaseException:
-            # A refused run leaves nothing behind: only the lock file (or folder) it made
-            # itself, removed while it still holds the lock, so no other run's is touched.
-            if made_lock and not (out / CONFIG_FILE).exists() or \
-                    created and [p.name for p in out.iterdir()] == [LOCK_FILE]:
-                (out / LOCK_FILE).unlink(missing_ok=True)
-            if created:
-                try:
-                    out.rmdir()  # only if empty
-                except OSError:
-                    pass
-            raise
-    finally:
-        os.close(fd)  # releases the lock
+    """Hold the exclusive lock on run folder ``out`` (created if needed) for the block
+    (:func:`pursuit_common.runfolder.locked` for ``pursuit evolve``): a folder holding
+    another program's or a user's files is refused untouched; with ``fresh`` the
+    folder must then pass ``check`` (default :func:`check_fresh`)."""
+    program = PROGRAM if what == PROGRAM.what else _rf.Program(
+        PROGRAM.name, PROGRAM.files, PROGRAM.mine, PROGRAM.first, PROGRAM.restartable,
+        what=what)
+    with _rf.locked(out, program, fresh, check or check_fresh):
+        yield
 
 
 def check_fresh(out: Path) -> None:
     """A fresh run may use ``out``: nothing there but the lock (and a lone ``config.json``,
     and the temp files of a run killed while writing it)."""
-    names = sorted(p.name for p in out.iterdir() if p.name != LOCK_FILE and not _own_temp(p.name))
-    if names and names != [CONFIG_FILE]:
-        raise ValueError(f"--out {out} already holds files ({', '.join(names[:4])}"
-                         f"{', ...' if len(names) > 4 else ''}); choose another folder or "
-                         f"resume it: {resume_command(out)}")
+    hint = f"choose another folder or resume it: {resume_command(out)}"
+    _rf.check_fresh(out, _rf.Program(PROGRAM.name, PROGRAM.files,
+                                     restartable=PROGRAM.restartable, resume_hint=hint))
 
 
 def config_from_checkpoint(out: Path) -> dict | None:

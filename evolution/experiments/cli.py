@@ -149,10 +149,12 @@ def main(args: argparse.Namespace) -> int:
                      snapshots=args.snapshots, checkpoint_every=args.checkpoint_every,
                      base=base)
     sweep = (ReadingsSweep if readings else Sweep)(args.out, spec, settings)
-    from evolution.runfolder import locked
+    from evolution.experiments.sweep import SWEEP_PROGRAM
+    from pursuit_common.runfolder import locked
 
-    # One writer per sweep folder: a second sweep on it stops at once, touching nothing.
-    with locked(Path(args.out), what="sweep"):
+    # One writer per sweep folder: a second sweep on it stops at once, touching nothing;
+    # a folder another program or a user wrote is refused untouched.
+    with locked(Path(args.out), SWEEP_PROGRAM):
         t0 = time.time()
         facts = sweep.run(executor=args.executor, workers=args.workers, address=args.ray_address,
                           progress=not args.no_progress, threads=args.threads)

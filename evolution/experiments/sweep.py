@@ -32,8 +32,30 @@ from evolution.experiments.chunk import CHUNK_VERSION, ChunkTask
 from evolution.experiments.configs import Setting, run_seed
 from evolution.trainer import EvolveConfig
 from pursuit_common.atomic import atomic_savez, atomic_write_text
+from pursuit_common.runfolder import Program
 
 SWEEP_VERSION = 1
+#: The per-run arrays of a finished chunk file, joined across chunks by :meth:`Sweep.load`.
+CHUNK_ARRAYS = ("run_index", "run_seeds", "metrics", "best_team", "best_fitness", "snap_teams",
+                "snap_fitness")
+MANIFEST = "sweep.json"
+
+
+def is_sweep_folder(out: Path) -> bool:
+    """``out`` holds a sweep's ``sweep.json`` (readable as one): the sweep's own folder."""
+    from evolution import files
+
+    try:
+        files.read_sweep_manifest(out / MANIFEST)
+    except ValueError:
+        return False
+    return True
+
+
+#: ``pursuit experiment ...`` as a :class:`~pursuit_common.runfolder.Program`: any file
+#: names (the analysis outputs vary with the experiment), once ``sweep.json`` is there.
+SWEEP_PROGRAM = Program("pursuit experiment", None, mine=is_sweep_folder, first=MANIFEST,
+                        what="sweep")
 
 
 @dataclass
