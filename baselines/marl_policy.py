@@ -179,13 +179,19 @@ def load_weights(folder: str | Path) -> tuple[list[np.ndarray], dict[str, Any]]:
     meta = check_sidecar(_read_sidecar(side), side)
     if not npz.is_file():
         raise ModelFileError(f"{folder}: model.npz is missing")
-    if _sha256(npz) != meta["weights_sha256"]:
-        raise ModelFileError(f"{npz}: its SHA-256 does not match the sidecar (altered or foreign "
-                             "weights)")
     layers = meta["layers"]
     want = []
     for k in range(len(layers) - 1):
         want += [(f"w{k}", (layers[k + 1], layers[k])), (f"b{k}", (layers[k + 1],))]
+    if _sha256(npz) != meta["weights_sha256"]:
+        raise ModelFileError(f"{npz}: its SHA-256 does not match the sidecar (altered or foreign "
+                             "weights)")
+    from baselines.model_files import check_npz_arrays
+
+    try:  # from the zip directory and the .npy headers, before any array is read
+        check_npz_arrays(npz, {n: (shape, "float32") for n, shape in want})
+    except ValueError as exc:
+        raise ModelFileError(str(exc)) from None
     try:
         with np.load(npz, allow_pickle=False) as z:
             names = sorted(z.files)

@@ -159,3 +159,45 @@ def safe_load(path: str | Path, meta: dict[str, Any], trust: bool = False) -> An
     except Exception as exc:  # noqa: BLE001 - a foreign or damaged zip: one error
         raise ValueError(f"{path} is not a loadable {algo.upper()} model: {exc}") from None
     return model, meta
+
+
+#: Bytes a ``.npy`` entry may hold beyond its data (its header; numpy pads it to 64 bytes,
+#: and version 2/3 headers are at most 4 GiB in theory but a few hundred bytes in fact).
+NPY_HEADER_SLACK = 1 << 16
+
+
+def check_npz_arrays(path: str | Path, want: dict[str, tuple[tuple[int, ...], str]]) -> None:
+    """Refuse a weights ``.npz`` unless it holds exactly the arrays ``want`` (name ->
+    (shape, dtype)), each entry no larger than that array needs, before any array is read.
+
+    The zip's directory gives each entry's uncompressed size and each ``.npy`` header
+    its shape and dtype: a forged entry of 3 GiB is refused from those few bytes,
+    never decompressed.
+    """
+    path = Path(path)
+    try:
+        with zipfile.ZipFile(path) as z:
+            infos = {i.filename[:-4] if i.filename.endswith(".npy") else i.filename: i
+                     for i in z.infolist()}
+            if sorted(infos) != sorted(want):
+                raise ValueError(f"{path}: holds arrays {sorted(infos)}, the sidecar describes "
+                                 f"{sorted(want)}")
+            for name, (shape, dtype) in want.items():
+                info = infos[name]
+                need = int(np.prod(shape, dtype=np.int64)) * np.dtype(dtype).itemsize
+                if info.file_size > need + NPY_HEADER_SLACK:
+                    raise ValueError(f"{path}: entry {name} is {info.file_size:,} bytes; "
+                                     f"{dtype} {shape} needs {need:,}")
+                with z.open(info) as f:
+                    version = np.lib.format.read_magic(f)
+                    header = (np.lib.format.read_array_header_1_0(f) if version == (1, 0)
+                              else np.lib.format.read_array_header_2_0(f))
+                got_shape, fortran, got_dtype = header
+                if tuple(got_shape) != tuple(shape) or got_dtype != np.dtype(dtype):
+                    raise ValueError(f"{path}: {name} must be {dtype} {tuple(shape)}, got "
+                                     f"{got_dtype} {tuple(got_shape)}")
+    except ValueError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - a damaged or foreign archive: one line
+        raise ValueError(f"{path}: not a readable weights archive ({type(exc).__name__}: "
+                         f"{exc})") from None

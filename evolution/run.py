@@ -201,17 +201,26 @@ def extend_hint(out: Path, generations: int) -> str:
 
 def load_config(out: Path) -> EvolveConfig:
     """The configuration saved in a run folder (from the checkpoint if ``config.json`` is
-    lost or damaged); validated field by field (``evolution.files``)."""
+    lost or not JSON); validated field by field (``evolution.files``): unknown or
+    out-of-range values are a one-line error naming the field."""
     from evolution import files
+    from pursuit_common.schema import read_json
 
     try:
-        return files.read_config(out / CONFIG_FILE)
-    except ValueError as exc:
+        data = read_json(out / CONFIG_FILE, kind=dict)
+    except ValueError as exc:  # lost or not JSON at all: the checkpoint holds a copy
         saved = runfolder.config_from_checkpoint(out)
         if saved is not None:
             return EvolveConfig.from_dict(saved)
         raise ValueError(f"{exc}; start a new --out (the folder's other files are left as "
                          "they are)") from None
+    # Readable but with unknown or out-of-bound values: someone edited it. Refused by
+    # name rather than silently replaced from the checkpoint.
+    try:
+        return files.evolve_config(data, str(out / CONFIG_FILE))
+    except ValueError as exc:
+        raise ValueError(f"{exc}; fix or remove {CONFIG_FILE} (a removed one is rebuilt from "
+                         f"{CHECKPOINT_FILE})") from None
 
 
 def evolve(

@@ -115,8 +115,11 @@ def run_local(tasks: list[ChunkTask], on_done: Done, workers: int = 1,
                     on_done(futures[f], f.result())
             _drain(q, progress)
         except BaseException:
+            # Ctrl-C (or a failed chunk): stop the workers, then let the interruption
+            # through. The processes are taken before shutdown, which forgets them.
+            procs = list((getattr(pool, "_processes", None) or {}).values())
             pool.shutdown(wait=False, cancel_futures=True)
-            for p in list(getattr(pool, "_processes", {}).values()):
+            for p in procs:
                 p.terminate()
             raise
         pool.shutdown(wait=True)

@@ -274,7 +274,8 @@ def describe() -> str:
 class ReadingsSweep(Sweep):
     """The readings' sweep: a finished chunk counts as done only if it also holds this
     configuration (a reading whose options changed in :data:`READINGS` is rerun, not
-    silently kept: the sweep's identity records the base, not each reading)."""
+    silently kept: the sweep's identity records the base, not each reading) and every
+    array the analysis reads (a chunk without ``best_team`` is redone, not a crash later)."""
 
     def is_done(self, task: ChunkTask) -> bool:  # noqa: D102
         if not super().is_done(task):
@@ -283,8 +284,12 @@ class ReadingsSweep(Sweep):
 
         import numpy as np
 
+        from evolution.experiments.sweep import CHUNK_ARRAYS
+
         try:
             with np.load(self.chunk_path(task), allow_pickle=False) as z:
+                if any(k not in z.files for k in (*CHUNK_ARRAYS, "genome_bits")):
+                    return False
                 stored = EvolveConfig.from_dict(json.loads(str(z["config"]))).to_dict()
         except (ValueError, TypeError, KeyError):
             return False

@@ -239,10 +239,15 @@ class Sweep:
             path = self.chunk_path(t)
             if not path.exists():
                 raise ValueError(f"chunk {t.key} is not finished; run the sweep first")
-            parts.append(files.read_npz(path))
-        cat = {k: np.concatenate([p[k] for p in parts]) for k in
-               ("run_index", "run_seeds", "metrics", "best_team", "best_fitness",
-                "snap_teams", "snap_fitness")}
+            part = files.read_npz(path)
+            missing = [k for k in (*CHUNK_ARRAYS, "snap_generations", "genome_bits", "config",
+                                   "wall_s") if k not in part]
+            if missing:
+                raise ValueError(f"chunk file {path} is missing {missing[0]!r} (damaged or "
+                                 "written by another program); delete it and run the sweep "
+                                 "again to redo that chunk")
+            parts.append(part)
+        cat = {k: np.concatenate([p[k] for p in parts]) for k in CHUNK_ARRAYS}
         cat["snap_generations"] = parts[0]["snap_generations"]
         cat["genome_bits"] = int(parts[0]["genome_bits"])
         cat["config"] = loads(str(parts[0]["config"]), f"chunk {setting.name}: config", dict)
