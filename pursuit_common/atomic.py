@@ -37,6 +37,29 @@ def fsync_dir(path: str | os.PathLike) -> None:
         os.close(fd)
 
 
+#: ``NAME:K`` in this variable kills the process (SIGKILL) at the K-th atomic write of a
+#: file called NAME, once the temp file is written and before the rename: the worst
+#: moment for a kill, reproduced exactly by the tests of recovery. ``NAME:K:SIGINT``
+#: (any signal name) sends that signal instead, at the same point.
+KILL_VARIABLE = "PURSUIT_TEST_KILL_AT"
+_writes: dict[str, int] = {}
+
+
+def _kill_point(name: str) -> None:
+    """Signal this process here if :data:`KILL_VARIABLE` names this write."""
+    spec = os.environ.get(KILL_VARIABLE)
+    if not spec:
+        return
+    target, k, sig = ([*spec.split(":"), "SIGKILL"])[:3]
+    if target != name:
+        return
+    _writes[name] = _writes.get(name, 0) + 1
+    if k.isdigit() and _writes[name] == int(k):
+        import signal
+
+        os.kill(os.getpid(), getattr(signal, sig, signal.SIGKILL))
+
+
 def atomic_write(path: str | os.PathLike, mode: str, write: Callable[[IO], Any]) -> None:
     """Call ``write(file)`` on a temporary file opened with ``mode``, then rename it to ``path``."""
     path = Path(path)
@@ -47,6 +70,7 @@ def atomic_write(path: str | os.PathLike, mode: str, write: Callable[[IO], Any])
             write(f)
             f.flush()
             os.fsync(f.fileno())
+        _kill_point(path.name)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import json
 import math
 
 import numpy as np
@@ -341,3 +342,129 @@ def test_evolve_api_rejects_by_field_before_any_work(tmp_path, no_run, field, va
         assert field in str(exc), str(exc)
         assert not api_expected(field, value), (field, value, str(exc))
     assert not out.exists()
+
+
+# -- each input check has a property that goes red without it ---------------------------
+@settings(max_examples=200, deadline=None)
+@given(grid=st.integers(1, 12), sensor=st.integers(1, 6), prey_sensor=st.integers(1, 6),
+       n_predators=st.integers(1, 150), n_prey=st.integers(0, 12))
+@example(grid=4, sensor=2, prey_sensor=1, n_predators=1, n_prey=1)
+@example(grid=10, sensor=2, prey_sensor=5, n_predators=1, n_prey=1)
+@example(grid=5, sensor=2, prey_sensor=2, n_predators=25, n_prey=1)
+def test_the_game_fits_its_grid_or_is_refused(grid, sensor, prey_sensor, n_predators, n_prey):
+    """Grid consistency: every sensor fits the grid (a side of at least 2 x range + 1) and
+    every agent has a cell; a game that breaks either is refused naming grid_size or
+    n_predators + n_prey. The small ranges sit on the boundaries."""
+    fits = grid >= 2 * max(sensor, prey_sensor) + 1
+    room = n_predators + n_prey <= grid * grid
+    try:
+        PursuitConfig(grid_size=grid, sensor_range=sensor, prey_sensor_range=prey_sensor,
+                      n_predators=n_predators, n_prey=n_prey)
+    except ValueError as exc:
+        assert not (fits and room), str(exc)
+        assert ("grid_size" in str(exc)) if not fits else ("n_predators + n_prey" in str(exc))
+    else:
+        assert fits and room, (grid, sensor, prey_sensor, n_predators, n_prey)
+
+
+# The MARL trainers' documented ranges (docs/baselines.md), written out here.
+MARL_INT = {"agent_steps": (0, 10**11), "n_worlds": (1, 100_000), "seed": (0, 2**32 - 1),
+            "epochs": (1, 100), "eval_every": (1, 10**6), "eval_episodes": (1, 10**6),
+            "threads": (1, 256), "batch_frames": (1, 10**6)}
+MARL_REAL = {"lr": (1e-8, 1.0), "gamma": (0.0, 1.0), "clip_epsilon": (1e-4, 10.0),
+             "entropy_coef": (0.0, 10.0)}
+
+
+@settings(max_examples=120, deadline=None)
+@given(field=st.sampled_from(sorted(MARL_INT) + sorted(MARL_REAL)),
+       value=st.one_of(st.integers(-(2**40), 2**40), st.floats(-1e12, 1e12), st.booleans(),
+                       st.sampled_from([float("nan"), float("inf"), -1, 0, 1, 0.5, 1e-9,
+                                        2**32, 100_001, 257, "3", None])))
+@example(field="lr", value=-1.0)
+@example(field="n_worlds", value=0)
+@example(field="threads", value=257)
+def test_marl_config_accepts_exactly_the_documented_ranges(field, value):
+    """The MARL config check: a value outside its field's range (or of the wrong type) is a
+    ValueError naming the field; one inside is accepted."""
+    from baselines.marl import MarlConfig
+
+    if field in MARL_INT:
+        lo, hi = MARL_INT[field]
+        ok = isinstance(value, int) and not isinstance(value, bool) and lo <= value <= hi
+    else:
+        lo, hi = MARL_REAL[field]
+        ok = (isinstance(value, int | float) and not isinstance(value, bool)
+              and math.isfinite(value) and lo <= value <= hi)
+    try:
+        MarlConfig(**{field: value})
+    except ValueError as exc:
+        assert field in str(exc), str(exc)
+        assert not ok, (field, value, str(exc))
+    else:
+        assert ok, (field, value)
+
+
+@settings(max_examples=80, deadline=None)
+@given(depth=st.one_of(st.integers(0, 80), st.integers(80, 5000)),
+       kind=st.sampled_from(["list", "dict", "mixed"]), decoy=st.text("[]{}\"\\ab", max_size=8))
+@example(depth=65, kind="list", decoy="")
+@example(depth=64, kind="dict", decoy="[[[")
+def test_json_read_back_is_bounded_in_depth(tmp_path_factory, depth, kind, decoy):
+    """The JSON depth bound: a document nesting deeper than 64 levels is one ValueError
+    ("nests ..."), read from a file or a string; brackets inside strings do not count."""
+    from pursuit_common.schema import MAX_JSON_DEPTH, loads, read_json
+
+    leaf = json.dumps(decoy)
+    text = leaf
+    for k in range(depth):
+        as_dict = kind == "dict" or (kind == "mixed" and k % 2)
+        text = f'{{"k": {text}}}' if as_dict else f"[{text}]"
+    path = tmp_path_factory.mktemp("json") / "config.json"
+    path.write_text(text)
+    for read in (lambda: loads(text, "config.json"), lambda: read_json(path)):
+        try:
+            read()
+        except ValueError as exc:
+            assert depth > MAX_JSON_DEPTH and "nests" in str(exc), (depth, str(exc)[:200])
+        else:
+            assert depth <= MAX_JSON_DEPTH, depth
+
+
+@pytest.fixture(scope="module")
+def marl_model(tmp_path_factory):
+    from baselines.marl_policy import save_policy
+
+    cfg = PursuitConfig()
+    rng = np.random.default_rng(0)
+    weights = [rng.normal(size=(8, cfg.obs_dim)).astype(np.float32), np.zeros(8, np.float32),
+               rng.normal(size=(5, 8)).astype(np.float32), np.zeros(5, np.float32)]
+    folder = tmp_path_factory.mktemp("marl") / "model"
+    save_policy(folder, weights, algo="mappo", activation="tanh", act="argmax", config=cfg)
+    return folder, weights, cfg
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(layer=st.integers(0, 3), spot=st.integers(0, 10**6),
+       bad=st.sampled_from([float("nan"), float("inf"), -float("inf")]))
+def test_marl_weights_with_a_non_finite_value_are_refused(marl_model, tmp_path, layer, spot, bad):
+    """The non-finite-weight check: one NaN or infinity anywhere in a saved policy (with a
+    sidecar whose hash matches it) is refused naming the array, by the API and by
+    ``pursuit eval`` in one line."""
+    import shutil
+
+    from baselines.marl_policy import ModelFileError, load_weights, save_policy
+
+    src, weights, cfg = marl_model
+    assert all(np.array_equal(a, b) for a, b in zip(load_weights(src)[0], weights, strict=True))
+    bad_weights = [w.copy() for w in weights]
+    flat = bad_weights[layer].reshape(-1)
+    flat[spot % flat.size] = bad
+    folder = tmp_path / f"bad{layer}_{spot}"
+    shutil.rmtree(folder, ignore_errors=True)
+    save_policy(folder, bad_weights, algo="mappo", activation="tanh", act="argmax", config=cfg)
+    name = f"{'w' if layer % 2 == 0 else 'b'}{layer // 2}"
+    with pytest.raises(ModelFileError, match=f"{name} holds non-finite"):
+        load_weights(folder)
+    rc, err = run_cli(["eval", str(folder), "--episodes", "1"])
+    assert rc == 2 and "non-finite" in err, err
+    assert len([x for x in err.splitlines() if x.strip()]) == 1, err

@@ -7,7 +7,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -155,27 +154,25 @@ def test_sigterm_checkpoints_and_resumes_identically(tmp_path, monkeypatch):
     assert signal.getsignal(signal.SIGTERM) == before  # handlers put back
 
 
-def test_two_runs_at_once_and_ctrl_c(tmp_path):
-    """Two processes on one --out: the second is refused; Ctrl-C checkpoints the first."""
+def test_a_second_process_is_refused_and_ctrl_c_checkpoints(tmp_path):
+    """A folder another process holds is refused at once (the lock held here); Ctrl-C
+    (SIGINT, sent at a fixed point of the run: ``PURSUIT_TEST_KILL_AT``) finishes the
+    generation, checkpoints and exits 130."""
+    from pursuit_common.atomic import KILL_VARIABLE
+
     out = tmp_path / "run"
     env = {**os.environ, "NUMBA_NUM_THREADS": "1", "PYTHONPATH": os.getcwd()}
     argv = [sys.executable, "-m", "pursuit.cli", "evolve", "--out", str(out), "--generations",
             "1000000", "--checkpoint-every", "0", *TINY]
-    first = subprocess.Popen(argv, env=env, stderr=subprocess.PIPE, text=True)
-    try:
-        deadline = time.time() + 120
-        while not (out / "config.json").exists():
-            assert time.time() < deadline and first.poll() is None, "first run did not start"
-            time.sleep(0.2)
-        second = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=120)
-        assert second.returncode == 2, second.stderr
-        assert "in use" in second.stderr and "Traceback" not in second.stderr
-        first.send_signal(signal.SIGINT)
-        _, err = first.communicate(timeout=120)
-    finally:
-        if first.poll() is None:
-            first.kill()
-    assert first.returncode == 130, err
+    with runfolder.locked(out):
+        second = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=300)
+    assert second.returncode == 2, second.stderr
+    assert "in use" in second.stderr and "Traceback" not in second.stderr
+    assert sorted(os.listdir(out)) == [runfolder.LOCK_FILE]
+    first = subprocess.run(argv, env={**env, KILL_VARIABLE: "config.json:1:SIGINT"},
+                           capture_output=True, text=True, timeout=300)
+    assert first.returncode == 130, first.stderr
+    err = first.stderr
     assert "resume with: pursuit evolve --resume" in err and "Traceback" not in err
     assert (out / "checkpoint.npz").exists() and (out / "metrics.csv").exists()
 
@@ -196,26 +193,28 @@ def test_lost_config_is_recovered_from_the_checkpoint(tmp_path, damage):
     assert (out / "metrics.csv").read_text() == metrics_csv(whole.metrics, whole.cost)
 
 
-def test_kill_9_then_resume_is_byte_identical(tmp_path):
-    """SIGKILL at a random moment (the lock dies with the process): --resume gives exactly
-    the uninterrupted metrics.csv."""
+@pytest.mark.parametrize("name,k", [("checkpoint.npz", 3), ("metrics.csv", 2),
+                                    ("config.json", 1)])
+def test_kill_9_then_resume_is_byte_identical(tmp_path, name, k):
+    """SIGKILL at the worst moment of the k-th write of ``name`` (its temp file complete, not
+    yet renamed; ``PURSUIT_TEST_KILL_AT``): the lock dies with the process, the debris is
+    cleaned, and --resume gives exactly the uninterrupted metrics.csv."""
+    from pursuit_common.atomic import KILL_VARIABLE
+
     out = tmp_path / "run"
-    env = {**os.environ, "NUMBA_NUM_THREADS": "1", "PYTHONPATH": os.getcwd()}
-    gens = ["--generations", "3000", "--checkpoint-every", "7"]
-    p = subprocess.Popen([sys.executable, "-m", "pursuit.cli", "evolve", "--out", str(out),
-                          *gens, *TINY], env=env, stderr=subprocess.DEVNULL)
-    try:
-        deadline = time.time() + 120
-        while not (out / "checkpoint.npz").exists():
-            assert time.time() < deadline and p.poll() is None, "the run did not checkpoint"
-            time.sleep(0.05)
-        time.sleep(float(np.random.default_rng().uniform(0.0, 0.5)))
-    finally:
-        p.kill()
-        p.wait()
-    assert main(["evolve", "--resume", str(out), "--no-gif", "--no-progress",
-                 "--eval-episodes", "1"]) == 0
+    env = {**os.environ, "NUMBA_NUM_THREADS": "1", "PYTHONPATH": os.getcwd(),
+           KILL_VARIABLE: f"{name}:{k}"}
+    gens = ["--generations", "30", "--checkpoint-every", "7"]
+    p = subprocess.run([sys.executable, "-m", "pursuit.cli", "evolve", "--out", str(out),
+                        *gens, *TINY], env=env, capture_output=True, timeout=600)
+    assert p.returncode == -signal.SIGKILL, p.stderr
+    assert [n for n in os.listdir(out) if n.startswith(f".{name}.") and n.endswith(".tmp")]
+    if name == "config.json":  # killed before anything but the temp: a fresh start again
+        argv = ["evolve", "--out", str(out), *gens, *TINY]
+    else:
+        argv = ["evolve", "--resume", str(out), "--no-gif", "--no-progress", "--eval-episodes", "1"]
+    assert main(argv) == 0
     config = EvolveConfig.from_dict(json.loads((out / "config.json").read_text()))
-    whole = evolve(config, None, progress=False, gif=False, eval_episodes=1, stop_after=3000)
+    whole = evolve(config, None, progress=False, gif=False, eval_episodes=1, stop_after=30)
     assert (out / "metrics.csv").read_text() == metrics_csv(whole.metrics, whole.cost)
     assert not [n for n in os.listdir(out) if n.endswith(".tmp")]
