@@ -87,11 +87,11 @@ def cmd_train(args: argparse.Namespace) -> int:
         raise UsageError("--eval-episodes needs --eval-every (the held-out evaluations' interval)")
     cfg = game_config(args)
     out = Path(args.out)
-    if (out / "model.zip").exists() and not args.force:
-        raise UsageError(f"{out / 'model.zip'} exists; pass --force to overwrite it")
     overrides = _parse_sets(args.set)
-    if args.n_worlds is not None:
-        overrides["n_worlds"] = args.n_worlds
+    seed = _flag_or_set(args, overrides, "seed", "seed", default=0)
+    n_worlds = _flag_or_set(args, overrides, "n_worlds", "n_worlds")
+    if n_worlds is not None:
+        overrides["n_worlds"] = n_worlds
     if args.warm_start is not None:
         overrides["warm_start"] = args.warm_start
     from baselines.checks import check_overrides
@@ -101,19 +101,41 @@ def cmd_train(args: argparse.Namespace) -> int:
         from baselines import sb3_agents
     except ImportError as exc:
         raise UsageError(f"training needs the rl extra (pip install -e '.[rl]'): {exc}") from None
-    meta = sb3_agents.train(args.algo, args.timesteps, seed=0 if args.seed is None else args.seed,
-                            out=out, vec=args.vec,
-                            config=cfg, progress=not args.no_progress,
-                            **({} if args.reward is None else {"reward": args.reward}),
-                            **({} if args.curriculum is None else {"curriculum": args.curriculum}),
-                            eval_every=args.eval_every or 0,
-                            **({} if args.eval_episodes is None
-                               else {"eval_episodes": args.eval_episodes}),
-                            **overrides)
+    from baselines.run_folders import program
+    from pursuit_common.runfolder import locked
+
+    prog = program(args.algo)
+    # --force trains again over this learner's own files only: another program's or a
+    # user's folder is refused untouched by the claim itself.
+    with locked(out, prog, fresh=True, check=(lambda o: None) if args.force else None):
+        meta = sb3_agents.train(args.algo, args.timesteps, seed=seed, out=out, vec=args.vec,
+                                config=cfg, progress=not args.no_progress,
+                                **({} if args.reward is None else {"reward": args.reward}),
+                                **({} if args.curriculum is None
+                                   else {"curriculum": args.curriculum}),
+                                eval_every=args.eval_every or 0,
+                                **({} if args.eval_episodes is None
+                                   else {"eval_episodes": args.eval_episodes}),
+                                **overrides)
     print(f"saved {out / 'model.zip'} ({meta['algo']}, {meta['agent_steps']:,} agent-steps = "
           f"{meta['env_steps']:,} env steps, {meta['wall_seconds']:.1f} s); "
           f"TensorBoard logs in {out / 'tb'}")
     return 0
+
+
+def _flag_or_set(args: argparse.Namespace, sets: dict[str, Any], flag: str, key: str,
+                 default: Any = None) -> Any:
+    """The value of ``--FLAG`` or of ``--set KEY=...`` (removed from ``sets``), whichever
+    is given; both with different values is a one-line error, neither is ``default``."""
+    given = getattr(args, flag)
+    if key not in sets:
+        return default if given is None else given
+    value = sets.pop(key)
+    dashed = "--" + flag.replace("_", "-")
+    if given is not None and value != given:
+        raise UsageError(f"--set {key}={value!r} conflicts with {dashed} {given!r}; give one "
+                         "of them")
+    return value
 
 
 def marl_overrides(args: argparse.Namespace) -> dict[str, Any]:
@@ -143,10 +165,12 @@ def marl_overrides(args: argparse.Namespace) -> dict[str, Any]:
                              f"{sorted(fields | set(own))}")
     if options:
         opts["options"] = {**opts.get("options", {}), **options}
+    # A flag and a --set of the same field: honour whichever is given, refuse a conflict.
     for flag, key in (("timesteps", "agent_steps"), ("n_worlds", "n_worlds"), ("reward", "reward"),
                       ("curriculum", "curriculum"), ("seed", "seed")):
-        if getattr(args, flag) is not None:
-            opts[key] = getattr(args, flag)
+        value = _flag_or_set(args, opts, flag, key)
+        if value is not None:
+            opts[key] = value
     game = game_options(args)
     if args.config is not None or game:
         default = PursuitConfig().to_dict()
@@ -189,6 +213,33 @@ def cmd_train_marl(args: argparse.Namespace) -> int:
     except ImportError as exc:
         raise UsageError(f"{args.algo} needs the marl extra (pip install -e '.[marl]'): {exc}") from None
     out = Path(args.out)
+    if args.resume and not out.is_dir():
+        raise UsageError(f"--resume: {out} does not exist; start a run with --out {out}")
+    from baselines.run_folders import program
+    from pursuit_common.runfolder import locked
+
+    # Claimed like ``pursuit evolve``'s folders: another program's or a user's files are
+    # refused untouched, and a second run on the folder stops at once.
+    # The settings: the flags (a fresh run), or the folder's own config.json (--resume).
+    cfg: list[Any] = []
+    with locked(out, program(args.algo), fresh=True,
+                check=lambda o: cfg.append(_check_marl_folder(o, args))):
+        summary = marl.train(cfg[0], out, resume=args.resume, progress=not args.no_progress)
+    tr, cr = summary["team_reward"], summary["capture_rate"]
+    print(f"saved {out / 'model.npz'} + model.json ({args.algo}, {summary['agent_steps']:,} agent-steps, "
+          f"{summary['wall_seconds']:.0f} s); held out ({summary['eval_episodes']} episodes, seed "
+          f"{summary['eval_seed']}): team reward {tr['mean']:.2f} [{tr['ci_low']:.2f}, "
+          f"{tr['ci_high']:.2f}], capture rate {cr['mean']:.1%}")
+    return 0
+
+
+def _check_marl_folder(out: Path, args: argparse.Namespace) -> Any:
+    """Under the lock: ``out`` may take this MARL run (fresh, ``--force`` or ``--resume``);
+    returns the run's :class:`~baselines.marl.MarlConfig`."""
+    from baselines import marl
+    from baselines.run_folders import program
+    from pursuit_common.runfolder import check_fresh
+
     ck = out / marl.CHECKPOINT
     # Finished: the model is written and its checkpoint removed (a run killed while
     # writing its final files keeps the checkpoint, and --resume completes it).
@@ -199,23 +250,23 @@ def cmd_train_marl(args: argparse.Namespace) -> int:
                              "(or --force without --resume to train it again from scratch)")
         if not ck.is_file():
             raise UsageError(f"--resume: {ck} does not exist; start a run with --out {out}")
-        cfg = marl_config(args, _saved_config(out))
-    else:
-        cfg = marl_config(args)
-        if (finished or ck.exists()) and not args.force:
-            what = ("a finished run (model.json); give a new --out or pass --force to train again"
-                    if finished else "an unfinished run; continue it with --resume, pass --force "
-                    "to start again, or give a new --out")
-            raise UsageError(f"{out} already holds {what}")
-        if args.force:
-            ck.unlink(missing_ok=True)
-    summary = marl.train(cfg, out, resume=args.resume, progress=not args.no_progress)
-    tr, cr = summary["team_reward"], summary["capture_rate"]
-    print(f"saved {out / 'model.npz'} + model.json ({args.algo}, {summary['agent_steps']:,} agent-steps, "
-          f"{summary['wall_seconds']:.0f} s); held out ({summary['eval_episodes']} episodes, seed "
-          f"{summary['eval_seed']}): team reward {tr['mean']:.2f} [{tr['ci_low']:.2f}, "
-          f"{tr['ci_high']:.2f}], capture rate {cr['mean']:.1%}")
-    return 0
+        return marl_config(args, _saved_config(out))
+    if args.force:
+        ck.unlink(missing_ok=True)  # this learner's own files only (the claim refused anything else)
+        return marl_config(args)
+    if finished or ck.exists():
+        what = ("a finished run (model.json); give a new --out or pass --force to train again"
+                if finished else "an unfinished run; continue it with --resume, pass --force "
+                "to start again, or give a new --out")
+        raise UsageError(f"{out} already holds {what}")
+    check_fresh(out, program(args.algo))
+    return marl_config(args)
+
+
+def _saved_config(out: Path) -> dict[str, Any]:
+    from pursuit_common.schema import read_json
+
+    return read_json(out / "config.json", f"{out / 'config.json'}", kind=dict)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
