@@ -4,7 +4,7 @@ A value too large to run (tens of GB of tables, an evaluation that would take
 years, a seed that overflows 64 bits) is rejected up front with one line naming
 the field and the allowed range, before a folder is created or a byte written.
 Each field's own range is declared once, on the field (``bound=`` of
-:func:`evolution.options.option`, with the limits below): the flag's type and the
+:func:`pursuit_common.options.option`, with the limits below): the flag's type and the
 config's check read it. What no single field decides -- the memory and the work
 a whole configuration needs -- is :func:`check_work`, which
 ``EvolveConfig.__post_init__`` runs, so a config that exists fits the bounds.

@@ -1,12 +1,15 @@
-"""``pursuit evolve`` flags checked against each other and against a resumed run.
+"""``pursuit evolve``'s arguments become an :class:`EvolveConfig` here, in one function
+(:func:`evolve_config`): the flags checked against each other and against a resumed run.
 
 - Which flags the user actually typed (:func:`given_dests`), as opposed to
   argparse defaults: a flag typed with ``--resume`` must agree with the saved
   run, and a flag typed with ``--paper`` must not contradict the preset.
 - A configuration flag's rule under ``--resume`` is its option's ``resume``
-  (:mod:`evolution.options`): ``"conflict"`` flags must equal the saved value,
+  (:mod:`pursuit_common.options`): ``"conflict"`` flags must equal the saved value,
   ``"free"`` ones (``--generations``, ``--checkpoint-every``) replace it
   (:func:`resumed_config`); ``--generations`` left out keeps the saved target.
+- A new run's configuration is each field's flag, else the method's default, else
+  the preset's (:func:`config_from_args`).
 """
 
 from __future__ import annotations
@@ -14,8 +17,10 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from evolution import options
-from evolution.trainer import EvolveConfig
+from evolution import curriculum, selection
+from evolution.config import EvolveConfig
+from pursuit_common import options
+from pursuit_env.cli_args import game_options
 
 #: The command's own flags that never conflict with a resumed run (they do not change
 #: its results); the configuration's free flags are read from its options.
@@ -43,15 +48,13 @@ def given_dests(parser: argparse.ArgumentParser, argv: list[str]) -> set[str]:
 
 def _curriculum_name(saved: dict[str, Any]) -> str:
     """The name of the saved run's stages, as ``--curriculum NAME`` would make them."""
-    from evolution.commands import named_stages
-    from evolution.curriculum import CURRICULA
     from pursuit_env.curriculum import ALIASES
 
     def spelled(st: dict) -> dict:  # older files say "env" for "game"
         return {ALIASES.get(k, k): v for k, v in dict(st).items()}
 
     stages = [spelled(st) for st in saved.get("stages", [])]
-    for name in CURRICULA:
+    for name in curriculum.CURRICULA:
         if [spelled(st) for st in named_stages(name, saved["method"],
                                                 saved["population"])] == stages:
             return name
@@ -124,3 +127,68 @@ def resumed_config(args: argparse.Namespace, given: set[str], saved: dict[str, A
                 where = where[key]
             where[f.path[-1]] = f.typed(args)
     return d
+
+
+def named_stages(name: str, method: str, population: int) -> tuple[dict, ...]:
+    """The stages ``--curriculum name`` gives a run of ``method`` and ``population``
+    (each stage's generations as the method scales a default: ``default_generations``)."""
+    scale = selection.registry[method].default_generations
+    return tuple({**st, "generations": scale(st["generations"], population)}
+                 for st in curriculum.CURRICULA[name])
+
+
+def check_method_flags(a: argparse.Namespace, given: set[str]) -> None:
+    """Flags the chosen method would ignore are an error (one line naming them)."""
+    method = a.method or _config(a).method
+    reason = selection.registry[method].ignores_operators
+    if reason:
+        typed = [f.flag for f in options.flags(_config(a))
+                 if f.path[0] == "operators" and f.dest in given]
+        if typed:
+            raise ValueError(f"--method {method} does not use {', '.join(typed)} ({reason}); "
+                             f"drop {'it' if len(typed) == 1 else 'them'}")
+
+
+def _config(a: argparse.Namespace) -> type:
+    return getattr(a, "_config", EvolveConfig)
+
+
+def config_from_args(a: argparse.Namespace) -> EvolveConfig:
+    """Build the configuration from ``pursuit evolve`` arguments: each field from its
+    flag, else the method's default, else the preset's (``--paper`` or the recipe)."""
+    config = _config(a)
+    method = selection.registry[a.method or config.method]
+    values = options.values_from_args(config, a, a.paper, method.command_defaults(a.paper))
+    population = values["population"]
+    if a.generations is None:
+        values["generations"] = method.default_generations(values["generations"], population)
+    recipe = "none" if a.paper else options.preset(config, "recipe").get("stages", "none")
+    values["stages"] = named_stages(a.curriculum or recipe, method.name, population)
+    values["env"] = game_options(a)
+    return config.from_dict(values)
+
+
+def _saved_config(folder: Any) -> dict[str, Any]:
+    """The configuration saved in run folder ``folder`` (``config.json``, else the
+    checkpoint's copy), as a dict."""
+    from evolution.run import load_config
+
+    if not any((folder / f).is_file() for f in ("config.json", "checkpoint.npz")):
+        raise ValueError(f"--resume {folder}: no config.json there, nothing to resume")
+    return load_config(folder).to_dict()
+
+
+def evolve_config(a: argparse.Namespace) -> EvolveConfig:
+    """``pursuit evolve``'s parsed arguments as the run's configuration: a new run's from
+    its flags, a resumed run's saved one with the typed resume-free flags applied (every
+    other typed flag must agree with it). One-line ``ValueError`` on a conflict."""
+    config = _config(a)
+    given = given_dests(a._parser, getattr(a, "_argv", []))
+    paper = options.preset(config, "paper")
+    check_paper(a, given, paper)
+    if a.resume is None:
+        check_method_flags(a, given)
+        return config_from_args(a)
+    saved = _saved_config(a.resume)
+    check_resume_flags(a, given, saved, paper, config)
+    return config.from_dict(resumed_config(a, given, saved, config))

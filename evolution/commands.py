@@ -8,10 +8,12 @@ from pathlib import Path
 
 import numpy as np
 
-from evolution import bounds, options, selection
+from evolution import bounds, selection
+from evolution.cli_checks import config_from_args, evolve_config, named_stages
+from evolution.config import EvolveConfig
 from evolution.curriculum import CURRICULA
-from evolution.trainer import EvolveConfig
-from pursuit_env.cli_args import add_game_args, game_options
+from pursuit_common import options
+from pursuit_env.cli_args import add_game_args
 from pursuit_env.config import MAX_ROBOTS
 from pursuit_env.evaluate import HELD_OUT_EPISODES, HELD_OUT_SEED
 
@@ -19,6 +21,9 @@ _I = bounds.int_in
 
 #: What ``--paper`` fixes (flag dest -> value), read from the options' ``paper=``.
 PAPER_PRESET = options.preset(EvolveConfig, "paper")
+#: Importable from here as before (the argv -> config step is ``evolution.cli_checks``).
+__all__ = ["PAPER_PRESET", "cmd_evolve", "cmd_show_network", "config_from_args", "named_stages",
+           "register"]
 
 
 class _Help(argparse.ArgumentDefaultsHelpFormatter):
@@ -43,7 +48,7 @@ def register(sub: argparse._SubParsersAction, config: type = EvolveConfig) -> No
     """Register ``evolve`` and ``show-network``.
 
     ``evolve``'s configuration flags are generated from ``config``'s options
-    (:mod:`evolution.options`); the flags below are those of the command itself.
+    (:mod:`pursuit_common.options`); the flags below are those of the command itself.
     """
     p = sub.add_parser("evolve", help="evolve descriptor networks with the paper's GA",
                        formatter_class=_Help)
@@ -55,9 +60,7 @@ def register(sub: argparse._SubParsersAction, config: type = EvolveConfig) -> No
                         "stages' generations, like the default --generations, are scaled "
                         "by 16 / population to the same episode budget)")
     p.add_argument("--paper", action="store_true",
-                   help="the paper's literal settings: cp 0.6, mp 0.03 per bit, lowest-index "
-                        "ties, ignore mapping, no bias, one episode per evaluation, no "
-                        "curriculum, one restart, 5000 generations")
+                   help=f"the paper's literal settings: {options.preset_help(config)}")
     p.add_argument("--eval-episodes", type=_I(1, bounds.MAX_EPISODES), default=HELD_OUT_EPISODES,
                    help=f"held-out episodes for the best team's score, from seed "
                         f"{HELD_OUT_SEED} (pursuit eval's defaults)")
@@ -83,62 +86,11 @@ def register(sub: argparse._SubParsersAction, config: type = EvolveConfig) -> No
     p.set_defaults(func=cmd_show_network)
 
 
-def named_stages(name: str, method: str, population: int) -> tuple[dict, ...]:
-    """The stages ``--curriculum name`` gives a run of ``method`` and ``population``
-    (each stage's generations as the method scales a default: ``default_generations``)."""
-    scale = selection.registry[method].default_generations
-    return tuple({**st, "generations": scale(st["generations"], population)}
-                 for st in CURRICULA[name])
-
-
-def check_method_flags(a: argparse.Namespace, given: set[str]) -> None:
-    """Flags the chosen method would ignore are an error (one line naming them)."""
-    method = a.method or _config(a).method
-    reason = selection.registry[method].ignores_operators
-    if reason:
-        typed = [f.flag for f in options.flags(_config(a))
-                 if f.path[0] == "operators" and f.dest in given]
-        if typed:
-            raise ValueError(f"--method {method} does not use {', '.join(typed)} ({reason}); "
-                             f"drop {'it' if len(typed) == 1 else 'them'}")
-
-
-def _config(a: argparse.Namespace) -> type:
-    return getattr(a, "_config", EvolveConfig)
-
-
-def config_from_args(a: argparse.Namespace) -> EvolveConfig:
-    """Build the configuration from ``pursuit evolve`` arguments: each field from its
-    flag, else the method's default, else the preset's (``--paper`` or the recipe)."""
-    config = _config(a)
-    method = selection.registry[a.method or config.method]
-    values = options.values_from_args(config, a, a.paper, method.command_defaults(a.paper))
-    population = values["population"]
-    if a.generations is None:
-        values["generations"] = method.default_generations(values["generations"], population)
-    recipe = "none" if a.paper else options.preset(config, "recipe").get("stages", "none")
-    values["stages"] = named_stages(a.curriculum or recipe, method.name, population)
-    values["env"] = game_options(a)
-    return config.from_dict(values)
-
-
 def cmd_evolve(a: argparse.Namespace) -> int:
     """``pursuit evolve``."""
-    from evolution import cli_checks
-    from evolution.run import evolve, load_config
+    from evolution.run import evolve
 
-    given = cli_checks.given_dests(a._parser, getattr(a, "_argv", []))
-    paper = options.preset(_config(a), "paper")
-    cli_checks.check_paper(a, given, paper)
-    if a.resume is not None:
-        if not any((a.resume / f).is_file() for f in ("config.json", "checkpoint.npz")):
-            raise ValueError(f"--resume {a.resume}: no config.json there, nothing to resume")
-        saved = load_config(a.resume).to_dict()
-        cli_checks.check_resume_flags(a, given, saved, paper, _config(a))
-        config = _config(a).from_dict(cli_checks.resumed_config(a, given, saved, _config(a)))
-    else:
-        check_method_flags(a, given)
-        config = config_from_args(a)
+    config = evolve_config(a)
     out = a.resume or a.out
     res = evolve(config, out, resume=a.resume is not None, progress=not a.no_progress,
                  eval_episodes=a.eval_episodes, gif=not a.no_gif, snapshot_every=a.snapshot_every,

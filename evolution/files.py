@@ -21,8 +21,13 @@ from typing import Any
 
 import numpy as np
 
+from evolution.config import EvolveConfig
 from pursuit_common import schema as S
 
+#: The per-generation metrics of a run (``metrics.csv``'s columns after the generation,
+#: and a checkpoint's ``metrics`` array), in order.
+METRIC_COLUMNS = ("team_reward", "captured_steps", "capture_events", "best_fitness",
+                  "mean_fitness", "capture_rate")
 #: Largest magnitude of a fitness or metric value (rewards of at most 1e6 a step, 1e6
 #: steps, 10,000 robots give well below it).
 MAX_SCORE = 1e18
@@ -74,8 +79,6 @@ SUMMARY = S.Obj({
 
 def evolve_config(d: Any, what: str) -> Any:
     """An ``EvolveConfig`` from the dict ``d`` read from ``what``, validated (one-line errors)."""
-    from evolution.trainer import EvolveConfig
-
     d = S.check(d, config_schema(EvolveConfig), what)
     try:
         return EvolveConfig.from_dict(d)
@@ -127,8 +130,6 @@ def checkpoint_config(data: dict[str, np.ndarray], where: str) -> Any:
 
 def checkpoint_schema(evo: Any, generation: int) -> dict[str, S.Spec]:
     """The arrays a checkpoint of ``evo`` (an ``Evolution``) at ``generation`` holds."""
-    from evolution.trainer import METRIC_COLUMNS
-
     r, p, length = evo.state.population.shape
     return {
         "version": S.Array("int64", ()),

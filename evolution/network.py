@@ -25,9 +25,10 @@ from typing import Any
 import numpy as np
 
 from evolution import decision as D
-from evolution import decoding, options
+from evolution import decoding
 from evolution import layout as K
-from evolution.options import option
+from pursuit_common import options
+from pursuit_common.options import option
 
 ACTIVATIONS = {"identity": K.ACT_IDENTITY, "tanh": K.ACT_TANH, "relu": K.ACT_RELU,
                "step": K.ACT_STEP}

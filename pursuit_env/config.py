@@ -11,6 +11,8 @@ import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
+from pursuit_common import options
+from pursuit_common.options import option
 from pursuit_env.observations import OBSERVATIONS as _OBSERVATION_MODES
 from pursuit_env.observations import Observation
 from pursuit_env.prey import PREY_POLICIES as _PREY_CODES
@@ -40,13 +42,13 @@ def _np_integer() -> type:
     return np.integer
 
 
-def _check_real(name: str, value: Any) -> float:
+def _check_real(name: str, value: Any, low: float, high: float) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ValueError(f"{name} must be a real number, got {value!r}")
     if value != value or value in (float("inf"), float("-inf")):
         raise ValueError(f"{name} must be a finite real number, got {value!r}")
-    if abs(value) > MAX_REWARD:
-        raise ValueError(f"{name} must be a real number in [-{MAX_REWARD:g}, {MAX_REWARD:g}], got {value!r}")
+    if not low <= value <= high:
+        raise ValueError(f"{name} must be a real number in [{low:g}, {high:g}], got {value!r}")
     return float(value)
 
 
@@ -78,19 +80,31 @@ class PursuitConfig:
             ``"random"`` means ``"random_ties"``. Stored as ``None``.
     """
 
-    grid_size: int | tuple[int, int] = 10
-    n_predators: int = 20
-    n_prey: int = 1
-    sensor_range: int = 2
-    prey_sensor_range: int = 2
-    max_cycles: int = 20
-    move_order: str = "random"
-    observation: str = "paper32"
-    reward_adjacent: float = 1.0
-    reward_eat: float = 1.0
-    end_on_capture: bool = False
-    prey_policy: str = "paper"
-    prey_ties: str | None = None
+    # Each option declares every command's game flag (``pursuit_env.cli_args``) and
+    # its range; the checks below read the ranges from here (``options.bounds``).
+    grid_size: int | tuple[int, int] = option(10, bound=(1, MAX_GRID_SIDE),
+                                              help="side of the torus (default {default})")
+    n_predators: int = option(20, bound=(1, MAX_ROBOTS), help="robots (default {default})")
+    n_prey: int = option(1, bound=(0, MAX_ROBOTS), help="prey (default {default})")
+    sensor_range: int = option(2, bound=(1, MAX_GRID_SIDE),
+                               help="predator sensor range (default {default})")
+    prey_sensor_range: int = option(2, bound=(1, MAX_GRID_SIDE),
+                                    help="prey sensor range (default {default})")
+    max_cycles: int = option(20, bound=(1, MAX_CYCLES),
+                             help="steps per episode, the life time (default {default})")
+    move_order: str = option("random", choices=MOVE_ORDERS,
+                             help="predator move order (default {default})")
+    observation: str = option("paper32", choices=OBSERVATIONS,
+                              help="input layout (default {default})")
+    reward_adjacent: float = option(1.0, real=(-MAX_REWARD, MAX_REWARD),
+                                    help="weight of f1 (default 1)")
+    reward_eat: float = option(1.0, real=(-MAX_REWARD, MAX_REWARD), help="weight of f2 (default 1)")
+    end_on_capture: bool = option(False, switch=True, help="end the episode at the first capture")
+    prey_policy: str = option("paper", choices=PREY_POLICIES,
+                              help="how the prey moves (default paper: flee, fixed tie priority)")
+    prey_ties: str | None = option(None, choices=tuple(PREY_TIES),
+                                   help="deprecated: priority = --prey-policy paper, "
+                                        "random = random_ties")
     _shape: tuple[int, int] = field(init=False, repr=False, compare=False, default=(0, 0))
 
     def __new__(cls, *args: Any, **options: Any) -> PursuitConfig:
@@ -107,16 +121,15 @@ class PursuitConfig:
         if isinstance(gs, list | tuple):
             if len(gs) != 2:
                 raise ValueError(f"grid_size must be an int or a pair (H, W), got {gs!r}")
-            h = _check_int("grid_size[0]", gs[0], 1, MAX_GRID_SIDE)
-            w = _check_int("grid_size[1]", gs[1], 1, MAX_GRID_SIDE)
+            h = _check_int("grid_size[0]", gs[0], *_RANGES["grid_size"])
+            w = _check_int("grid_size[1]", gs[1], *_RANGES["grid_size"])
             object.__setattr__(self, "grid_size", (h, w))
         else:
-            h = w = _check_int("grid_size", gs, 1, MAX_GRID_SIDE)
+            h = w = _check_int("grid_size", gs, *_RANGES["grid_size"])
             object.__setattr__(self, "grid_size", h)
-        for name, high in (("n_predators", MAX_ROBOTS), ("sensor_range", MAX_GRID_SIDE),
-                           ("prey_sensor_range", MAX_GRID_SIDE), ("max_cycles", MAX_CYCLES)):
-            object.__setattr__(self, name, _check_int(name, getattr(self, name), 1, high))
-        object.__setattr__(self, "n_prey", _check_int("n_prey", self.n_prey, 0, MAX_ROBOTS))
+        for name, (low, high) in _RANGES.items():
+            if name != "grid_size" and isinstance(high, int):
+                object.__setattr__(self, name, _check_int(name, getattr(self, name), low, high))
         reach = max(self.sensor_range, self.prey_sensor_range)
         if min(h, w) < 2 * reach + 1:
             raise ValueError(
@@ -134,8 +147,9 @@ class PursuitConfig:
             raise ValueError(
                 f"observation must be one of {OBSERVATIONS}, got {self.observation!r}"
             )
-        for name in ("reward_adjacent", "reward_eat"):
-            object.__setattr__(self, name, _check_real(name, getattr(self, name)))
+        for name, (low, high) in _RANGES.items():
+            if isinstance(high, float):
+                object.__setattr__(self, name, _check_real(name, getattr(self, name), low, high))
         if self.prey_ties is not None:
             if not isinstance(self.prey_ties, str) or self.prey_ties not in PREY_TIES:
                 raise ValueError(f"prey_ties must be one of {tuple(PREY_TIES)}, got {self.prey_ties!r}")
@@ -209,3 +223,7 @@ class PursuitConfig:
                 raise ValueError(f"prey_ties must be one of {tuple(PREY_TIES)}, got {ties!r}")
             d.setdefault("prey_policy", PREY_TIES[ties])
         return cls(**d)
+
+
+# The ranges the options declare, read once (the checks run at every config built).
+_RANGES = options.bounds(PursuitConfig)

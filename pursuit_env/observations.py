@@ -26,15 +26,20 @@ be written, the buffer is not cleared.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, NamedTuple
+from typing import NamedTuple, Protocol
 
 import numpy as np
 from numba import njit
 
 from pursuit_env.geometry import cell_of
 
-if TYPE_CHECKING:
-    from pursuit_env.config import PursuitConfig
+
+class Layout(Protocol):
+    """What :func:`sensor_index` reads of a game (a ``PursuitConfig``); a protocol, so
+    that this module, which the config imports, does not import it back."""
+
+    sensor_range: int
+    observation: str
 
 
 class Observation(NamedTuple):
@@ -86,7 +91,7 @@ def sensor_bit(kind: str, direction: int, k: int, sensor_range: int) -> int:
     return (4 * sensor_range if kind == "prey" else 0) + direction * sensor_range + k - 1
 
 
-def sensor_index(config: PursuitConfig) -> np.ndarray:
+def sensor_index(config: Layout) -> np.ndarray:
     """Where each sensor bit sits in a predator's observation vector, (2, 4, R) int64:
     ``[kind][direction][k - 1]``, kind 0 predator, 1 prey. Policies that read
     observations (the scripted teams) look bits up here instead of assuming a layout."""

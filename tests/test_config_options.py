@@ -1,4 +1,4 @@
-"""One declaration per configuration field (``evolution.options``).
+"""One declaration per configuration field (``pursuit_common.options``).
 
 A field declared with ``option`` gets its ``pursuit evolve`` flag and help, its
 bound (on the flag and on the config), its rule under ``--resume`` and its preset
@@ -14,10 +14,11 @@ from dataclasses import dataclass
 
 import pytest
 
-from evolution import cli_checks, commands, options
-from evolution.options import option
+from evolution import cli_checks, commands
 from evolution.trainer import DEFAULT_RECIPE, EvolveConfig
+from pursuit_common import options
 from pursuit_common.cli_args import OneLineParser
+from pursuit_common.options import option
 
 
 @dataclass(frozen=True)

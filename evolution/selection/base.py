@@ -8,10 +8,10 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from evolution import options
 from evolution.network import NetworkSpec
-from evolution.options import option
 from evolution.selection.operators import KernelOperators
+from pursuit_common import options
+from pursuit_common.options import option
 
 MUTATION_UNITS = ("bit", "descriptor")
 CROSSOVER_POINTS = ("bit", "descriptor")

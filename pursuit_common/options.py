@@ -1,10 +1,13 @@
-"""Config fields that carry their own command-line flag, bound, resume rule and presets.
+"""The one declarative config system: dataclass fields that carry their own
+command-line flag, bound, resume rule and presets.
 
 A field of a config dataclass declared with :func:`option` describes itself in
 its metadata; from that one declaration come
 
-- its ``pursuit evolve`` flag, with its type, choices and help (:func:`add_flags`),
-- its check when the config is built, one line naming the field (:func:`check`),
+- its flag, with its type, choices and help (:func:`add_flags`), and the values
+  typed (:func:`typed_values`, :func:`values_from_args`),
+- its check when the config is built, one line naming the field (:func:`check`;
+  a config with messages of its own reads the ranges with :func:`bounds`),
 - its rule under ``--resume``: ``"conflict"`` (a typed value must equal the saved
   one) or ``"free"`` (a typed value replaces the saved one) (:func:`flags`),
 - its values under the named presets: ``recipe`` (what ``pursuit evolve`` runs
@@ -15,14 +18,18 @@ its metadata; from that one declaration come
 A field holding a nested config (``option(default_factory=Operators, nested=True)``)
 contributes the options of that dataclass, so ``Operators`` and ``NetworkSpec``
 declare their own flags beside their fields. This module knows no config of its
-own: ``evolution.trainer.EvolveConfig`` is one user, and a subclass with one more
-option gets its flag, check and resume rule with no other edit.
+own; its users are ``pursuit_env.config.PursuitConfig`` (every command's game
+flags), ``evolution.trainer.EvolveConfig`` (``pursuit evolve``), the SB3 settings
+(``baselines.checks``) and the curriculum stage (``pursuit_common.stages``). A
+subclass with one more option gets its flag, check and resume rule with no other
+edit.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 from collections.abc import Callable
 from dataclasses import MISSING, dataclass
 from typing import Any
@@ -60,6 +67,10 @@ class Option:
     negate: bool = False
     toggle: bool = False
     nested: bool = False
+    real: tuple[float, float] | None = None
+    switch: bool = False
+    nullable: bool = False
+    spelled: str = ""
 
     def allowed(self) -> tuple | None:
         """The choices, read now (a function of them is called), or None."""
@@ -71,7 +82,9 @@ def option(default: Any = MISSING, *, default_factory: Any = MISSING, flag: str 
            choices: tuple | Callable[[], tuple] | None = None,
            type: Callable[[str], Any] | None = None,  # noqa: A002 - argparse's name
            resume: str = "conflict", recipe: Any = UNSET, paper: Any = UNSET,
-           negate: bool = False, toggle: bool = False, nested: bool = False) -> Any:
+           negate: bool = False, toggle: bool = False, nested: bool = False,
+           real: tuple[float, float] | None = None, switch: bool = False,
+           nullable: bool = False, spelled: str = "") -> Any:
     """A dataclass field that describes its own flag, bound, resume rule and presets.
 
     Args:
@@ -90,10 +103,16 @@ def option(default: Any = MISSING, *, default_factory: Any = MISSING, flag: str 
         negate: a bool field whose flag (``--different-episodes``) sets it False.
         toggle: a bool field with ``--flag`` / ``--no-flag``.
         nested: the field holds a config dataclass whose own options are flags too.
+        real: ``(low, high)``: the field is a finite real number in ``low..high``.
+        switch: a bool field whose flag (``--end-on-capture``) sets it True.
+        nullable: ``None`` is allowed besides the bound (``--set KEY=null``).
+        spelled: a field without a flag of its own: the command's flag that sets it
+            (``--curriculum`` for ``stages``), as :func:`preset_help` names it.
     """
     if resume not in RESUME_RULES:
         raise ValueError(f"resume must be one of {RESUME_RULES}, got {resume!r}")
-    meta = Option(flag, help, bound, choices, type, resume, recipe, paper, negate, toggle, nested)
+    meta = Option(flag, help, bound, choices, type, resume, recipe, paper, negate, toggle, nested,
+                  real, switch, nullable, spelled)
     return dataclasses.field(default=default, default_factory=default_factory,
                              metadata={"option": meta})
 
@@ -125,7 +144,7 @@ class Flag:
 
     def typed(self, args: argparse.Namespace) -> Any:
         """The field value the parsed flag gives (None: the flag was not given)."""
-        value = getattr(args, self.dest)
+        value = getattr(args, self.dest, None)
         if value is None:
             return None
         return (not value) if self.option.negate else value
@@ -160,11 +179,13 @@ def _by_method(per_method: dict[Any, Any], recipe: Any) -> str:
     return "; ".join(f"{v} with --method {', '.join(ms)}" for v, ms in groups.items())
 
 
-def _help(fl: Flag, per_method: dict[Any, Any]) -> str:
+def _help(fl: Flag, per_method: dict[Any, Any], append: bool) -> str:
     opt, default = fl.option, fl.default
     recipe = default if opt.recipe is UNSET else opt.recipe
     by = _by_method(per_method, recipe)
-    if "{default}" in opt.help or "{recipe}" in opt.help:
+    if not append and "{" not in opt.help:
+        text = opt.help
+    elif "{default}" in opt.help or "{recipe}" in opt.help:
         text = opt.help.format(default=_shown(default), recipe=_shown(recipe))
         if by:
             text = f"{text} ({by})"
@@ -179,13 +200,16 @@ def _help(fl: Flag, per_method: dict[Any, Any]) -> str:
     return text.replace("%", "%%")
 
 
-def add_flags(parser: argparse.ArgumentParser, cls: type,
-              method_defaults: dict[str, dict[str, Any]] | None = None) -> list[Flag]:
-    """Add every flag of ``cls`` to ``parser``; returns them.
+def add_flags(parser: argparse.ArgumentParser | argparse._ArgumentGroup, cls: type,
+              method_defaults: dict[str, dict[str, Any]] | None = None,
+              append_defaults: bool = True) -> list[Flag]:
+    """Add every flag of ``cls`` to ``parser`` (or an argument group); returns them.
 
     Each flag's argparse default is None, so "not given" stays visible; the
-    field's value is then chosen by :func:`values_from_args`. ``method_defaults``
-    maps a method name to its own defaults (field name -> value), named in the help.
+    field's value is then chosen by :func:`values_from_args` (or
+    :func:`typed_values`). ``method_defaults`` maps a method name to its own
+    defaults (field name -> value), named in the help. ``append_defaults=False``:
+    a help without ``{default}`` is shown as written (it states its default itself).
     """
     method_defaults = method_defaults or {}
     added = flags(cls)
@@ -194,8 +218,8 @@ def add_flags(parser: argparse.ArgumentParser, cls: type,
         name = fl.path[-1]
         per_method = {m: d[name] for m, d in method_defaults.items() if len(fl.path) == 1
                       and name in d}
-        kw: dict[str, Any] = {"default": None, "help": _help(fl, per_method)}
-        if opt.negate:
+        kw: dict[str, Any] = {"default": None, "help": _help(fl, per_method, append_defaults)}
+        if opt.negate or opt.switch:
             kw["action"] = "store_true"
         elif opt.toggle:
             kw["action"] = argparse.BooleanOptionalAction
@@ -203,6 +227,8 @@ def add_flags(parser: argparse.ArgumentParser, cls: type,
             kw["type"] = int_in(*opt.bound)
         elif opt.choices is not None:
             kw["choices"] = opt.allowed()
+        elif opt.real is not None:
+            kw["type"] = opt.type or float
         else:
             kw["type"] = opt.type or type(fl.default)
         parser.add_argument(fl.flag, **kw)
@@ -254,6 +280,63 @@ def values_from_args(cls: type, args: argparse.Namespace, paper: bool,
     return out
 
 
+def typed_values(cls: type, args: argparse.Namespace) -> dict[str, Any]:
+    """The field values of ``cls`` (top level) whose flags were given (unset ones left out)."""
+    return {fl.path[0]: fl.typed(args) for fl in flags(cls)
+            if len(fl.path) == 1 and fl.typed(args) is not None}
+
+
+def bounds(cls: type) -> dict[str, tuple[Any, Any]]:
+    """Field name -> the ``(low, high)`` its option declares (``bound`` or ``real``)."""
+    out = {}
+    for f in dataclasses.fields(cls):
+        opt = _option(f)
+        if opt is not None and (opt.bound or opt.real) is not None:
+            out[f.name] = opt.bound if opt.bound is not None else opt.real
+    return out
+
+
+def defaults(cls: type) -> dict[str, Any]:
+    """Field name -> default of every field of ``cls``, in field order (fresh copies)."""
+    return {f.name: _default(f) for f in dataclasses.fields(cls) if f.init}
+
+
+def preset_help(cls: type, name: str = "paper") -> str:
+    """What preset ``name`` does, generated from the options: the values it fixes
+    (``--mapping ignore``), then the defaults it restores where a flag is not typed
+    (every option with a ``recipe`` value of its own)."""
+    fixed, restored = [], []
+    for fl in flags(cls) + [_flagless(f) for f in dataclasses.fields(cls)
+                            if (o := _option(f)) is not None and o.spelled]:
+        opt = fl.option
+        if getattr(opt, name) is not UNSET:
+            fixed.append(_spell(fl, getattr(opt, name)))
+        elif name == "paper" and opt.recipe is not UNSET:
+            restored.append(_spell(fl, fl.default))
+    text = ", ".join(fixed)
+    if restored:
+        text += f"; where not typed: {', '.join(restored)}"
+    return text.replace("%", "%%")
+
+
+def _flagless(f: dataclasses.Field) -> Flag:
+    opt = f.metadata["option"]
+    return Flag(f.name, opt.spelled, (f.name,), opt, _default(f))
+
+
+def _spell(fl: Flag, value: Any) -> str:
+    if fl.option.toggle and isinstance(value, bool):
+        return fl.flag if value else "--no-" + fl.flag[2:]
+    if fl.option.spelled and value in ((), None):
+        return f"{fl.flag} none"
+    return f"{fl.flag} {_shown(value)}"
+
+
+def _real_ok(v: Any, low: float, high: float) -> bool:
+    return (not isinstance(v, bool) and isinstance(v, int | float) and math.isfinite(v)
+            and low <= v <= high)
+
+
 def check(config: Any) -> None:
     """The bounds and choices the options of ``config``'s own fields declare; a ValueError
     naming the first field out of them."""
@@ -262,6 +345,11 @@ def check(config: Any) -> None:
         if opt is None:
             continue
         v = getattr(config, f.name)
+        if v is None and opt.nullable:
+            continue
+        if opt.real is not None and not _real_ok(v, *opt.real):
+            low, high = opt.real
+            raise ValueError(f"{f.name} must be a number in [{low:g}, {high:g}], got {v!r}")
         if opt.bound is not None:
             low, high = opt.bound
             if isinstance(v, bool) or not isinstance(v, int) or not low <= v <= high:
