@@ -7,6 +7,8 @@ Directions, as in the core: 0 left, 1 right, 2 up, 3 down; actions 0 EAT,
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit, prange
 
@@ -80,8 +82,26 @@ def _signed(delta, size):
     return d
 
 
+class Positions(NamedTuple):
+    """Where the robots stand, the kernels' bundle: (B, N, 2) predators, (B, M, 2) prey,
+    the torus' sides."""
+
+    pred: np.ndarray
+    prey: np.ndarray
+    h: int
+    w: int
+
+
+class Rule(NamedTuple):
+    """The distributed team's variant: the rule for a predator without a position
+    (0 greedy, 1 stay, 2 random) and the choosing order (nearest predator first)."""
+
+    unassigned: int
+    nearest_first: bool
+
+
 @njit(cache=True)
-def _assign_world(b, pred, prey, h, w, target, rank, order, dist, taken, nearest_first):
+def _assign_world(b, pos, target, rank, order, dist, taken, nearest_first):
     """The Fig. 1 protocol in world ``b``; fills ``target[b]`` and ``rank[b]``.
 
     ``target[b, i]`` is the capture position of predator ``i`` as a direction
@@ -89,6 +109,7 @@ def _assign_world(b, pred, prey, h, w, target, rank, order, dist, taken, nearest
     order in which it chose (0 = first), -1 if it got none. Each predator
     belongs to its nearest prey (ties: lower prey index).
     """
+    pred, prey, h, w = pos.pred, pos.prey, pos.h, pos.w
     n, m = pred.shape[1], prey.shape[1]
     for i in range(n):
         target[b, i] = -1
@@ -139,13 +160,13 @@ def _assign_world(b, pred, prey, h, w, target, rank, order, dist, taken, nearest
 
 
 @njit(cache=True, parallel=True)
-def _assign_kernel(pred, prey, h, w, target, rank, nearest_first):
-    n = pred.shape[1]
-    for b in prange(pred.shape[0]):
+def _assign_kernel(pos, target, rank, nearest_first):
+    n = pos.pred.shape[1]
+    for b in prange(pos.pred.shape[0]):
         order = np.empty(n, np.int64)
         dist = np.empty(n, np.int64)
         taken = np.empty(4, np.bool_)
-        _assign_world(b, pred, prey, h, w, target, rank, order, dist, taken, nearest_first)
+        _assign_world(b, pos, target, rank, order, dist, taken, nearest_first)
 
 
 @njit(cache=True, inline="always")
@@ -180,16 +201,17 @@ def _step_toward(grid, b, r, c, tr, tc, h, w):
 
 
 @njit(cache=True, parallel=True)
-def _distributed_kernel(obs, prey_bit, grid, pred, prey, keys, t, unassigned, nearest_first, out):
+def _distributed_kernel(obs, prey_bit, grid, pos, keys, t, rule, out):
+    pred, prey, h, w = pos.pred, pos.prey, pos.h, pos.w
+    unassigned, nearest_first = rule.unassigned, rule.nearest_first
     n_worlds, n = pred.shape[0], pred.shape[1]
-    h, w = grid.shape[1], grid.shape[2]
     target = np.empty((n_worlds, n), np.int64)
     rank = np.empty((n_worlds, n), np.int64)
     for b in prange(n_worlds):
         order = np.empty(n, np.int64)
         dist = np.empty(n, np.int64)
         taken = np.empty(4, np.bool_)
-        _assign_world(b, pred, prey, h, w, target, rank, order, dist, taken, nearest_first)
+        _assign_world(b, pos, target, rank, order, dist, taken, nearest_first)
         for i in range(n):
             tg = target[b, i]
             if tg >= 0:

@@ -31,8 +31,10 @@ from stable_baselines3 import DQN, PPO
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.vec_env import VecMonitor
 
+from baselines.checks import DEFAULTS
 from baselines.curriculum import Stage, parse_curriculum, stage_steps
 from baselines.policies import policy_kwargs
+from baselines.sb3_callbacks import TeamMetricsCallback, TqdmCallback
 from baselines.schedules import LinearSchedules
 from baselines.vec_env import VEC_ROUTES, make_vec_env
 from pursuit_common.atomic import atomic_write_csv, atomic_write_text
@@ -43,41 +45,6 @@ from pursuit_env.rng import GOLDEN, mix_array
 
 ALGOS = ("ppo", "dqn")
 _CLASSES = {"ppo": PPO, "dqn": DQN}
-
-#: Default hyper-parameters (``n_worlds`` is the number of parallel worlds).
-DEFAULTS: dict[str, dict[str, Any]] = {
-    "ppo": {
-        "n_worlds": 32,          # 32 x 20 = 640 slots
-        "n_steps": 40,           # two 20-step episodes per rollout: 25,600 samples
-        "batch_size": 1280,
-        "n_epochs": 1,           # 1, 2 and 4 epochs all plateau at the same reward (3M steps)
-        "learning_rate": 3e-4,
-        "gamma": 0.95,
-        "gae_lambda": 0.95,
-        "ent_coef": 0.01,
-        "ent_coef_end": 0.0,     # linear to this value over the run (None: constant)
-        "learning_rate_end": None,
-        "net_arch": [64, 64],
-        "policy_inputs": "all",  # or "sensors16": the policy reads the 16 bits, not the copy
-        "warm_start": "greedy",  # imitate this scripted team before PPO ("none": from scratch)
-        "warm_start_episodes": 2000,
-    },
-    "dqn": {
-        "n_worlds": 4,           # 4 x 20 = 80 slots
-        "buffer_size": 200_000,
-        "learning_starts": 4_000,
-        "batch_size": 256,
-        "train_freq": 1,         # one gradient step per vector step (80 transitions)
-        "gradient_steps": 1,
-        "target_update_interval": 8_000,
-        "exploration_fraction": 0.3,
-        "exploration_final_eps": 0.05,
-        "learning_rate": 5e-4,
-        "gamma": 0.95,
-        "net_arch": [64, 64],
-    },
-}
-
 
 #: Training budget (agent-steps) when ``timesteps`` is not given.
 DEFAULT_TIMESTEPS: dict[str, int] = {"ppo": 4_000_000, "dqn": 1_000_000}
@@ -105,67 +72,6 @@ def _check_algo(algo: str) -> str:
     if algo not in ALGOS:
         raise ValueError(f"algorithm must be one of {ALGOS}, got {algo!r}")
     return algo
-
-
-class TqdmCallback(BaseCallback):
-    """A tqdm progress bar over agent-steps (SB3's own needs ``rich``)."""
-
-    def __init__(self, total: int, disable: bool = False) -> None:
-        super().__init__()
-        self.total = total
-        self.disable = disable
-        self._bar: Any = None
-
-    def _on_training_start(self) -> None:
-        from tqdm.auto import tqdm
-
-        self._bar = tqdm(total=self.total, unit="step", unit_scale=True, disable=self.disable,
-                         desc="training")
-
-    def _on_step(self) -> bool:
-        self._bar.update(self.training_env.num_envs)
-        return True
-
-    def _on_training_end(self) -> None:
-        self._bar.close()
-
-
-class TeamMetricsCallback(BaseCallback):
-    """Log the team's episode metrics (``pursuit/*``) to TensorBoard.
-
-    Reads ``team_reward``, ``captured_steps`` and ``capture_events`` from the
-    infos of ending episodes; slots are world-major, so only slot ``b * N``
-    (predator 0 of each world) is counted, once per world-episode.
-    """
-
-    def __init__(self, n_predators: int) -> None:
-        super().__init__()
-        self.n = n_predators
-        self._buf: dict[str, list[float]] = {"team_reward": [], "captured_steps": [],
-                                             "capture_events": [], "captured": []}
-
-    def _on_step(self) -> bool:
-        dones = self.locals.get("dones")
-        if dones is None or not np.any(dones):
-            return True
-        infos = self.locals["infos"]
-        for k in np.flatnonzero(dones):
-            if k % self.n or "team_reward" not in infos[k]:
-                continue
-            info = infos[k]
-            for key in ("team_reward", "captured_steps", "capture_events"):
-                self._buf[key].append(float(info[key]))
-            self._buf["captured"].append(float(info["captured_steps"] > 0))
-        return True
-
-    def _flush(self) -> None:
-        if self._buf["team_reward"]:
-            for key, vals in self._buf.items():
-                self.logger.record(f"pursuit/{key}", float(np.mean(vals)))
-            self._buf = {k: [] for k in self._buf}
-
-    def _on_rollout_end(self) -> None:
-        self._flush()
 
 
 #: Held-out evaluation during training (``eval_every``): the seed of ``pursuit eval`` and of the

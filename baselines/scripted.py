@@ -38,6 +38,8 @@ from baselines._kernels import (  # noqa: F401 - the action codes are re-exporte
     LEFT,
     RIGHT,
     UP,
+    Positions,
+    Rule,
     _assign_kernel,
     _distributed_kernel,
     _greedy_kernel,
@@ -77,7 +79,8 @@ def capture_assignment(state: WorldState, order: str = "farthest") -> tuple[np.n
     h, w = state.grid.shape[1:]
     target = np.empty((b, n), np.int64)
     rank = np.empty((b, n), np.int64)
-    _assign_kernel(state.predators, state.prey, h, w, target, rank, _nearest_first(order))
+    _assign_kernel(Positions(state.predators, state.prey, h, w), target, rank,
+                   _nearest_first(order))
     return target, rank
 
 
@@ -166,8 +169,9 @@ def make_distributed(config: PursuitConfig, seed: int = 0, unassigned: str = "gr
         obs = _check_obs(obs, config)
         keys, t = _keys(seed, state, obs.shape[0], fallback)
         out = np.empty(obs.shape[:2], np.int64)
-        _distributed_kernel(obs, prey_bit, state.grid, state.predators, state.prey, keys, t, code,
-                            nearest_first, out)
+        h, w = state.grid.shape[1:]
+        _distributed_kernel(obs, prey_bit, state.grid, Positions(state.predators, state.prey, h, w),
+                            keys, t, Rule(code, nearest_first), out)
         return out
 
     return distributed_team

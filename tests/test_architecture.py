@@ -4,10 +4,12 @@
   game ``pursuit_env`` on it, ``evolution`` and ``baselines`` each on the game and
   neither importing the other, ``pursuit`` (the command and the team registry) on top.
 - Outside ``pursuit_env`` nothing imports a private ``pursuit_env._*`` module.
-- No numba kernel under ``evolution/`` or ``pursuit_env/`` takes more than
-  ``MAX_KERNEL_ARGS`` arguments (bundles, not loose arrays), no file there is longer
-  than ``MAX_FILE_LINES`` lines, and the world's fields are listed once
+- No numba kernel in any package (``SIZED``) takes more than ``MAX_KERNEL_ARGS``
+  arguments (bundles, not loose arrays), no Python file there is longer than
+  ``MAX_FILE_LINES`` lines, and the world's fields are listed once
   (``pursuit_env.world.FIELDS``).
+- No two modules import each other, directly or round a loop (imports inside
+  functions included): each module stands above what it imports.
 - The repository stands alone: no file refers to the steering folder "shared", and the
   user-facing text (README, docs) does not narrate development history.
 """
@@ -31,6 +33,12 @@ ALLOWED = {
 }
 MAX_KERNEL_ARGS = 8
 MAX_FILE_LINES = 450
+#: Every folder of Python code the size rules hold for.
+SIZED = ("pursuit_common", "pursuit_env", "evolution", "baselines", "pursuit", "scripts",
+         "benchmarks")
+#: Files over MAX_FILE_LINES being shrunk on other branches (the MARL trainer's rewrite,
+#: the learners' comparison script); the entries go once those land.
+KNOWN_LONG = {"baselines/marl.py", "scripts/compare_learners.py"}
 SKIP_DIRS = {".git", ".venv", ".venv-ci", "__pycache__", "runs", "sweeps", ".hypothesis",
              ".pytest_cache", ".ruff_cache", "build", "dist"}
 
@@ -69,21 +77,108 @@ def _kernels(path: Path) -> list[ast.FunctionDef]:
             and any("njit" in ast.unparse(d) for d in f.decorator_list)]
 
 
-@pytest.mark.parametrize("package", ["pursuit_env", "evolution"])
+def test_the_kernel_scan_finds_the_kernels():
+    found = {package: len([f for p in _python_files(ROOT / package) for f in _kernels(p)])
+             for package in SIZED}
+    assert found["pursuit_env"] > 20 and found["evolution"] > 20 and found["baselines"] > 5, found
+
+
+@pytest.mark.parametrize("package", SIZED)
 def test_kernels_take_bundles_not_loose_arrays(package):
     files = _python_files(ROOT / package)
-    found = [f for p in files for f in _kernels(p)]
-    assert len(found) > 20, "the scan finds the kernels"
     bad = [(p.relative_to(ROOT).as_posix(), f.name, len(f.args.args)) for p in files
            for f in _kernels(p) if len(f.args.args) > MAX_KERNEL_ARGS]
     assert not bad, f"kernels over {MAX_KERNEL_ARGS} arguments: {bad}"
 
 
-@pytest.mark.parametrize("package", ["pursuit_env", "evolution"])
+@pytest.mark.parametrize("package", SIZED)
 def test_files_stay_short(package):
-    bad = [(p.relative_to(ROOT).as_posix(), n) for p in _python_files(ROOT / package)
-           if (n := len(p.read_text().splitlines())) > MAX_FILE_LINES]
+    bad = [(name, n) for p in _python_files(ROOT / package)
+           if (name := p.relative_to(ROOT).as_posix()) not in KNOWN_LONG
+           and (n := len(p.read_text().splitlines())) > MAX_FILE_LINES]
     assert not bad, f"files over {MAX_FILE_LINES} lines: {bad}"
+
+
+def test_the_size_scans_catch_a_long_file_and_a_wide_kernel(tmp_path):
+    (tmp_path / "wide.py").write_text("from numba import njit\n\n\n@njit(cache=True)\n"
+                                      "def k(a, b, c, d, e, f, g, h, i):\n    return a\n"
+                                      + "\n" * MAX_FILE_LINES)
+    [kernel] = _kernels(tmp_path / "wide.py")
+    assert len(kernel.args.args) > MAX_KERNEL_ARGS
+    assert len((tmp_path / "wide.py").read_text().splitlines()) > MAX_FILE_LINES
+
+
+def _module_of(path: Path) -> str:
+    parts = path.relative_to(ROOT).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _import_graph() -> dict[str, set[str]]:
+    """module -> the project modules it imports (anywhere in the file); an import of a
+    package's name (``from evolution import files``) counts as the module it names.
+    A package's ``__init__`` is its face (it hands its modules' names on), so edges
+    into or out of one are left out, as a reader of the code sees them."""
+    files = [p for package in ALLOWED for p in _python_files(ROOT / package)]
+    modules = {_module_of(p): p for p in files}
+    graph: dict[str, set[str]] = {}
+    for name, path in modules.items():
+        if path.name == "__init__.py":
+            continue
+        edges = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                targets = [f"{node.module}.{a.name}" for a in node.names] + [node.module]
+            else:
+                continue
+            for t in targets:
+                if t in modules and modules[t].name != "__init__.py" and t != name:
+                    edges.add(t)
+        graph[name] = edges
+    return graph
+
+
+def _circles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected groups of more than one module (Tarjan)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    out: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        for w in graph.get(v, ()):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            group = []
+            while True:
+                w = stack.pop()
+                group.append(w)
+                if w == v:
+                    break
+            if len(group) > 1:
+                out.append(sorted(group))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_no_import_circle():
+    graph = _import_graph()
+    assert "evolution.files" in graph["evolution.trainer"], "the scan reads imports"
+    assert not _circles(graph), _circles(graph)
+
+
+def test_the_circle_scan_finds_a_circle():
+    assert _circles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
 
 
 def test_the_world_schema_builds_record_checks_and_kernel_bundle():

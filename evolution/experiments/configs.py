@@ -114,11 +114,6 @@ def settings_for(experiment: str, only: list[str] | None = None) -> list[Setting
     return list(out)
 
 
-def all_settings() -> dict[str, Setting]:
-    """Every configuration of the grid by name (12)."""
-    return {s.name: s for s in EXPERIMENTS["all"]}
-
-
 def run_seed(sweep_seed: int, config_name: str, run: int) -> int:
     """Seed of run ``run`` of ``config_name``: a 63-bit BLAKE2b hash, stable across
     Python versions and processes (unlike ``hash()``)."""
