@@ -1,7 +1,7 @@
 """Training curricula for the SB3 baselines: a list of stages, each a game and a share of the budget.
 
-A stage is data in the one stage schema of every learner (``pursuit_env.curriculum``;
-the GA's ``evolution.curriculum`` reads the same keys): the share of the training
+A stage is a :class:`~pursuit_common.stages.Stage`, the one stage schema of every
+learner (the GA's ``evolution.curriculum`` reads the same keys): the share of the training
 budget it gets (``fraction``), the game options it changes (``game``, fields of
 :class:`~pursuit_env.config.PursuitConfig`) and, optionally, the reward mode of
 the vector env (``reward``: ``"own"`` or ``"team"``). The last stage is
@@ -17,64 +17,17 @@ evaluated on. :func:`parse_curriculum` reads a named curriculum
 from __future__ import annotations
 
 import json
-import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from pursuit_common.stages import REWARD_MODES, Stage, check_stage
 from pursuit_env.config import PursuitConfig
-from pursuit_env.curriculum import check_stage
+from pursuit_env.curriculum import check_game
 
-REWARD_MODES = ("own", "team")
 #: The keys of the shared stage schema an RL stage uses (``capture_bonus``: the MARL
 #: trainers only; the SB3 trainers refuse it).
 STAGE_KEYS = ("fraction", "game", "reward", "capture_bonus")
-
-
-@dataclass(frozen=True)
-class Stage:
-    """One stage of a curriculum.
-
-    Attributes:
-        fraction: share of the training budget (> 0; the shares are normalised).
-        game: PursuitConfig fields this stage changes (``{}``: the game itself).
-        reward: ``"own"`` or ``"team"`` for this stage; ``None`` keeps the run's.
-        capture_bonus: reward per step a prey is encircled, split over the predators
-            (the MARL trainers; ``None``: none).
-    """
-
-    fraction: float
-    game: dict[str, Any] = field(default_factory=dict)
-    reward: str | None = None
-    capture_bonus: float | None = None
-
-    def __post_init__(self) -> None:
-        f = self.fraction
-        if isinstance(f, bool) or not isinstance(f, int | float) or not math.isfinite(f) or f <= 0:
-            raise ValueError(f"stage fraction must be a number > 0, got {f!r}")
-        if not isinstance(self.game, dict):
-            raise ValueError(f"stage game must be an object of game options, got {self.game!r}")
-        if self.reward is not None and self.reward not in REWARD_MODES:
-            raise ValueError(f"stage reward must be one of {REWARD_MODES} or null, got {self.reward!r}")
-        b = self.capture_bonus
-        if b is not None and (isinstance(b, bool) or not isinstance(b, int | float)
-                              or not math.isfinite(b) or not 0 <= b <= 1e6):
-            raise ValueError(f"stage capture_bonus must be a number in [0, 1e6] or null, got {b!r}")
-        PursuitConfig().replace(self.game)  # names and values
-
-    def config(self, base: PursuitConfig) -> PursuitConfig:
-        """``base`` with this stage's game options applied."""
-        return base.replace(self.game) if self.game else base
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain-JSON form, accepted back by :func:`parse_curriculum`."""
-        d: dict[str, Any] = {"fraction": self.fraction, "game": dict(self.game)}
-        if self.reward is not None:
-            d["reward"] = self.reward
-        if self.capture_bonus is not None:
-            d["capture_bonus"] = self.capture_bonus
-        return d
 
 
 #: Named curricula. ``random-ties``: the prey breaks ties between equally good
@@ -120,8 +73,11 @@ def parse_curriculum(spec: str | Sequence[Any] | None) -> tuple[Stage, ...]:
             stages.append(item)
             continue
         item = check_stage(i, item, STAGE_KEYS, required=("fraction",))
-        stages.append(Stage(item["fraction"], dict(item.get("game") or {}), item.get("reward"),
-                            item.get("capture_bonus")))
+        check_game(i, item.get("game") or {})
+        stage = Stage(item["fraction"], dict(item.get("game") or {}), item.get("reward"),
+                      item.get("capture_bonus"))
+        stage.config(PursuitConfig())  # the game options' values
+        stages.append(stage)
     return tuple(stages)
 
 
@@ -142,4 +98,4 @@ def stage_steps(timesteps: int, stages: Sequence[Stage]) -> list[int]:
     return steps
 
 
-__all__ = ["CURRICULA", "Stage", "parse_curriculum", "stage_steps"]
+__all__ = ["CURRICULA", "REWARD_MODES", "Stage", "parse_curriculum", "stage_steps"]

@@ -48,7 +48,7 @@ def given_dests(parser: argparse.ArgumentParser, argv: list[str]) -> set[str]:
 
 def _curriculum_name(saved: dict[str, Any]) -> str:
     """The name of the saved run's stages, as ``--curriculum NAME`` would make them."""
-    from pursuit_env.curriculum import ALIASES
+    from pursuit_common.stages import ALIASES
 
     def spelled(st: dict) -> dict:  # older files say "env" for "game"
         return {ALIASES.get(k, k): v for k, v in dict(st).items()}

@@ -140,7 +140,7 @@ class EvolveConfig:
         """The game as a validated :class:`PursuitConfig`."""
         return PursuitConfig.from_dict(dict(self.env))
 
-    def resolved_stages(self) -> list[curriculum.Stage]:
+    def resolved_stages(self) -> list[curriculum.Phase]:
         """The curriculum's stages, then the final phase, every setting filled in."""
         return curriculum.resolve(self.stages, dict(self.env), self.capture_bonus,
                                   self.episodes_per_generation)

@@ -1,7 +1,7 @@
 """Incremental evolution: a curriculum of games and fitness settings, as data.
 
 A curriculum is a list of *stages* played before the run's own game, in the one
-stage schema of every learner (``pursuit_env.curriculum``). Each stage is a plain
+stage schema of every learner (:class:`pursuit_common.stages.Stage`). Each stage is a plain
 dict, so changing a stage is a one-line data change::
 
     {"generations": 1500, "game": {"prey_policy": "random_ties"}, "capture_bonus": 20,
@@ -21,8 +21,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+from pursuit_common.stages import check_stage
 from pursuit_env.config import PursuitConfig
-from pursuit_env.curriculum import check_stage, stage_game
+from pursuit_env.curriculum import check_game, stage_game
 
 #: The keys of the shared stage schema a GA stage uses.
 STAGE_KEYS = ("generations", "game", "capture_bonus", "episodes_per_generation")
@@ -42,8 +43,9 @@ CURRICULA: dict[str, tuple[dict[str, Any], ...]] = {
 
 
 @dataclass(frozen=True)
-class Stage:
-    """One phase of a run: the game, the fitness and the evaluation effort.
+class Phase:
+    """One phase of a run, a stage with every setting filled in: the game, the fitness
+    and the evaluation effort.
 
     Attributes:
         generations: generations in this stage (the final phase: the rest).
@@ -73,23 +75,17 @@ def check_stages(stages: Any) -> tuple[dict[str, Any], ...]:
         raise ValueError(f"stages must be a list of stage dicts, got {type(stages).__name__}")
     out = []
     for i, s in enumerate(stages):
-        s = check_stage(i, s, STAGE_KEYS)
-        g = s.get("generations")
-        if isinstance(g, bool) or not isinstance(g, int) or g < 0:
-            raise ValueError(f"stages[{i}].generations must be an integer >= 0, got {g!r}")
-        cb = s.get("capture_bonus", 0.0)
-        if isinstance(cb, bool) or not isinstance(cb, int | float) or not 0 <= cb < 1e6:
-            raise ValueError(f"stages[{i}].capture_bonus must be a number >= 0, got {cb!r}")
-        e = s.get("episodes_per_generation", 1)
-        if isinstance(e, bool) or not isinstance(e, int) or e < 1:
-            raise ValueError(f"stages[{i}].episodes_per_generation must be an integer >= 1, "
-                             f"got {e!r}")
+        s = check_stage(i, s, STAGE_KEYS)  # the keys' ranges: pursuit_common.stages.Stage
+        if s.get("generations") is None:
+            raise ValueError(f"stages[{i}].generations must be an integer >= 0, "
+                             f"got {s.get('generations')!r}")
+        check_game(i, s.get("game") or {})
         out.append(s)
     return tuple(out)
 
 
 def resolve(stages: tuple[dict[str, Any], ...], env: dict[str, Any], capture_bonus: float,
-            episodes: int) -> list[Stage]:
+            episodes: int) -> list[Phase]:
     """The stages with every setting filled in, then the final phase (generations 0: the rest).
 
     Each stage's game is validated here (a bad override names its field).
@@ -97,14 +93,15 @@ def resolve(stages: tuple[dict[str, Any], ...], env: dict[str, Any], capture_bon
     out = []
     for i, s in enumerate(stages):
         game = stage_game(i, env, s)
-        out.append(Stage(int(s["generations"]), game,
-                         float(s.get("capture_bonus", capture_bonus)),
-                         int(s.get("episodes_per_generation", episodes)), i))
-    out.append(Stage(0, dict(env), float(capture_bonus), int(episodes), len(stages)))
+        own = {k: v for k, v in s.items() if v is not None}  # null: the run's own value
+        out.append(Phase(int(s["generations"]), game,
+                         float(own.get("capture_bonus", capture_bonus)),
+                         int(own.get("episodes_per_generation", episodes)), i))
+    out.append(Phase(0, dict(env), float(capture_bonus), int(episodes), len(stages)))
     return out
 
 
-def stage_at(stages: list[Stage], generation: int) -> Stage:
+def stage_at(stages: list[Phase], generation: int) -> Phase:
     """The stage that plays ``generation`` (0-based); past the curriculum, the final phase."""
     start = 0
     for s in stages[:-1]:
@@ -128,7 +125,7 @@ def own_game_warning(stages: tuple[dict[str, Any], ...], generations: int) -> st
             f"--generations above {total} or --curriculum none")
 
 
-def stage_marks(stages: list[Stage], generations: int) -> list[tuple[int, str]]:
+def stage_marks(stages: list[Phase], generations: int) -> list[tuple[int, str]]:
     """``(generation, label)`` where each stage after the first begins, within ``generations``.
 
     The generation is the last one of the stage before (1-based, as in

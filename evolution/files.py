@@ -21,8 +21,10 @@ from typing import Any
 
 import numpy as np
 
+from evolution import curriculum
 from evolution.config import EvolveConfig
 from pursuit_common import schema as S
+from pursuit_common import stages
 
 #: The per-generation metrics of a run (``metrics.csv``'s columns after the generation,
 #: and a checkpoint's ``metrics`` array), in order.
@@ -34,10 +36,10 @@ MAX_SCORE = 1e18
 #: Largest entry of a ``.npz`` the toolkit reads back (bytes, uncompressed).
 MAX_NPZ_ENTRY = 8 * 2**30
 
-# ``game`` (``env`` in files written before the stage schema was shared).
-_STAGE = S.Obj({"generations": S.Any_(), "game": S.Obj({}, extra=S.Any_()),
-                "env": S.Obj({}, extra=S.Any_()), "capture_bonus": S.Any_(),
-                "episodes_per_generation": S.Any_()})
+# A stage object: the GA's stage keys (``game`` an object, also under its older name).
+_STAGE = S.Obj({k: S.Obj({}, extra=S.Any_()) if k == "game" else S.Any_()
+                for k in (*curriculum.STAGE_KEYS, *stages.ALIASES)})
+
 
 def config_schema(config: type) -> S.Obj:
     """``config.json`` (and the copy inside a checkpoint) of config dataclass ``config``:

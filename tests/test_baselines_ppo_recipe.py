@@ -51,7 +51,7 @@ def test_parse_curriculum_names_json_files_and_stages(tmp_path):
     ('[{"fraction": 1, "steps": 3}]', "unknown stage key"),
     ('[{"fraction": 1, "game": {"prey_tie": "random"}}]', "unknown option"),
     ('[{"fraction": 1, "game": {"prey_ties": "sometimes"}}]', "prey_ties must be one of"),
-    ('[{"fraction": 1, "reward": "mine"}]', "stage reward must be one of"),
+    ('[{"fraction": 1, "reward": "mine"}]', r"stages\[0\]\.reward must be one of"),
 ])
 def test_parse_curriculum_bad_input(spec, match):
     with pytest.raises(ValueError, match=match):

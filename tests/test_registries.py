@@ -90,7 +90,7 @@ def test_selection_methods_are_offered_and_documented():
 def test_one_curriculum_schema_for_the_ga_and_the_rl_trainers():
     from baselines import curriculum as rl
     from evolution import curriculum as ga
-    from pursuit_env import curriculum as schema
+    from pursuit_common import stages as schema
 
     assert set(ga.STAGE_KEYS) <= set(schema.STAGE_KEYS)
     assert set(rl.STAGE_KEYS) <= set(schema.STAGE_KEYS)
