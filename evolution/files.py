@@ -14,7 +14,6 @@ selection method's own state (``Selection.state_schema`` / ``check_state``).
 
 from __future__ import annotations
 
-import dataclasses
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -23,8 +22,8 @@ import numpy as np
 
 from evolution import curriculum
 from evolution.config import EvolveConfig
+from pursuit_common import options, stages
 from pursuit_common import schema as S
-from pursuit_common import stages
 
 #: The per-generation metrics of a run (``metrics.csv``'s columns after the generation,
 #: and a checkpoint's ``metrics`` array), in order.
@@ -43,27 +42,10 @@ _STAGE = S.Obj({k: S.Obj({}, extra=S.Any_()) if k == "game" else S.Any_()
 
 def config_schema(config: type) -> S.Obj:
     """``config.json`` (and the copy inside a checkpoint) of config dataclass ``config``:
-    structure and types, read from its fields -- a nested config is an object of its
-    fields, ``stages`` a list of stage objects, a dict field an object, a bool field
-    ``true``/``false``, a text field a string; the ranges are the dataclasses' own checks,
-    run by :func:`evolve_config`."""
-    spec: dict[str, S.Spec] = {}
-    for f in dataclasses.fields(config):
-        opt = f.metadata.get("option")
-        default = f.default_factory() if f.default is dataclasses.MISSING else f.default
-        if opt is not None and opt.nested:
-            spec[f.name] = S.Obj({g.name: S.Any_() for g in dataclasses.fields(default)})
-        elif f.name == "stages":
-            spec[f.name] = S.List(_STAGE, 0, 1000)
-        elif isinstance(default, dict):
-            spec[f.name] = S.Obj({}, extra=S.Any_())
-        elif isinstance(default, bool):
-            spec[f.name] = S.Bool()
-        elif isinstance(default, str):
-            spec[f.name] = S.Str()
-        else:
-            spec[f.name] = S.Any_()
-    return S.Obj(spec)
+    structure and types, generated from its fields (:func:`pursuit_common.options.schema`),
+    ``stages`` a list of stage objects; the ranges are the dataclasses' own checks, run
+    by :func:`evolve_config`."""
+    return options.schema(config, {"stages": S.List(_STAGE, 0, 1000)})
 
 
 _STAT = S.Obj({"mean": S.Num(), "ci_low": S.Num(), "ci_high": S.Num()}, ("mean",),

@@ -332,6 +332,45 @@ def _spell(fl: Flag, value: Any) -> str:
     return f"{fl.flag} {_shown(value)}"
 
 
+def schema(cls: type, special: dict[str, Any] | None = None) -> Any:
+    """The saved form of config dataclass ``cls`` (``config.json``) as a
+    :mod:`pursuit_common.schema` spec, read from its fields: a nested config is an
+    object of its fields, a dict field an object, a bool field ``true``/``false``, a
+    text field a string; ``special`` gives a field's spec outright (``stages``). The
+    ranges stay the config's own check, run when the dict is built into a config."""
+    from pursuit_common import schema as S
+
+    special = special or {}
+    spec: dict[str, Any] = {}
+    for f in dataclasses.fields(cls):
+        if not f.init:
+            continue
+        opt, default = _option(f), _default(f)
+        if f.name in special:
+            spec[f.name] = special[f.name]
+        elif opt is not None and opt.nested:
+            spec[f.name] = S.Obj({g.name: S.Any_() for g in dataclasses.fields(default)})
+        elif isinstance(default, dict):
+            spec[f.name] = S.Obj({}, extra=S.Any_())
+        elif isinstance(default, bool):
+            spec[f.name] = S.Bool()
+        elif isinstance(default, str):
+            spec[f.name] = S.Str()
+        else:
+            spec[f.name] = S.Any_()
+    return S.Obj(spec)
+
+
+def with_overrides(config: Any, overrides: dict[str, Any], what: str = "option") -> Any:
+    """``config`` with ``overrides`` (field name -> value, e.g. from ``--set KEY=VALUE``)
+    applied and checked again; an unknown name is refused with the allowed ones."""
+    known = [f.name for f in dataclasses.fields(config) if f.init]
+    bad = sorted(set(overrides) - set(known))
+    if bad:
+        raise ValueError(f"unknown {what}(s) {bad}; allowed: {sorted(known)}")
+    return dataclasses.replace(config, **overrides)
+
+
 def _real_ok(v: Any, low: float, high: float) -> bool:
     return (not isinstance(v, bool) and isinstance(v, int | float) and math.isfinite(v)
             and low <= v <= high)

@@ -4,12 +4,15 @@ A field declared with ``option`` gets its ``pursuit evolve`` flag and help, its
 bound (on the flag and on the config), its rule under ``--resume`` and its preset
 values with no edit anywhere else: the extended configs below live in this file
 only, and ``pursuit evolve``'s parser, checks and resume rules built from them
-take their new fields.
+take their new fields. The same system declares the game (``PursuitConfig``, whose
+options are every command's game flags), the SB3 settings, the curriculum stage of
+every learner, and a config of ``MarlConfig``'s shape.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from dataclasses import dataclass
 
 import pytest
@@ -148,3 +151,120 @@ def test_a_different_value_of_a_conflict_flag_is_refused():
         else:
             with pytest.raises(ValueError, match="conflicts with the resumed run"):
                 resume([f.flag, str(other)], saved, EvolveConfig)
+
+
+# -- the same declarations beyond pursuit evolve -----------------------------------------
+def test_paper_help_is_generated_and_names_every_effect():
+    p = evolve_parser(EvolveConfig)
+    helps = {s: a.help for a in p._actions for s in a.option_strings}
+    text = helps["--paper"]
+    for effect in ("--crossover-rate 0.6", "--mutation-rate 0.03", "--mutation-unit bit",
+                   "--mapping ignore", "--ties lowest", "--no-bias", "--generations 5000",
+                   "--episodes-per-generation 1", "--fitness-memory last", "--capture-bonus 0.0",
+                   "--final-episodes 50", "--restarts 1", "--curriculum none"):
+        assert effect in text, effect
+    # Each effect named is what --paper gives.
+    c = build(["--paper"], EvolveConfig)
+    assert (c.fitness_memory, c.capture_bonus, c.final_episodes, c.stages) == ("last", 0.0, 50, ())
+    assert "--blend min" in {s: a.help for a in evolve_parser()._actions
+                             for s in a.option_strings}["--paper"]
+
+
+def test_the_game_flags_are_pursuit_configs_declarations(capsys):
+    from pursuit_env.cli_args import GAME_FLAGS, add_game_args, game_options
+    from pursuit_env.config import PursuitConfig
+
+    declared = [f.name for f in dataclasses.fields(PursuitConfig) if f.init]
+    assert list(GAME_FLAGS) == declared
+    p = OneLineParser(prog="pursuit eval")
+    add_game_args(p)
+    helps = {s: a.help for a in p._actions for s in a.option_strings}
+    assert helps["--grid-size"] == "side of the torus (default 10)"
+    assert helps["--max-cycles"] == "steps per episode, the life time (default 20)"
+    assert game_options(p.parse_args(["--grid-size", "12", "--end-on-capture"])) == {
+        "grid_size": 12, "end_on_capture": True}
+    assert game_options(p.parse_args([])) == {}
+    # The flag's range is the config's range: one declaration.
+    low, high = options.bounds(PursuitConfig)["n_predators"]
+    with pytest.raises(SystemExit):
+        p.parse_args(["--n-predators", str(high + 1)])
+    assert f"expected an integer in {low}..{high}" in capsys.readouterr().err
+    with pytest.raises(ValueError, match=f"n_predators must be an integer <= {high}"):
+        PursuitConfig(n_predators=high + 1)
+
+
+def test_the_sb3_settings_are_declarations():
+    from baselines.checks import DEFAULTS, SETTINGS, check_overrides
+
+    assert DEFAULTS["ppo"] == options.defaults(SETTINGS["ppo"])
+    assert DEFAULTS["ppo"]["n_worlds"] == 32 and DEFAULTS["dqn"]["buffer_size"] == 200_000
+    with pytest.raises(ValueError, match=r"ppo option gamma must be a number in \[0, 1\], got 2"):
+        check_overrides("ppo", {"gamma": 2})
+    with pytest.raises(ValueError, match=r"dqn option train_freq must be an integer in "
+                                         r"\[1, 1e\+06\], got 0"):
+        check_overrides("dqn", {"train_freq": 0})
+    check_overrides("ppo", {"ent_coef_end": None, "n_steps": 8})  # nullable; in range
+
+
+def test_one_stage_schema_and_one_capture_bonus_bound_for_every_learner():
+    from baselines.curriculum import Stage as RLStage
+    from baselines.curriculum import parse_curriculum
+    from evolution.curriculum import check_stages
+    from pursuit_common.stages import MAX_CAPTURE_BONUS, Stage
+
+    assert RLStage is Stage
+    check_stages([{"generations": 1, "capture_bonus": MAX_CAPTURE_BONUS}])
+    parse_curriculum([{"fraction": 1, "capture_bonus": MAX_CAPTURE_BONUS}])
+    with pytest.raises(ValueError, match=r"stages\[0\]\.capture_bonus must be a number in"):
+        check_stages([{"generations": 1, "capture_bonus": 2 * MAX_CAPTURE_BONUS}])
+    with pytest.raises(ValueError, match=r"stages\[0\]\.capture_bonus must be a number in"):
+        parse_curriculum([{"fraction": 1, "capture_bonus": 2 * MAX_CAPTURE_BONUS}])
+
+
+@dataclass(frozen=True)
+class MarlShaped:
+    """A config of ``baselines.marl.MarlConfig``'s shape, declared with ``option``."""
+
+    algo: str = option("mappo", choices=("mappo", "ippo", "qmix"))
+    agent_steps: int = option(0, bound=(0, 10**12), help="0: the algorithm's default")
+    n_worlds: int = option(100, bound=(1, 100_000))
+    reward: str = option("team", choices=("own", "team"))
+    curriculum: object = option("encircle", flag=False)
+    lr: float = option(1e-3, real=(1e-12, 10.0))
+    hidden: tuple = option((64, 64), flag=False)
+    act: str | None = option(None, choices=("sample", "argmax"), nullable=True)
+    checkpoint_seconds: float = option(60.0, real=(0.0, 1e9), resume="free")
+    game: dict = option(default_factory=dict, flag=False)
+
+    def __post_init__(self) -> None:
+        options.check(self)
+
+
+def test_a_marl_shaped_config_gets_flags_bounds_overrides_and_schema():
+    p = OneLineParser(prog="pursuit baseline train")
+    options.add_flags(p, MarlShaped)
+    helps = {s: a.help for a in p._actions for s in a.option_strings}
+    assert helps["--lr"] == "(default: 0.001)" and "--hidden" not in helps
+    a = p.parse_args(["--lr", "0.01", "--algo", "qmix"])
+    assert options.typed_values(MarlShaped, a) == {"lr": 0.01, "algo": "qmix"}
+    cfg = options.with_overrides(MarlShaped(), options.typed_values(MarlShaped, a))
+    assert (cfg.algo, cfg.lr, cfg.n_worlds) == ("qmix", 0.01, 100)
+    # ``--set KEY=VALUE``: by name, checked by the declarations.
+    assert options.with_overrides(cfg, {"act": "argmax"}).act == "argmax"
+    with pytest.raises(ValueError, match=r"unknown MARL option\(s\) \['lrr'\]; allowed: "):
+        options.with_overrides(cfg, {"lrr": 1}, "MARL option")
+    with pytest.raises(ValueError, match=r"lr must be a number in \[1e-12, 10\], got 0"):
+        options.with_overrides(cfg, {"lr": 0})
+    with pytest.raises(ValueError, match=r"act must be one of \('sample', 'argmax'\), got 'x'"):
+        MarlShaped(act="x")
+    with pytest.raises(ValueError, match=r"n_worlds must be an integer in 1\.\.100000"):
+        MarlShaped(n_worlds=0)
+    # The saved config's schema, from the same fields.
+    from pursuit_common import schema as S
+
+    saved = dataclasses.asdict(cfg)
+    assert S.check(saved, options.schema(MarlShaped), "config.json") == saved
+    with pytest.raises(ValueError, match="config.json"):
+        S.check({**saved, "algo": 3}, options.schema(MarlShaped), "config.json")
+    assert [f.dest for f in options.flags(MarlShaped) if f.option.resume == "free"] == [
+        "checkpoint_seconds"]
