@@ -19,6 +19,7 @@ from evolution.network import NetworkSpec
 from evolution.selection import Operators
 from pursuit_common import options
 from pursuit_common.options import option
+from pursuit_common.stages import MAX_CAPTURE_BONUS
 from pursuit_env.config import PursuitConfig
 
 
@@ -87,7 +88,7 @@ class EvolveConfig:
     # The game's flags are PursuitConfig's own (``pursuit_env.cli_args``).
     env: dict[str, Any] = field(default_factory=dict)
     capture_bonus: float = option(
-        0.0, recipe=3.0,
+        0.0, real=(0.0, MAX_CAPTURE_BONUS), recipe=3.0,
         help="fitness bonus per step with the prey encircled (default {recipe}, "
              "{default} with --paper: the paper's f1 + f2)")
     checkpoint_every: int = option(500, bound=(0, B.MAX_GENERATIONS), resume="free")
@@ -111,9 +112,6 @@ class EvolveConfig:
         for name, cls in (("operators", Operators), ("network", NetworkSpec)):
             if not isinstance(getattr(self, name), cls):
                 raise ValueError(f"{name} must be a {cls.__name__}, got {getattr(self, name)!r}")
-        cb = self.capture_bonus
-        if isinstance(cb, bool) or not isinstance(cb, int | float) or not 0 <= cb < 1e6:
-            raise ValueError(f"capture_bonus must be a number >= 0, got {cb!r}")
         env = self.env_config()  # validate the game options now
         self.resolved_stages()
         if self.evaluation == "team" and self.population != env.n_predators:

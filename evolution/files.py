@@ -36,7 +36,7 @@ MAX_SCORE = 1e18
 MAX_NPZ_ENTRY = 8 * 2**30
 
 # A stage object: the GA's stage keys (``game`` an object, also under its older name).
-_STAGE = S.Obj({k: S.Obj({}, extra=S.Any_()) if k == "game" else S.Any_()
+_STAGE = S.Obj({k: S.Obj({}, extra=S.Any_()) if stages.ALIASES.get(k, k) == "game" else S.Any_()
                 for k in (*curriculum.STAGE_KEYS, *stages.ALIASES)})
 
 
