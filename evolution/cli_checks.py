@@ -27,23 +27,8 @@ from pursuit_env.cli_args import game_options
 RUN_FLAGS_FREE = {"resume", "eval_episodes", "no_progress", "no_gif", "snapshot_every", "help"}
 
 
-def given_dests(parser: argparse.ArgumentParser, argv: list[str]) -> set[str]:
-    """The ``dest`` of every option of ``parser`` that appears in ``argv`` (abbreviations too)."""
-    by_flag = {s: a.dest for a in parser._actions for s in a.option_strings}
-    given = set()
-    for tok in argv:
-        if tok == "--":
-            break
-        if not tok.startswith("-") or tok == "-":
-            continue
-        name = tok.split("=", 1)[0]
-        if name in by_flag:
-            given.add(by_flag[name])
-            continue
-        hits = {d for f, d in by_flag.items() if f.startswith(name) and f.startswith("--")}
-        if len(hits) == 1:
-            given |= hits
-    return given
+given_dests = options.given_dests
+check_paper = options.check_paper
 
 
 def _curriculum_name(saved: dict[str, Any]) -> str:
@@ -61,72 +46,28 @@ def _curriculum_name(saved: dict[str, Any]) -> str:
     return "custom"
 
 
+def _command_saved(saved: dict[str, Any]) -> dict[str, Any]:
+    """The saved values of the command's own flags: the game's options, the curriculum's name."""
+    return {**saved.get("env", {}), "curriculum": _curriculum_name(saved)}
+
+
 def saved_value(dest: str, saved: dict[str, Any], config: type = EvolveConfig) -> Any:
     """The value flag ``dest`` stands for in a saved ``config.json`` dict (KeyError if none)."""
-    table = {f.dest: f for f in options.flags(config)}
-    if dest in table:
-        return table[dest].saved(saved)
-    if dest == "curriculum":
-        return _curriculum_name(saved)
-    return saved["env"][dest]
-
-
-def check_paper(args: argparse.Namespace, given: set[str], preset: dict[str, Any]) -> None:
-    """``--paper`` with a flag that sets one of the preset's values differently is an error."""
-    if not args.paper:
-        return
-    for dest, value in preset.items():
-        if dest in given and getattr(args, dest) != value:
-            flag = "--" + dest.replace("_", "-")
-            raise ValueError(f"--paper sets {flag} {value}; drop one of --paper and "
-                             f"{flag} {getattr(args, dest)}")
-
-
-def _free(config: type) -> set[str]:
-    return {f.dest for f in options.flags(config) if f.option.resume == "free"}
+    return options.saved_value(config, dest, saved, _command_saved(saved))
 
 
 def check_resume_flags(args: argparse.Namespace, given: set[str], saved: dict[str, Any],
                        preset: dict[str, Any], config: type = EvolveConfig) -> None:
-    """Every flag typed with ``--resume`` must agree with the saved run (one-line error)."""
-    if "out" in given:
-        raise ValueError("--out and --resume both name a folder; give only --resume DIR")
-    table = {f.dest: f for f in options.flags(config)}
-    for dest in sorted(given - RUN_FLAGS_FREE - _free(config)):
-        if dest == "paper":
-            for key, value in preset.items():
-                if saved_value(key, saved, config) != value:
-                    raise ValueError(f"--paper conflicts with the resumed run ({key} "
-                                     f"{saved_value(key, saved, config)!r}); a resumed run "
-                                     "keeps its configuration")
-            continue
-        try:
-            have = saved_value(dest, saved, config)
-        except KeyError:
-            have = None
-        mine = getattr(args, dest)  # as the flag spells it, like ``saved_value``
-        if dest in ("grid_size",) and isinstance(have, list):
-            have = have[0] if have[0] == have[1] else have
-        if have != mine and not (dest not in table and have is None and mine is None):
-            flag = table[dest].flag if dest in table else "--" + dest.replace("_", "-")
-            raise ValueError(f"{flag} {mine!r} conflicts with the resumed run ({have!r}); a "
-                             "resumed run keeps its configuration: drop the flag, or start a "
-                             "new --out")
+    """Every flag typed with ``--resume`` must agree with the saved run (one-line error);
+    ``preset`` is ``config``'s ``paper`` preset (read from its options)."""
+    options.check_resumed(config, args, given, saved, _command_saved(saved), RUN_FLAGS_FREE)
 
 
 def resumed_config(args: argparse.Namespace, given: set[str], saved: dict[str, Any],
                    config: type = EvolveConfig) -> dict:
     """The saved config dict with every typed resume-free flag (``--generations``,
     ``--checkpoint-every``) applied."""
-    d = dict(saved)
-    for f in options.flags(config):
-        if f.option.resume == "free" and f.dest in given:
-            where = d
-            for key in f.path[:-1]:
-                where[key] = dict(where[key])
-                where = where[key]
-            where[f.path[-1]] = f.typed(args)
-    return d
+    return options.resumed(config, args, given, saved)
 
 
 def named_stages(name: str, method: str, population: int) -> tuple[dict, ...]:
@@ -153,12 +94,15 @@ def _config(a: argparse.Namespace) -> type:
     return getattr(a, "_config", EvolveConfig)
 
 
-def config_from_args(a: argparse.Namespace) -> EvolveConfig:
+def config_from_args(a: argparse.Namespace, values: dict[str, Any] | None = None
+                     ) -> EvolveConfig:
     """Build the configuration from ``pursuit evolve`` arguments: each field from its
-    flag, else the method's default, else the preset's (``--paper`` or the recipe)."""
+    flag, else the method's default, else the preset's (``--paper`` or the recipe);
+    ``values``: those already read (:func:`pursuit_common.options.from_args`)."""
     config = _config(a)
     method = selection.registry[a.method or config.method]
-    values = options.values_from_args(config, a, a.paper, method.command_defaults(a.paper))
+    if values is None:
+        values = options.values_from_args(config, a, a.paper, method.command_defaults(a.paper))
     population = values["population"]
     if a.generations is None:
         values["generations"] = method.default_generations(values["generations"], population)
@@ -183,12 +127,14 @@ def evolve_config(a: argparse.Namespace) -> EvolveConfig:
     its flags, a resumed run's saved one with the typed resume-free flags applied (every
     other typed flag must agree with it). One-line ``ValueError`` on a conflict."""
     config = _config(a)
-    given = given_dests(a._parser, getattr(a, "_argv", []))
-    paper = options.preset(config, "paper")
-    check_paper(a, given, paper)
-    if a.resume is None:
-        check_method_flags(a, given)
-        return config_from_args(a)
-    saved = _saved_config(a.resume)
-    check_resume_flags(a, given, saved, paper, config)
-    return config.from_dict(resumed_config(a, given, saved, config))
+    given = options.given_dests(a._parser, getattr(a, "_argv", []))
+    saved = _saved_config(a.resume) if a.resume is not None else None
+    method = selection.registry[a.method or config.method]
+    values = options.from_args(config, a, given, saved=saved,
+                               other=_command_saved(saved) if saved is not None else None,
+                               free=RUN_FLAGS_FREE,
+                               method_defaults=method.command_defaults(a.paper))
+    if saved is not None:
+        return config.from_dict(values)
+    check_method_flags(a, given)
+    return config_from_args(a, values)
