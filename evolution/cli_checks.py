@@ -19,7 +19,7 @@ from typing import Any
 
 from evolution import curriculum, selection
 from evolution.config import EvolveConfig
-from pursuit_common import options
+from pursuit_common import argv, options
 from pursuit_env.cli_args import game_options
 
 #: The command's own flags that never conflict with a resumed run (they do not change
@@ -27,8 +27,8 @@ from pursuit_env.cli_args import game_options
 RUN_FLAGS_FREE = {"resume", "eval_episodes", "no_progress", "no_gif", "snapshot_every", "help"}
 
 
-given_dests = options.given_dests
-check_paper = options.check_paper
+given_dests = argv.given_dests
+check_paper = argv.check_paper
 
 
 def _curriculum_name(saved: dict[str, Any]) -> str:
@@ -53,21 +53,21 @@ def _command_saved(saved: dict[str, Any]) -> dict[str, Any]:
 
 def saved_value(dest: str, saved: dict[str, Any], config: type = EvolveConfig) -> Any:
     """The value flag ``dest`` stands for in a saved ``config.json`` dict (KeyError if none)."""
-    return options.saved_value(config, dest, saved, _command_saved(saved))
+    return argv.saved_value(config, dest, saved, _command_saved(saved))
 
 
 def check_resume_flags(args: argparse.Namespace, given: set[str], saved: dict[str, Any],
                        preset: dict[str, Any], config: type = EvolveConfig) -> None:
     """Every flag typed with ``--resume`` must agree with the saved run (one-line error);
     ``preset`` is ``config``'s ``paper`` preset (read from its options)."""
-    options.check_resumed(config, args, given, saved, _command_saved(saved), RUN_FLAGS_FREE)
+    argv.check_resumed(config, args, given, saved, _command_saved(saved), RUN_FLAGS_FREE)
 
 
 def resumed_config(args: argparse.Namespace, given: set[str], saved: dict[str, Any],
                    config: type = EvolveConfig) -> dict:
     """The saved config dict with every typed resume-free flag (``--generations``,
     ``--checkpoint-every``) applied."""
-    return options.resumed(config, args, given, saved)
+    return argv.resumed(config, args, given, saved)
 
 
 def named_stages(name: str, method: str, population: int) -> tuple[dict, ...]:
@@ -98,7 +98,7 @@ def config_from_args(a: argparse.Namespace, values: dict[str, Any] | None = None
                      ) -> EvolveConfig:
     """Build the configuration from ``pursuit evolve`` arguments: each field from its
     flag, else the method's default, else the preset's (``--paper`` or the recipe);
-    ``values``: those already read (:func:`pursuit_common.options.from_args`)."""
+    ``values``: those already read (:func:`pursuit_common.argv.from_args`)."""
     config = _config(a)
     method = selection.registry[a.method or config.method]
     if values is None:
@@ -127,10 +127,10 @@ def evolve_config(a: argparse.Namespace) -> EvolveConfig:
     its flags, a resumed run's saved one with the typed resume-free flags applied (every
     other typed flag must agree with it). One-line ``ValueError`` on a conflict."""
     config = _config(a)
-    given = options.given_dests(a._parser, getattr(a, "_argv", []))
+    given = argv.given_dests(a._parser, getattr(a, "_argv", []))
     saved = _saved_config(a.resume) if a.resume is not None else None
     method = selection.registry[a.method or config.method]
-    values = options.from_args(config, a, given, saved=saved,
+    values = argv.from_args(config, a, given, saved=saved,
                                other=_command_saved(saved) if saved is not None else None,
                                free=RUN_FLAGS_FREE,
                                method_defaults=method.command_defaults(a.paper))
