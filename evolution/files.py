@@ -14,49 +14,38 @@ selection method's own state (``Selection.state_schema`` / ``check_state``).
 
 from __future__ import annotations
 
-import dataclasses
 import zipfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from evolution import curriculum
+from evolution.config import EvolveConfig
+from pursuit_common import options, stages
 from pursuit_common import schema as S
 
+#: The per-generation metrics of a run (``metrics.csv``'s columns after the generation,
+#: and a checkpoint's ``metrics`` array), in order.
+METRIC_COLUMNS = ("team_reward", "captured_steps", "capture_events", "best_fitness",
+                  "mean_fitness", "capture_rate")
 #: Largest magnitude of a fitness or metric value (rewards of at most 1e6 a step, 1e6
 #: steps, 10,000 robots give well below it).
 MAX_SCORE = 1e18
 #: Largest entry of a ``.npz`` the toolkit reads back (bytes, uncompressed).
 MAX_NPZ_ENTRY = 8 * 2**30
 
-# ``game`` (``env`` in files written before the stage schema was shared).
-_STAGE = S.Obj({"generations": S.Any_(), "game": S.Obj({}, extra=S.Any_()),
-                "env": S.Obj({}, extra=S.Any_()), "capture_bonus": S.Any_(),
-                "episodes_per_generation": S.Any_()})
+# A stage object: the GA's stage keys (``game`` an object, also under its older name).
+_STAGE = S.Obj({k: S.Obj({}, extra=S.Any_()) if stages.ALIASES.get(k, k) == "game" else S.Any_()
+                for k in (*curriculum.STAGE_KEYS, *stages.ALIASES)})
+
 
 def config_schema(config: type) -> S.Obj:
     """``config.json`` (and the copy inside a checkpoint) of config dataclass ``config``:
-    structure and types, read from its fields -- a nested config is an object of its
-    fields, ``stages`` a list of stage objects, a dict field an object, a bool field
-    ``true``/``false``, a text field a string; the ranges are the dataclasses' own checks,
-    run by :func:`evolve_config`."""
-    spec: dict[str, S.Spec] = {}
-    for f in dataclasses.fields(config):
-        opt = f.metadata.get("option")
-        default = f.default_factory() if f.default is dataclasses.MISSING else f.default
-        if opt is not None and opt.nested:
-            spec[f.name] = S.Obj({g.name: S.Any_() for g in dataclasses.fields(default)})
-        elif f.name == "stages":
-            spec[f.name] = S.List(_STAGE, 0, 1000)
-        elif isinstance(default, dict):
-            spec[f.name] = S.Obj({}, extra=S.Any_())
-        elif isinstance(default, bool):
-            spec[f.name] = S.Bool()
-        elif isinstance(default, str):
-            spec[f.name] = S.Str()
-        else:
-            spec[f.name] = S.Any_()
-    return S.Obj(spec)
+    structure and types, generated from its fields (:func:`pursuit_common.options.schema`),
+    ``stages`` a list of stage objects; the ranges are the dataclasses' own checks, run
+    by :func:`evolve_config`."""
+    return options.schema(config, {"stages": S.List(_STAGE, 0, 1000)})
 
 
 _STAT = S.Obj({"mean": S.Num(), "ci_low": S.Num(), "ci_high": S.Num()}, ("mean",),
@@ -74,8 +63,6 @@ SUMMARY = S.Obj({
 
 def evolve_config(d: Any, what: str) -> Any:
     """An ``EvolveConfig`` from the dict ``d`` read from ``what``, validated (one-line errors)."""
-    from evolution.trainer import EvolveConfig
-
     d = S.check(d, config_schema(EvolveConfig), what)
     try:
         return EvolveConfig.from_dict(d)
@@ -127,8 +114,6 @@ def checkpoint_config(data: dict[str, np.ndarray], where: str) -> Any:
 
 def checkpoint_schema(evo: Any, generation: int) -> dict[str, S.Spec]:
     """The arrays a checkpoint of ``evo`` (an ``Evolution``) at ``generation`` holds."""
-    from evolution.trainer import METRIC_COLUMNS
-
     r, p, length = evo.state.population.shape
     return {
         "version": S.Array("int64", ()),
