@@ -5,7 +5,7 @@ starts a local Ray; ``--ray-address auto`` joins a running cluster instead
 (install this package on every node). The saved folder is a team for
 ``pursuit eval`` and ``pursuit compare``:
 
-    python examples/rllib_ppo.py --timesteps 2000000 --env-runners 2 --out runs/rllib_ppo
+    python examples/rllib_ppo.py --timesteps 2000000 --env-runners 2 --sample-timeout 300 --out runs/rllib_ppo
     pursuit eval runs/rllib_ppo --episodes 1000 --trust-model
     pursuit compare --teams "greedy,RLlib PPO=runs/rllib_ppo" --trust-model --out runs/compare_rllib
 

@@ -100,4 +100,11 @@ def test_readme_shows_both_torch_routes_beside_the_first_two_commands():
                                       "pip install torch==2.13.0 && pip install \"torch==2.13.0\" "
                                       "-e \".[rl,")
     # PyTorch's documented CPU-only route for an ordinary machine, right after them.
-    assert bash[2].strip() == "pip install torch --index-url https://download.pytorch.org/whl/cpu"
+    cpu = bash[2].strip()
+    assert cpu.startswith("python3 -m venv .venv && . .venv/bin/activate && pip install torch==2.13.0 "
+                          "--index-url https://download.pytorch.org/whl/cpu && ")
+    # The extras' command pins the CPU build itself, so no extra can swap it for another build.
+    assert '"torch==2.13.0+cpu"' in cpu and cpu.count("torch==2.13.0") == 2
+    extras = re.findall(r'-e "\.\[([a-z,]+)\]"', bash[1])
+    assert extras and re.findall(r'-e "\.\[([a-z,]+)\]"', cpu) == extras
+    assert cpu.endswith(bash[1].strip().rsplit("&& ", 1)[1])  # the same test command
