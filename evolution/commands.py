@@ -100,8 +100,10 @@ def cmd_evolve(a: argparse.Namespace) -> int:
     print(f"best team on {h['episodes']} held-out episodes (seed {h.get('seed', HELD_OUT_SEED)}, "
           f"as pursuit eval scores it): team reward {h['team_reward']['mean']:.1f}, "
           f"capture rate {h['captured']['mean']:.0%}")
-    print(f"wrote {out}/ (config.json, metrics.csv, team.npz, reward.png"
-          f"{'' if a.no_gif else ', best_episode.gif'}{', snapshots/' if a.snapshot_every else ''})")
+    from evolution.runfolder import RUN_FILES
+
+    written = [f for f in RUN_FILES if (Path(out) / f).is_file()]
+    print(f"wrote {out}/ ({', '.join(written)}{', snapshots/' if a.snapshot_every else ''})")
     return 0
 
 

@@ -97,3 +97,14 @@ def test_results_without_a_checkpoint_suggest_only_another_folder(tmp_path, caps
     assert pursuit(base) == 2
     err = capsys.readouterr().err.strip()
     assert "--resume" not in err and err.endswith("give another --out")
+
+
+def test_the_last_line_names_every_file_the_run_wrote(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert pursuit(["evolve", "--paper", "--generations", "2", "--out", str(out), *TINY]) == 0
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    files = sorted(p.name for p in out.iterdir() if p.is_file() and not p.name.startswith("."))
+    assert last.startswith(f"wrote {out}/ (")
+    named = last.split("(", 1)[1].rstrip(")").split(", ")
+    assert sorted(named) == files
+    assert {"summary.json", "checkpoint.npz", "population.npz", "team.npz"} <= set(named)
