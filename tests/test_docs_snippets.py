@@ -1,4 +1,4 @@
-"""Every ```python block of README.md and docs/integrations.md runs as written.
+"""Every ```python block of README.md, docs/integrations.md and docs/baselines.md runs as written.
 
 Each block runs alone, as a script in a fresh process in an empty folder. A
 block whose libraries are not installed is skipped, naming them (the extras:
@@ -20,10 +20,10 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-DOCS = ("README.md", "docs/integrations.md")
+DOCS = ("README.md", "docs/integrations.md", "docs/baselines.md")
 SKIP_MARK = re.compile(r"<!--\s*snippet:\s*skip\s+(.+?)\s*-->")
 SLOW = {"ray", "torch", "stable_baselines3", "supersuit", "tianshou", "torchrl", "agilerl",
-        "evolution"}
+        "evolution", "benchmarl"}
 
 
 def python_blocks(text: str) -> list[tuple[int, str, str | None]]:
@@ -65,6 +65,8 @@ def _cases() -> list:
                 marks.append(pytest.mark.ray)
             if mods & {"torch", "stable_baselines3", "supersuit"}:
                 marks.append(pytest.mark.rl)
+            if "benchmarl" in mods:
+                marks.append(pytest.mark.marl)
             cases.append(pytest.param(code, reason, id=f"{doc}:{line}", marks=marks))
     return cases
 
