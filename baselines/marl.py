@@ -51,7 +51,13 @@ from baselines.marl_checkpoint import (
     save_checkpoint,
     world_tensors,
 )
-from baselines.marl_config import MEMORY_BUDGET, MarlConfig, check_marl_config, check_memory
+from baselines.marl_config import (
+    MEMORY_BUDGET,
+    RESUMABLE,
+    MarlConfig,
+    check_marl_config,
+    check_memory,
+)
 from baselines.marl_policy import MarlTeam, save_policy
 from pursuit_common.atomic import atomic_write_csv, atomic_write_text
 from pursuit_common.signals import StopSignals
@@ -61,8 +67,6 @@ from pursuit_env.evaluate import HELD_OUT_SEED, run_episodes, summarize
 #: Held-out evaluation of the trainers: ``pursuit eval``'s seed (the toolkit's one protocol)
 #: for the episodes and the team's own draws; training worlds come from the run's own seed.
 EVAL_SEED = HELD_OUT_SEED
-#: Settings a ``--resume`` may change: they change neither the model nor its numbers.
-RESUMABLE = ("checkpoint_seconds", "threads")
 #: Default budgets (agent-steps), from the registry.
 DEFAULT_AGENT_STEPS = {n: a.agent_steps for n, a in marl_algorithms.REGISTRY.items()}
 

@@ -1,6 +1,8 @@
 """The settings of a MARL training run: :class:`MarlConfig`, its checks and memory bound.
 
-One plain dataclass, one field per setting of ``pursuit baseline train <marl algo>``;
+One dataclass, one field per setting of ``pursuit baseline train <marl algo>``, each
+declared with :func:`pursuit_common.options.option` (its bound or choices, and its rule
+under ``--resume``: :data:`RESUMABLE` are the ``resume="free"`` ones);
 :func:`check_marl_config` (run by the constructor) validates every field, the
 algorithm's own settings (its file in :mod:`baselines.marl_algorithms`) and the
 memory the run's buffers need (:func:`check_memory`), before anything is allocated.
@@ -10,12 +12,13 @@ Nothing here imports torch.
 from __future__ import annotations
 
 import dataclasses
-import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 from baselines import marl_algorithms
 from baselines.curriculum import Stage, parse_curriculum
+from pursuit_common import options as declared
+from pursuit_common.options import option
 from pursuit_env.config import PursuitConfig
 from pursuit_env.evaluate import HELD_OUT_EPISODES
 
@@ -58,34 +61,34 @@ class MarlConfig:
         game: game options (:class:`~pursuit_env.config.PursuitConfig` fields).
     """
 
-    algo: str = "mappo"
-    agent_steps: int = 0
-    n_worlds: int = 100
-    seed: int = 0
-    reward: str = "team"
-    curriculum: Any = "encircle"
-    lr: float = 1e-3
-    gamma: float = 0.99
-    lmbda: float = 0.9
-    clip_epsilon: float = 0.2
-    entropy_coef: float = 0.01
-    epochs: int = 4
-    minibatch_frames: int = 500
-    buffer_frames: int = 200_000
-    batch_frames: int = 256
-    updates_per_iteration: int = 50
-    eps_start: float = 0.8
-    eps_end: float = 0.05
-    hidden: tuple[int, ...] = (64, 64)
-    critic_hidden: tuple[int, ...] = (128, 128)
-    act: str | None = None
-    eval_every: int = 25
-    eval_episodes: int = 200
-    final_episodes: int = HELD_OUT_EPISODES
-    checkpoint_seconds: float = 60.0
-    threads: int = 1
-    options: dict[str, Any] = field(default_factory=dict)
-    game: dict[str, Any] = field(default_factory=dict)
+    algo: str = option("mappo", flag=False, choices=lambda: tuple(marl_algorithms.ALGOS))
+    agent_steps: int = option(0, flag=False, bound=(0, 10**11))
+    n_worlds: int = option(100, flag=False, bound=(1, 100_000))
+    seed: int = option(0, flag=False, bound=(0, 2**32 - 1))
+    reward: str = option("team", flag=False, choices=("team", "own"))
+    curriculum: Any = option("encircle", flag=False)
+    lr: float = option(1e-3, flag=False, real=(1e-8, 1.0))
+    gamma: float = option(0.99, flag=False, real=(0.0, 1.0))
+    lmbda: float = option(0.9, flag=False, real=(0.0, 1.0))
+    clip_epsilon: float = option(0.2, flag=False, real=(1e-4, 10.0))
+    entropy_coef: float = option(0.01, flag=False, real=(0.0, 10.0))
+    epochs: int = option(4, flag=False, bound=(1, 100))
+    minibatch_frames: int = option(500, flag=False, bound=(1, 10**7))
+    buffer_frames: int = option(200_000, flag=False, bound=(1, 10**8))
+    batch_frames: int = option(256, flag=False, bound=(1, 10**6))
+    updates_per_iteration: int = option(50, flag=False, bound=(1, 10**5))
+    eps_start: float = option(0.8, flag=False, real=(0.0, 1.0))
+    eps_end: float = option(0.05, flag=False, real=(0.0, 1.0))
+    hidden: tuple[int, ...] = option((64, 64), flag=False)
+    critic_hidden: tuple[int, ...] = option((128, 128), flag=False)
+    act: str | None = option(None, flag=False, choices=("sample", "argmax"), nullable=True)
+    eval_every: int = option(25, flag=False, bound=(1, 10**6))
+    eval_episodes: int = option(200, flag=False, bound=(1, 10**6))
+    final_episodes: int = option(HELD_OUT_EPISODES, flag=False, bound=(1, 10**7))
+    checkpoint_seconds: float = option(60.0, flag=False, real=(0.0, 1e7), resume="free")
+    threads: int = option(1, flag=False, bound=(1, 256), resume="free")
+    options: dict[str, Any] = option(default_factory=dict, flag=False)
+    game: dict[str, Any] = option(default_factory=dict, flag=False)
 
     def __post_init__(self) -> None:
         check_marl_config(self)
@@ -131,34 +134,13 @@ class MarlConfig:
         return parse_curriculum(self.curriculum)
 
 
-def _number(cfg: MarlConfig, name: str, lo: float, hi: float, integer: bool = False) -> None:
-    v = getattr(cfg, name)
-    ok = not isinstance(v, bool) and isinstance(v, int if integer else int | float)
-    if not ok or not math.isfinite(v) or not lo <= v <= hi:
-        kind = "an integer" if integer else "a number"
-        raise ValueError(f"{name} must be {kind} in [{lo:g}, {hi:g}], got {v!r}")
-
-
 def check_marl_config(cfg: MarlConfig) -> None:
     """Validate every field and the memory the run needs; raises ``ValueError`` naming
     the field and what is allowed."""
+    if cfg.algo not in marl_algorithms.ALGOS:
+        marl_algorithms.get(cfg.algo)  # the registry's own message
+    declared.check(cfg)  # every declared bound and choice, naming the field
     algo = marl_algorithms.get(cfg.algo)
-    if cfg.reward not in ("team", "own"):
-        raise ValueError(f"reward must be 'team' or 'own', got {cfg.reward!r}")
-    if cfg.act is not None and cfg.act not in ("sample", "argmax"):
-        raise ValueError(f"act must be 'sample', 'argmax' or None, got {cfg.act!r}")
-    for name, lo, hi in (("agent_steps", 0, 10**11), ("n_worlds", 1, 100_000), ("seed", 0, 2**32 - 1),
-                         ("epochs", 1, 100), ("minibatch_frames", 1, 10**7),
-                         ("buffer_frames", 1, 10**8), ("batch_frames", 1, 10**6),
-                         ("updates_per_iteration", 1, 10**5), ("eval_every", 1, 10**6),
-                         ("eval_episodes", 1, 10**6), ("final_episodes", 1, 10**7),
-                         ("threads", 1, 256)):
-        _number(cfg, name, lo, hi, integer=True)
-    for name, lo, hi in (("lr", 1e-8, 1.0), ("gamma", 0.0, 1.0), ("lmbda", 0.0, 1.0),
-                         ("clip_epsilon", 1e-4, 10.0), ("entropy_coef", 0.0, 10.0),
-                         ("eps_start", 0.0, 1.0), ("eps_end", 0.0, 1.0),
-                         ("checkpoint_seconds", 0.0, 1e7)):
-        _number(cfg, name, lo, hi)
     for name in ("hidden", "critic_hidden"):
         v = getattr(cfg, name)
         if (not isinstance(v, list | tuple) or not 1 <= len(v) <= 8
@@ -220,4 +202,8 @@ def check_memory(cfg: MarlConfig, games: list[PursuitConfig]) -> None:
                              f"({cfg.buffer_frames})")
 
 
-__all__ = ["MEMORY_BUDGET", "MarlConfig", "check_marl_config", "check_memory", "frame_bytes"]
+#: The settings a resumed run may change (declared ``resume="free"``).
+RESUMABLE = tuple(f.name for f in dataclasses.fields(MarlConfig)
+                  if f.metadata["option"].resume == "free")
+
+__all__ = ["MEMORY_BUDGET", "RESUMABLE", "MarlConfig", "check_marl_config", "check_memory", "frame_bytes"]
