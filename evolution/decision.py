@@ -115,16 +115,22 @@ def forward(code, g, nets, act, vals, memo) -> None:
 
 
 @njit(cache=True, inline="always")
-def output_mask(vals) -> int:
-    """Bit ``k`` set for every output ``k`` that holds the largest value."""
-    best = vals[OUTPUT0]
+def output_mask_at(vals, start) -> int:
+    """Bit ``k`` set for every output ``k`` whose value ``vals[start + k]`` is the largest."""
+    best = vals[start]
     for k in range(1, N_OUTPUT):
-        best = max(best, vals[OUTPUT0 + k])
+        best = max(best, vals[start + k])
     mask = 0
     for k in range(N_OUTPUT):
-        if vals[OUTPUT0 + k] == best:
+        if vals[start + k] == best:
             mask |= 1 << k
     return mask
+
+
+@njit(cache=True, inline="always")
+def output_mask(vals) -> int:
+    """Bit ``k`` set for every output ``k`` that holds the largest value."""
+    return output_mask_at(vals, OUTPUT0)
 
 
 # For each tie mask: how many outputs are tied, and the j-th tied output

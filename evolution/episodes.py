@@ -27,11 +27,11 @@ from evolution.decision import (
     Nets,
     cache_slot,
     decide,
-    decide_mask,
     new_tanh_memo,
     pick,
 )
 from evolution.layout import N_NODES
+from evolution.plan import Plan, build_plan, new_plan, plan_mask, plan_net
 from pursuit_env import kernels as G
 
 
@@ -92,6 +92,7 @@ class Scratch(NamedTuple):
     codes: np.ndarray
     entries: np.ndarray
     memo: np.ndarray
+    plan: Plan
 
 
 @njit(cache=True)
@@ -101,7 +102,7 @@ def new_scratch(n, rules) -> Scratch:  # noqa: ANN001
         G.new_world(1, n, rules.n_prey, rules.rc.shape[0]), G.new_scratch(n, rules),
         np.zeros((1, n), np.float64), np.zeros((1, n), np.bool_), np.zeros(n, np.int64),
         np.zeros(N_NODES, np.float64), np.zeros(n, np.int64), np.zeros(n, np.int64),
-        new_tanh_memo(),
+        new_tanh_memo(), new_plan(),
     )
 
 
@@ -124,6 +125,8 @@ def episode_world(b, lineup, play, out, cache, s):  # noqa: ANN001, ANN201
     for i in range(1, n):
         if net_of[b, i] != net_of[b, 0]:
             shared = False
+    if shared and plan_net(s.plan) != net_of[b, 0]:
+        build_plan(net_of[b, 0], nets, brain.act, s.plan, s.memo)
     G.start_world(0, w, rules, s.game.cells)
     codes, entries = s.codes, s.entries
     adjacent = 0
@@ -148,7 +151,7 @@ def episode_world(b, lineup, play, out, cache, s):  # noqa: ANN001, ANN201
                     slot = cache_slot(code)
                     entry = cache[slot]  # a robot before may have filled it
                     if (entry >> MASK_BITS) != code:
-                        mask = decide_mask(code, net_of[b, i], nets, brain.act, vals, s.memo)
+                        mask = plan_mask(code, s.plan, brain.act, s.memo)
                         entry = (code << MASK_BITS) | mask
                         cache[slot] = entry
                 actions[i] = pick(entry & ((1 << MASK_BITS) - 1), brain.random_ties, rng, 0)
