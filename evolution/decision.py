@@ -58,7 +58,7 @@ def _tanh(x, memo):
     if not (-1e12 < x < 1e12):  # also NaN: no memo
         return math.tanh(x)
     k = np.uint64(np.int64(x * 65536.0)) * np.uint64(0x9E3779B97F4A7C15)
-    slot = np.int64(k >> np.uint64(64 - TANH_MEMO_BITS))
+    slot = k >> np.uint64(64 - TANH_MEMO_BITS)  # unsigned: no wrap-around code
     if memo[0, slot] == x:
         return memo[1, slot]
     y = math.tanh(x)
@@ -148,9 +148,10 @@ def pick(mask, random_ties, rng, b) -> int:
 
     A random draw is made only when there is a real tie and ``random_ties``.
     """
-    n_tied = TIE_COUNT[mask]
+    um = np.uint64(mask)  # unsigned: no wrap-around code
+    n_tied = TIE_COUNT[um]
     j = randint(rng, b, n_tied) if (random_ties and n_tied > 1) else 0
-    return TIE_OUTPUT[mask, j]
+    return TIE_OUTPUT[um, np.uint64(j)]
 
 
 @njit(cache=True, inline="always")
@@ -167,7 +168,8 @@ MASK_BITS = N_OUTPUT  # a cache entry is ``code << MASK_BITS | tie mask``; -1 is
 @njit(cache=True, inline="always")
 def cache_slot(code) -> int:
     """Slot of sensor ``code`` in a direct-mapped action cache (multiplicative hash)."""
-    return ((code * 0x9E3779B1) & 0xFFFFFFFF) >> (32 - CACHE_BITS)
+    # Unsigned: the slot indexes without wrap-around code.
+    return np.uint64(((code * 0x9E3779B1) & 0xFFFFFFFF) >> (32 - CACHE_BITS))
 
 
 class Nets(NamedTuple):

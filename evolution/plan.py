@@ -75,6 +75,13 @@ def _copy_edges(g, f, nets, p, c) -> int:  # noqa: ANN001
 
 
 @njit(cache=True, inline="always")
+def _u(i):  # noqa: ANN001, ANN202
+    """``i`` as an unsigned index: the plan's indices are never negative, and numba emits
+    no wrap-around code (three instructions a load) for an unsigned one."""
+    return np.uint64(i)
+
+
+@njit(cache=True, inline="always")
 def _hidden(pi, pf, act, memo, tanh) -> None:  # noqa: ANN001
     """Activate the live hidden nodes in increasing number and send their values on.
 
@@ -84,15 +91,15 @@ def _hidden(pi, pf, act, memo, tanh) -> None:  # noqa: ANN001
     it then adds).
     """
     for k in range(pi[N_LIVE]):
-        v = pf[VALS + pi[LIVE + k]]
+        v = pf[_u(VALS + pi[_u(LIVE + k)])]
         if tanh:
             x = _tanh(v, memo)
         elif v != 0.0:  # act(0) = 0 for every activation offered: nothing to send
             x = _activate(v, act, memo)
         else:
             continue
-        for e in range(pi[LIVE_OFF + k], pi[LIVE_OFF + k + 1]):
-            pf[VALS + pi[DST + e]] += pf[W + e] * x
+        for e in range(pi[_u(LIVE_OFF + k)], pi[_u(LIVE_OFF + k + 1)]):
+            pf[_u(VALS + pi[_u(DST + e)])] += pf[_u(W + e)] * x
 
 
 # Out of line, on two arrays: inlined into the episode loop, the pass would share
@@ -106,8 +113,8 @@ def _pass(code, pi, pf, act, memo) -> int:  # noqa: ANN001
     while bits:  # the set input bits, lowest first (the summation order is fixed)
         f = _lowest_bit(bits)
         bits &= bits - 1
-        for e in range(pi[IN_OFF + f], pi[IN_OFF + f + 1]):
-            pf[VALS + pi[DST + e]] += pf[W + e]
+        for e in range(pi[_u(IN_OFF + f)], pi[_u(IN_OFF + f + 1)]):
+            pf[_u(VALS + pi[_u(DST + e)])] += pf[_u(W + e)]
     if act == ACT_TANH:
         _hidden(pi, pf, act, memo, True)
     else:

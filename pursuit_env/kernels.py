@@ -147,8 +147,9 @@ def new_scratch(n, rules):  # noqa: ANN001, ANN201
 @njit(cache=True, inline="always")
 def is_encircled(g, b, x, nbr):  # noqa: ANN001, ANN201
     """All four neighbours of flat cell ``x`` hold predators."""
+    ux = np.uint64(x)  # unsigned indices: no wrap-around code
     for d in range(4):
-        if g[b, nbr[x, d]] != PREDATOR:
+        if g[b, np.uint64(nbr[ux, d])] != PREDATOR:
             return False
     return True
 
@@ -274,9 +275,11 @@ def move_predators(b, w, actions, rules, order):  # noqa: ANN001, ANN201
             order[i] = order[j]
             order[j] = tmp
     for s in range(n):
-        i = order[s]
-        x = cell_of(pred, b, i, rules.width)
-        y = rules.target[x, actions[i]]
+        # Cells, actions and robot numbers are never negative: as unsigned indices
+        # they need no wrap-around code on this chain of dependent loads.
+        i = np.uint64(order[s])
+        x = np.uint64(cell_of(pred, b, i, rules.width))
+        y = np.uint64(rules.target[x, np.uint64(actions[i])])
         # EAT aims at the robot's own, non-empty cell, so it stays like any
         # blocked move.
         z = y if g[b, y] == EMPTY else x

@@ -142,9 +142,10 @@ def sense_code(g, b, x, ray):  # noqa: ANN001, ANN201
     """
     nr = ray.shape[1]
     code = 0
+    ux = np.uint64(x)  # cells are never negative: unsigned indices need no wrap-around code
     for j in range(nr):
         # Branch-free: the cells a robot sees are unpredictable.
-        v = np.int64(g[b, ray[x, j]])
+        v = np.int64(g[b, np.uint64(ray[ux, j])])
         code |= ((v & 1) << j) | ((v >> 1) << (nr + j))
     return code
 

@@ -26,6 +26,7 @@ needs memory at placement, and a branch in :func:`move_prey`.
 
 from __future__ import annotations
 
+import numpy as np
 from numba import njit
 
 from pursuit_env.geometry import EMPTY, PREDATOR, PREY, cell_of, torus_dist
@@ -61,9 +62,10 @@ def _flee(b, w, rules, x, seen, random_ties):  # noqa: ANN001, ANN202
     h = g.shape[1] // width
     nbr, rc = rules.nbr, rules.rc
     n_seen = 0
+    ux = np.uint64(x)  # unsigned indices: no wrap-around code
     for j in range(rules.prey_ray.shape[1]):
-        y = rules.prey_ray[x, j]
-        if g[b, y] == PREDATOR:
+        y = rules.prey_ray[ux, j]
+        if g[b, np.uint64(y)] == PREDATOR:
             seen[n_seen] = y
             n_seen += 1
     # Candidates in priority order left, right, up, down, stay; strict '>'
