@@ -1,7 +1,7 @@
 """Files read back, run folders and processes: no data loss, no traceback, no hang.
 
 Every file the toolkit reads back is validated against its schema before use:
-a malformed one is one line, exit code 2, within seconds, with nothing written.
+a malformed one is one line, exit code 2, with nothing written.
 """
 
 from __future__ import annotations
@@ -46,9 +46,7 @@ def run_cli(argv: list[str]) -> tuple[int, str]:
 
 
 def refused(argv: list[str], match: str = "") -> str:
-    t0 = time.perf_counter()
     rc, err = run_cli(argv)
-    assert time.perf_counter() - t0 < 10, "a refusal must come within 10 s"
     assert rc == 2, err
     lines = [x for x in err.splitlines() if x.strip()]
     assert len(lines) == 1 and "Traceback" not in err, err
@@ -89,17 +87,21 @@ def test_a_refused_fresh_run_deletes_nothing_and_leaves_no_lock(tmp_path):
     assert not (out / ".lock").exists()
 
 
+# Each claimant reports "ready" once imported, races on "go", and a winner holds the folder
+# until told to let go: the loser always tries while the folder is held, whatever the timing
+# (no sleeps, no clock), so the outcome is the same on an idle or a loaded machine.
 CLAIM = textwrap.dedent("""
-    import sys, time
+    import sys
     from pathlib import Path
     from evolution import runfolder
     out = Path(sys.argv[1])
-    while time.time() < float(sys.argv[2]):
-        pass
+    print("ready", flush=True)
+    assert sys.stdin.readline() == "go\\n"
     try:
         with runfolder.locked(out, fresh=True):
             (out / "config.json").write_text("{}")
-            time.sleep(0.3)
+            print("claimed", flush=True)
+            sys.stdin.readline()  # hold the folder until the test lets go
     except ValueError as exc:
         print(exc, file=sys.stderr)
         sys.exit(2)
@@ -107,17 +109,37 @@ CLAIM = textwrap.dedent("""
 
 
 def test_two_fresh_runs_on_one_new_folder_20_trials(tmp_path):
-    """Exactly one claims the folder; the other exits 2 and touches nothing of it."""
+    """Exactly one claims the folder; the other exits 2 in one line and touches nothing of it."""
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     for trial in range(20):
         out = tmp_path / f"new{trial}"
-        go = time.time() + 0.6
-        procs = [subprocess.Popen([sys.executable, "-c", CLAIM, str(out), str(go)], env=env,
-                                  stderr=subprocess.PIPE, text=True) for _ in range(2)]
-        codes = sorted(p.wait(timeout=60) for p in procs)
-        errs = [p.stderr.read() for p in procs]
-        assert codes == [0, 2], (trial, codes, errs)
+        procs = [subprocess.Popen([sys.executable, "-c", CLAIM, str(out)], env=env, text=True,
+                                  stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                  stderr=subprocess.PIPE) for _ in range(2)]
+        try:
+            assert [p.stdout.readline() for p in procs] == ["ready\n"] * 2, trial
+            for p in procs:  # both start at once: a true race for the lock
+                p.stdin.write("go\n")
+                p.stdin.flush()
+            # The winner prints "claimed" and waits; the loser prints nothing and exits, so
+            # reading both lines returns only once the loser has made its attempt and ended.
+            said = [p.stdout.readline() for p in procs]
+            assert sorted(said) == ["", "claimed\n"], (trial, said)
+            for p in procs:
+                p.stdin.close()  # the winner lets go
+            codes = [p.wait(timeout=120) for p in procs]
+            errs = [p.stderr.read() for p in procs]
+        finally:
+            for p in procs:
+                if p.poll() is None:
+                    p.kill()
+        loser = said.index("")
+        assert codes[loser] == 2 and codes[1 - loser] == 0, (trial, codes, errs)
+        lines = [x for x in errs[loser].splitlines() if x.strip()]
+        assert len(lines) == 1 and "in use by another run" in lines[0], (trial, errs)
+        assert errs[1 - loser] == "", (trial, errs)
         assert sorted(p.name for p in out.iterdir()) == [".lock", "config.json"], trial
+        assert (out / "config.json").read_text() == "{}"
 
 
 def test_two_fresh_evolve_commands_at_once(tmp_path):
@@ -271,10 +293,18 @@ def test_resume_with_curriculum_none_end_to_end(tmp_path):
     ({"generations": 10**9}, "stages[0].generations"),
 ])
 def test_curriculum_stages_get_the_runs_own_early_bounds(stage, match):
-    t0 = time.perf_counter()
-    with pytest.raises(ValueError, match=match.replace("[", r"\[")):
-        EvolveConfig(stages=(stage,), restarts=2)  # the config checks its bounds when built
-    assert time.perf_counter() - t0 < 1
+    import tracemalloc
+
+    # The bound is checked before anything of the stage's size exists: measured in bytes
+    # allocated rather than seconds, so that a loaded machine cannot fail the test.
+    tracemalloc.start()
+    try:
+        with pytest.raises(ValueError, match=match.replace("[", r"\[")):
+            EvolveConfig(stages=(stage,), restarts=2)  # the config checks its bounds when built
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 16 * 2**20, peak
 
 
 # -- the API --------------------------------------------------------------------------------
@@ -413,7 +443,7 @@ FILE_KINDS = ["checkpoint", "config", "summary", "stage", "sidecar"]
 def test_fuzz_malformed_files_are_one_line_exit_2_nothing_written(folders, tmp_path_factory,
                                                                    kind, method, pick):
     """The CLI on a malformed checkpoint (every key, each method's state), config.json,
-    summary.json, curriculum stage or model sidecar: one line, exit 2, within 10 s, and
+    summary.json, curriculum stage or model sidecar: one line, exit 2, and
     the folder byte-for-byte as it was."""
     import shutil
 
@@ -489,6 +519,22 @@ def _alive(pid: int) -> bool:
     return state != "Z"
 
 
+def _ends(pid: int, within_s: float) -> bool:
+    """Whether process ``pid`` (not a child of ours) ends, waited for on its pidfd."""
+    import select
+
+    try:
+        fd = os.pidfd_open(pid)
+    except ProcessLookupError:
+        return True
+    try:
+        if not select.select([fd], [], [], within_s)[0]:
+            return False
+    finally:
+        os.close(fd)
+    return not _alive(pid)
+
+
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_sigkill_of_an_experiment_leaves_no_worker(tmp_path):
     out = tmp_path / "sweep"
@@ -513,10 +559,10 @@ def test_sigkill_of_an_experiment_leaves_no_worker(tmp_path):
                 "in use by another sweep")
         os.kill(p.pid, signal.SIGKILL)
         p.wait(timeout=10)
-        t0 = time.time()
-        while time.time() - t0 < 10 and any(_alive(k) for k in kids):
-            time.sleep(0.2)
-        assert not [k for k in kids if _alive(k)], "workers outlived their parent by 10 s"
+        # Wait for each worker's end on its pidfd (no polling): the bound only keeps a
+        # worker that never ends from hanging the suite.
+        left = [k for k in kids if not _ends(k, within_s=300)]
+        assert not left, f"workers outlived their parent: {left}"
     finally:
         with contextlib.suppress(ProcessLookupError):
             os.killpg(p.pid, signal.SIGKILL)

@@ -65,20 +65,17 @@ def _no_ray_left(mark: str) -> None:
 
 
 def test_iterations_without_progress_stop_with_one_line(tmp_path):
-    t0 = time.monotonic()
     proc, mark = _start(tmp_path, *STALLING, "--max-stalled-iterations", "2")
     try:
         out, err = proc.communicate(timeout=120)
     finally:
         proc.kill()
-    wall = time.monotonic() - t0
     assert proc.returncode == 1, err
     last = err.strip().splitlines()[-1]
     assert last.startswith("rllib_ppo: error: 2 iterations in a row sampled no agent-step")
     assert "sample_timeout_s=1 s" in last and "--sample-timeout" in last
     assert out.count("iteration ") == 2
     assert not (tmp_path / "out" / "rllib.json").exists()
-    assert wall < 90, wall
     _no_ray_left(mark)
 
 

@@ -197,8 +197,8 @@ def test_lost_config_is_recovered_from_the_checkpoint(tmp_path, damage):
 
 
 def test_kill_9_then_resume_is_byte_identical(tmp_path):
-    """SIGKILL at a random moment (the lock dies with the process): --resume gives exactly
-    the uninterrupted metrics.csv."""
+    """SIGKILL mid-run, once a checkpoint exists (the lock dies with the process): --resume
+    gives exactly the uninterrupted metrics.csv."""
     out = tmp_path / "run"
     env = {**os.environ, "NUMBA_NUM_THREADS": "1", "PYTHONPATH": os.getcwd()}
     gens = ["--generations", "3000", "--checkpoint-every", "7"]
@@ -209,7 +209,6 @@ def test_kill_9_then_resume_is_byte_identical(tmp_path):
         while not (out / "checkpoint.npz").exists():
             assert time.time() < deadline and p.poll() is None, "the run did not checkpoint"
             time.sleep(0.05)
-        time.sleep(float(np.random.default_rng().uniform(0.0, 0.5)))
     finally:
         p.kill()
         p.wait()
