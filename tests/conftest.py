@@ -21,6 +21,25 @@ settings.register_profile("explore", deadline=None, print_blob=True,
                           suppress_health_check=[HealthCheck.too_slow])
 settings.load_profile("deterministic")
 
+# Single parameter cases that are slow while their siblings are fast (a whole test or file
+# carries ``@pytest.mark.slow`` / ``pytestmark`` itself). Listed here, by node id, so that
+# a test's parameter list stays its own file's business.
+SLOW_CASES = frozenset({
+    "tests/test_marl.py::test_train_then_eval_end_to_end[qmix]",  # QMIX's replay buffer
+    # eight spawned workers, each importing the game afresh
+    "tests/test_docs_snippets.py::test_python_block_runs_as_written[docs/integrations.md:266]",
+})
+COLLECTED: set[str] = set()  # every node id collected, before ``-m`` deselects any
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Mark the :data:`SLOW_CASES` slow (pytest applies ``-m`` after this hook)."""
+    for item in items:
+        COLLECTED.add(item.nodeid)
+        if item.nodeid in SLOW_CASES:
+            item.add_marker(pytest.mark.slow)
+
+
 SLOW_S = 10.0  # the rule: a test over ~10 s (call time, at the machine's load) is marked slow
 _unmarked_slow: list[tuple[str, float]] = []
 

@@ -165,6 +165,7 @@ def test_local_pool_and_lockstep_agree_with_single_runs(tmp_path):
         np.testing.assert_array_equal(da[k], db[k], err_msg=k)
 
 
+@pytest.mark.slow
 @pytest.mark.ray
 def test_ray_executor_matches_local(tmp_path):
     ray = pytest.importorskip("ray")

@@ -29,6 +29,7 @@ from evolution.trainer import Evolution, EvolveConfig
 from pursuit.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
+RUNFOLDER = ROOT / "evolution" / "runfolder.py"
 DEEP = "[" * 100_000 + "]" * 100_000
 TINY = ["--population", "16", "--descriptors", "20", "--final-episodes", "1", "--eval-episodes",
         "1", "--no-gif", "--no-progress", "--max-cycles", "5", "--episodes-per-generation", "1",
@@ -89,11 +90,15 @@ def test_a_refused_fresh_run_deletes_nothing_and_leaves_no_lock(tmp_path):
 
 # Each claimant reports "ready" once imported, races on "go", and a winner holds the folder
 # until told to let go: the loser always tries while the folder is held, whatever the timing
-# (no sleeps, no clock), so the outcome is the same on an idle or a loaded machine.
+# (no sleeps, no clock), so the outcome is the same on an idle or a loaded machine. The
+# module is loaded from its file, without the package's numba kernels: a claimant starts in
+# a fraction of a second.
 CLAIM = textwrap.dedent("""
-    import sys
+    import importlib.util, sys
     from pathlib import Path
-    from evolution import runfolder
+    spec = importlib.util.spec_from_file_location("runfolder", sys.argv[2])
+    runfolder = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(runfolder)
     out = Path(sys.argv[1])
     print("ready", flush=True)
     assert sys.stdin.readline() == "go\\n"
@@ -113,9 +118,10 @@ def test_two_fresh_runs_on_one_new_folder_20_trials(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     for trial in range(20):
         out = tmp_path / f"new{trial}"
-        procs = [subprocess.Popen([sys.executable, "-c", CLAIM, str(out)], env=env, text=True,
-                                  stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                  stderr=subprocess.PIPE) for _ in range(2)]
+        procs = [subprocess.Popen([sys.executable, "-c", CLAIM, str(out), str(RUNFOLDER)],
+                                  env=env, text=True, stdin=subprocess.PIPE,
+                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                 for _ in range(2)]
         try:
             assert [p.stdout.readline() for p in procs] == ["ready\n"] * 2, trial
             for p in procs:  # both start at once: a true race for the lock

@@ -196,6 +196,7 @@ def test_lost_config_is_recovered_from_the_checkpoint(tmp_path, damage):
     assert (out / "metrics.csv").read_text() == metrics_csv(whole.metrics, whole.cost)
 
 
+@pytest.mark.slow
 def test_kill_9_then_resume_is_byte_identical(tmp_path):
     """SIGKILL mid-run, once a checkpoint exists (the lock dies with the process): --resume
     gives exactly the uninterrupted metrics.csv."""
