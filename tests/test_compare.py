@@ -78,6 +78,7 @@ def test_cli_compare_scripted(tmp_path, capsys):
     assert not (tmp_path / "x").exists()
 
 
+@pytest.mark.slow
 def test_cli_compare_with_a_saved_model(tmp_path, capsys):
     pytest.importorskip("stable_baselines3")
     from baselines import sb3_agents
