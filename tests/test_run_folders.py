@@ -193,6 +193,7 @@ def test_lost_config_is_recovered_from_the_checkpoint(tmp_path, damage):
     assert (out / "metrics.csv").read_text() == metrics_csv(whole.metrics, whole.cost)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name,k", [("checkpoint.npz", 3), ("metrics.csv", 2),
                                     ("config.json", 1)])
 def test_kill_9_then_resume_is_byte_identical(tmp_path, name, k):
