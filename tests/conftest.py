@@ -27,7 +27,7 @@ settings.load_profile("deterministic")
 SLOW_CASES = frozenset({
     "tests/test_marl.py::test_train_then_eval_end_to_end[qmix]",  # QMIX's replay buffer
     # eight spawned workers, each importing the game afresh
-    "tests/test_docs_snippets.py::test_python_block_runs_as_written[docs/integrations.md:266]",
+    "tests/test_docs_snippets.py::test_python_block_runs_as_written[docs/integrations.md:273]",
 })
 COLLECTED: set[str] = set()  # every node id collected, before ``-m`` deselects any
 
