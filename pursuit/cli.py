@@ -3,9 +3,10 @@
 Each package registers its own subcommands through a ``register(subparsers)``
 function (``evolution.commands``: ``evolve``, ``show-network``;
 ``evolution.experiments.cli``: ``experiment``; ``baselines.cli``: ``baseline
-train``); this module adds the two that take any kind of team (``eval``,
-``compare``, through :mod:`pursuit.teams`) and turns user errors into one line
-on stderr with exit code 2.
+train``; ``pursuit.learners.cli``: ``experiment learners``); this module adds
+the two that take any kind of team (``eval``, ``compare``, through
+:mod:`pursuit.teams`) and turns user errors into one line on stderr with exit
+code 2.
 """
 
 from __future__ import annotations
@@ -37,10 +38,14 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
     commands.register(sub)
     _register_eval(sub)
-    experiments_cli.register(sub)
+    experiments_cli.register(sub, extra={"learners": LEARNERS_HELP})
     baselines_cli.register(sub)
     _register_compare(sub)
     return parser
+
+
+LEARNERS_HELP = ("every learner x its training seeds as one resumable sweep, scored on the "
+                 "held-out episodes, aggregated with rliable")
 
 
 def _register_eval(sub: argparse._SubParsersAction) -> None:
@@ -159,8 +164,13 @@ def main(argv: list[str] | None = None) -> int:
     """Run the CLI; returns the exit code (0 ok, 2 user error, 130 interrupted)."""
     from pursuit_common.signals import RunInterrupted
 
-    parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:2] == ["experiment", "learners"]:
+        # Its own parser: it trains the baselines too, so it lives here, above both packages.
+        from pursuit.learners import cli as learners_cli
+
+        return learners_cli.main(argv[2:])
+    parser = build_parser()
     args = parser.parse_args(argv)
     args._argv = argv  # which flags were typed (``evolution.cli_checks``)
     try:

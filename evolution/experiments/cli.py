@@ -35,13 +35,21 @@ from pursuit_common.cli_args import int_in
 from pursuit_env.evaluate import HELD_OUT_EPISODES, HELD_OUT_SEED
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    """Register the ``experiment`` subcommand."""
+def register(sub: argparse._SubParsersAction, extra: dict[str, str] | None = None) -> None:
+    """Register the ``experiment`` subcommand.
+
+    ``extra``: name -> help of experiments with their own parser, registered by a package
+    above this one (``pursuit experiment learners`` needs the baselines, which ``evolution``
+    does not import); ``pursuit.cli`` hands ``experiment NAME ...`` to them.
+    """
+    extra = dict(extra or {})
+    more = "".join(f"; {k}: {v} (its own flags: pursuit experiment {k} --help)" for k, v in extra.items())
     p = sub.add_parser("experiment", help="run the paper's experiments (Figs. 9-11, Table 4)",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("experiment", choices=EXPERIMENT_NAMES,
+    p.add_argument("experiment", choices=(*EXPERIMENT_NAMES, *extra),
                    help="which figure's configurations to run (all: the 12 of them; "
-                        "readings: Table 4's cp 0.6 / mp 0.03 under each reading of the rules)")
+                        "readings: Table 4's cp 0.6 / mp 0.03 under each reading of the rules"
+                        f"{more})")
     p.add_argument("--runs", type=int_in(1, 100_000), default=50, help="runs per configuration (default 50)")
     p.add_argument("--generations", type=int_in(1, MAX_GENERATIONS), default=20000,
                    help="generations per run (default 20000)")
@@ -117,6 +125,9 @@ def main(args: argparse.Namespace) -> int:
     """Run (or resume) the sweep, then write every analysis output."""
     from evolution.experiments.sweep import Sweep, SweepSpec, default_chunk_runs
 
+    if args.experiment not in EXPERIMENT_NAMES:  # an extra experiment, typed after a flag
+        raise ValueError(f"pursuit experiment {args.experiment} takes its own flags: give them "
+                         f"after its name (pursuit experiment {args.experiment} --help)")
     for name in ("runs", "generations", "workers", "threads", "phase_episodes",
                  "robust_episodes", "snapshots"):
         if getattr(args, name) < 1:

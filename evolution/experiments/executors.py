@@ -34,6 +34,9 @@ from evolution.experiments.chunk import ChunkTask, run_chunk
 EXECUTORS = ("local", "ray")
 Done = Callable[[ChunkTask, dict[str, Any]], None]
 Progress = Callable[[int], None]
+#: What a task runs: ``fn(task, progress) -> result``; a module-level function (it is pickled
+#: to the workers). Default :func:`run_chunk`; other sweeps (``pursuit.learners``) pass theirs.
+Work = Callable[[Any, Progress | None], dict[str, Any]]
 
 
 def die_with_parent(parent: int) -> None:
@@ -68,8 +71,8 @@ def die_with_parent(parent: int) -> None:
     threading.Thread(target=watch, name="die-with-parent", daemon=True).start()
 
 
-def _queued_chunk(task: ChunkTask, q: Any) -> dict[str, Any]:
-    return run_chunk(task, (lambda n: q.put(n)) if q is not None else None)
+def _queued_chunk(task: Any, q: Any, fn: Work = run_chunk) -> dict[str, Any]:
+    return fn(task, (lambda n: q.put(n)) if q is not None else None)
 
 
 def _drain(q: Any, progress: Progress | None) -> None:
@@ -85,11 +88,11 @@ def _drain(q: Any, progress: Progress | None) -> None:
 
 
 def run_local(tasks: list[ChunkTask], on_done: Done, workers: int = 1,
-              progress: Progress | None = None) -> None:
+              progress: Progress | None = None, fn: Work = run_chunk) -> None:
     """Run ``tasks`` here (workers=1) or in a spawned process pool."""
     if workers <= 1 or len(tasks) <= 1:
         for t in tasks:
-            on_done(t, run_chunk(t, progress))
+            on_done(t, fn(t, progress))
         return
     import multiprocessing as mp
     import os
@@ -106,7 +109,7 @@ def run_local(tasks: list[ChunkTask], on_done: Done, workers: int = 1,
         pool = ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=ctx,
                                    initializer=die_with_parent, initargs=(os.getpid(),))
         try:
-            futures = {pool.submit(_queued_chunk, t, q): t for t in tasks}
+            futures = {pool.submit(_queued_chunk, t, q, fn): t for t in tasks}
             pending = set(futures)
             while pending:
                 done, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
@@ -156,7 +159,8 @@ def local_ray_options(workers: int, ray_version: str) -> dict[str, Any]:
 
 
 def run_ray(tasks: list[ChunkTask], on_done: Done, workers: int = 1,
-            progress: Progress | None = None, address: str | None = None) -> None:
+            progress: Progress | None = None, address: str | None = None,
+            fn: Work = run_chunk) -> None:
     """Run ``tasks`` as Ray tasks (``ray.init(address)`` or a local instance)."""
     try:
         import ray
@@ -175,7 +179,7 @@ def run_ray(tasks: list[ChunkTask], on_done: Done, workers: int = 1,
     try:
         q = Queue()
         remote = ray.remote(num_cpus=1, max_retries=2)(_queued_chunk)
-        refs = {remote.remote(t, q): t for t in tasks}
+        refs = {remote.remote(t, q, fn): t for t in tasks}
         pending = list(refs)
         while pending:
             done, pending = ray.wait(pending, num_returns=1, timeout=0.5)
@@ -191,13 +195,14 @@ def run_ray(tasks: list[ChunkTask], on_done: Done, workers: int = 1,
 
 
 def run(tasks: list[ChunkTask], on_done: Done, executor: str = "local", workers: int = 1,
-        progress: Progress | None = None, address: str | None = None) -> None:
-    """Dispatch to :func:`run_local` or :func:`run_ray`."""
+        progress: Progress | None = None, address: str | None = None,
+        fn: Work = run_chunk) -> None:
+    """Dispatch to :func:`run_local` or :func:`run_ray`; every task runs ``fn(task, progress)``."""
     if executor == "local":
         if address:
             raise ValueError("--ray-address needs --executor ray")
-        run_local(tasks, on_done, workers, progress)
+        run_local(tasks, on_done, workers, progress, fn)
     elif executor == "ray":
-        run_ray(tasks, on_done, workers, progress, address)
+        run_ray(tasks, on_done, workers, progress, address, fn)
     else:
         raise ValueError(f"executor must be one of {EXECUTORS}, got {executor!r}")

@@ -1,0 +1,158 @@
+"""The comparison's tasks in one sweep folder, run on the experiment executors, skipped once
+finished, and the per-run table they make.
+
+Folder layout (``--out DIR``)::
+
+    DIR/runs/<learner>_s<seed>/      each run's own folder (the learner's files, its checkpoint)
+    DIR/logs/<learner>_s<seed>.log   its training command's output
+    DIR/results/<learner>_s<seed>.json   its finished record (written last: the task is done)
+    DIR/results/<learner>_s<seed>.npz    its per-episode held-out metrics
+    DIR/runs.csv, runs.md            the per-run table
+    DIR/curves.csv                   every run's learning-curve points
+
+A task whose result file holds its identity (learner, seed, budget flags, evaluation) is not
+run again, so a killed sweep started again redoes no finished run; an unfinished run resumes
+from its own checkpoint where the learner keeps one.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pursuit.learners.catalog import Learner
+from pursuit.learners.tasks import CURVE_COLUMNS, EPISODE_KEYS, LearnerTask, run_task
+from pursuit_common.atomic import atomic_savez, atomic_write_csv, atomic_write_text
+
+RUN_COLUMNS = ("learner", "label", "seed", "episodes", "team_reward", "team_reward_ci_low",
+               "team_reward_ci_high", "capture_rate", "capture_rate_ci_low", "capture_rate_ci_high",
+               "env_steps", "agent_steps", "gradient_updates", "evaluations", "cpu_seconds",
+               "wall_seconds", "train_cpu_seconds", "train_wall_seconds", "eval_cpu_seconds",
+               "load_start", "load_end", "numba_threads", "torch_threads", "cpu_count")
+
+
+class SweepStopped(RuntimeError):
+    """The sweep was stopped after ``stop_after`` tasks (a deterministic stand-in for a kill)."""
+
+
+class LearnerSweep:
+    """The tasks of ``plan`` (``(learner, seed)`` pairs) in folder ``out``."""
+
+    def __init__(self, out: str | Path, plan: list[tuple[Learner, int]], tiny: bool = False,
+                 episodes: int = 1000, eval_seed: int = 777, curve_episodes: int = 200,
+                 threads: int = 1) -> None:
+        if not plan:
+            raise ValueError("no learners to run")
+        self.out = Path(out)
+        self.plan = list(plan)
+        self.tiny, self.episodes, self.eval_seed = tiny, episodes, eval_seed
+        self.curve_episodes, self.threads = curve_episodes, threads
+
+    def tasks(self) -> list[LearnerTask]:
+        """Every task, in table order."""
+        out = []
+        for who, seed in self.plan:
+            key = f"{who.name}_s{seed}"
+            out.append(LearnerTask(who, seed, str(self.out / "runs" / key),
+                                   str(self.out / "logs" / f"{key}.log"), self.tiny, self.episodes,
+                                   self.eval_seed, self.curve_episodes, self.threads))
+        return out
+
+    def result_path(self, task: LearnerTask) -> Path:
+        """The task's finished record (its ``.npz`` beside it)."""
+        return self.out / "results" / f"{task.key}.json"
+
+    def is_done(self, task: LearnerTask) -> bool:
+        """The task's record exists and is this task's (else it is run again)."""
+        path = self.result_path(task)
+        try:
+            saved = json.loads(path.read_text())
+        except (OSError, ValueError):
+            return False
+        return (isinstance(saved, dict) and saved.get("task") == task.identity()
+                and path.with_suffix(".npz").is_file())
+
+    def run(self, executor: str = "local", workers: int = 1, address: str | None = None,
+            stop_after: int | None = None) -> dict[str, Any]:
+        """Run every unfinished task; returns ``{"tasks", "tasks_run", "ran"}``.
+
+        ``stop_after`` raises :class:`SweepStopped` once that many tasks of this call are
+        written (the tests' kill).
+        """
+        from evolution.experiments import executors
+
+        tasks = self.tasks()
+        todo = [t for t in tasks if not self.is_done(t)]
+        ran: list[str] = []
+
+        def on_done(task: LearnerTask, result: dict[str, Any]) -> None:
+            path = self.result_path(task)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            atomic_savez(path.with_suffix(".npz"), **result["episodes"])
+            # The record goes last: its presence (with the task's identity) means done.
+            atomic_write_text(path, json.dumps({"task": task.identity(), "record": result["record"],
+                                                "curve": result["curve"]}, indent=1) + "\n")
+            ran.append(task.key)
+            if stop_after is not None and len(ran) >= stop_after:
+                raise SweepStopped(f"stopped after {len(ran)} tasks")
+
+        executors.run(todo, on_done, executor, workers, None, address, fn=run_task)
+        return {"tasks": len(tasks), "tasks_run": len(todo), "ran": ran}
+
+    def load(self) -> list[dict[str, Any]]:
+        """Every finished task's ``{"record", "episodes", "curve"}``, in table order."""
+        out = []
+        for t in self.tasks():
+            if not self.is_done(t):
+                continue
+            saved = json.loads(self.result_path(t).read_text())
+            with np.load(self.result_path(t).with_suffix(".npz"), allow_pickle=False) as z:
+                episodes = {k: z[k] for k in EPISODE_KEYS}
+            out.append({"record": saved["record"], "episodes": episodes, "curve": saved["curve"]})
+        return out
+
+    def write_tables(self, results: list[dict[str, Any]]) -> list[dict[str, Any]]:
+        """``runs.csv``, ``runs.md`` and ``curves.csv``; returns the per-run rows."""
+        rows = [{k: r["record"].get(k) for k in RUN_COLUMNS} for r in results]
+        atomic_write_csv(self.out / "runs.csv", rows)
+        atomic_write_text(self.out / "runs.md", runs_markdown(rows))
+        points = [{"learner": r["record"]["label"], "seed": r["record"]["seed"],
+                   **{k: p.get(k) for k in CURVE_COLUMNS}} for r in results for p in r["curve"]]
+        if points:
+            atomic_write_csv(self.out / "curves.csv", points)
+        else:
+            atomic_write_text(self.out / "curves.csv", ",".join(("learner", "seed", *CURVE_COLUMNS)) + "\n")
+        return rows
+
+
+def _fmt(v: Any, digits: int = 0) -> str:
+    if v is None or v == "":
+        return ""
+    if isinstance(v, float):
+        return f"{v:,.{digits}f}"
+    return f"{v:,}" if isinstance(v, int) else str(v)
+
+
+def runs_markdown(rows: list[dict[str, Any]]) -> str:
+    """The per-run table: held-out score with its 95% CI over episodes, and the run's costs."""
+    head = ("| learner | seed | team reward [95% CI] | capture rate [95% CI] | env steps | "
+            "agent-steps | gradient updates | GA evaluations | training CPU s | training wall s | "
+            "load start / end | threads (numba, torch) |")
+    lines = [head, "|" + "|".join(["---"] * 12) + "|"]
+    for r in rows:
+        lines.append(
+            f"| {r['label']} | {r['seed'] if r['env_steps'] is not None else ''} | "
+            f"{r['team_reward']:.1f} [{r['team_reward_ci_low']:.1f}, {r['team_reward_ci_high']:.1f}] | "
+            f"{r['capture_rate']:.3f} [{r['capture_rate_ci_low']:.3f}, {r['capture_rate_ci_high']:.3f}] | "
+            f"{_fmt(r['env_steps'])} | {_fmt(r['agent_steps'])} | {_fmt(r['gradient_updates'])} | "
+            f"{_fmt(r['evaluations'])} | {_fmt(r['cpu_seconds'], 1)} | {_fmt(r['wall_seconds'], 1)} | "
+            f"{_fmt(r['load_start'], 2)} / {_fmt(r['load_end'], 2)} | "
+            f"{r['numba_threads']}, {r['torch_threads']} |")
+    episodes = sorted({r["episodes"] for r in rows})
+    return ("Held-out score of every run (" + "/".join(map(str, episodes)) + " episodes; CI over "
+            "episodes of that one trained team: Student t for team reward, Wilson for capture "
+            "rate). Training CPU and wall seconds are the run's own record; load is the 1-minute "
+            "load average when its task started and ended.\n\n" + "\n".join(lines) + "\n")
