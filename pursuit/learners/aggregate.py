@@ -7,8 +7,8 @@ resamples runs); the probability of improvement P(X > Y) (a random run of X scor
 random run of Y: the Mann-Whitney U statistic over the pairs), with its bootstrap CI;
 performance profiles (the fraction of runs scoring above each threshold); and
 sample-efficiency curves (each run's curve interpolated onto a common grid, then the IQM over
-runs at every point, with its bootstrap band). The bootstrap draws from a seeded generator,
-so the same runs give the same intervals.
+runs at every point, with its bootstrap band). The bootstrap draws from numpy's global
+generator seeded for the call (and restored after), so the same runs give the same intervals.
 
 Writes ``aggregates.csv``/``.md`` (with the probabilities of improvement),
 ``probability_of_improvement.csv``, ``performance_profiles.csv``/``.png`` and
@@ -18,6 +18,8 @@ Writes ``aggregates.csv``/``.md`` (with the probabilities of improvement),
 from __future__ import annotations
 
 import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -36,10 +38,23 @@ def _rliable() -> tuple[Any, Any]:
         from rliable import library, metrics
     except ImportError:
         raise ValueError("the aggregates need rliable: pip install 'pursuit-toolkit[compare]'") from None
-    # rliable hands arch a seeded RandomState, which arch deprecates in favour of a Generator;
-    # the draws are the same, so the notice is noise in every sweep's output.
+    # Where a caller hands rliable a RandomState, arch warns that it deprecates them; the
+    # notice says nothing about the numbers, so it is kept out of every sweep's output.
     warnings.filterwarnings("ignore", message="random_state is deprecated", category=FutureWarning)
     return library, metrics
+
+
+@contextmanager
+def _seeded(seed: int) -> Iterator[None]:
+    """numpy's global generator seeded for the block, then restored: rliable's stratified
+    bootstrap draws its indices from ``np.random`` (not from the ``random_state`` it takes),
+    so this is what makes the same runs give the same intervals."""
+    state = np.random.get_state()
+    np.random.seed(seed)
+    try:
+        yield
+    finally:
+        np.random.set_state(state)
 
 
 def iqm(scores: np.ndarray) -> float:
@@ -61,8 +76,8 @@ def interval_estimates(scores: dict[str, np.ndarray], reps: int = 2000, seed: in
     def both(x: np.ndarray) -> np.ndarray:
         return np.array([metrics.aggregate_iqm(x), metrics.aggregate_mean(x)])
 
-    point, ci = library.get_interval_estimates(data, both, reps=reps,
-                                               random_state=np.random.RandomState(seed))
+    with _seeded(seed):
+        point, ci = library.get_interval_estimates(data, both, reps=reps)
     return {k: {"runs": int(len(data[k])), "iqm": float(point[k][0]), "iqm_ci_low": float(ci[k][0, 0]),
                 "iqm_ci_high": float(ci[k][1, 0]), "mean": float(point[k][1]),
                 "mean_ci_low": float(ci[k][0, 1]), "mean_ci_high": float(ci[k][1, 1])}
@@ -75,8 +90,9 @@ def probability_of_improvement(x: np.ndarray, y: np.ndarray, reps: int = 2000, s
     resampled independently)."""
     library, metrics = _rliable()
     pair = [np.asarray(x, dtype=np.float64).reshape(-1, 1), np.asarray(y, dtype=np.float64).reshape(-1, 1)]
-    point, ci = library.get_interval_estimates({"p": pair}, metrics.probability_of_improvement,
-                                               reps=reps, random_state=np.random.RandomState(seed))
+    with _seeded(seed):
+        point, ci = library.get_interval_estimates({"p": pair}, metrics.probability_of_improvement,
+                                                   reps=reps)
     return {"p": float(point["p"]), "ci_low": float(np.ravel(ci["p"])[0]),
             "ci_high": float(np.ravel(ci["p"])[1])}
 
@@ -98,8 +114,8 @@ def curve_band(runs: list[tuple[np.ndarray, np.ndarray]], reps: int = 2000, seed
     def per_point(s: np.ndarray) -> np.ndarray:
         return np.array([metrics.aggregate_iqm(s[..., j]) for j in range(s.shape[-1])])
 
-    point, ci = library.get_interval_estimates({"c": ys}, per_point, reps=reps,
-                                               random_state=np.random.RandomState(seed))
+    with _seeded(seed):
+        point, ci = library.get_interval_estimates({"c": ys}, per_point, reps=reps)
     return grid, point["c"], ci["c"][0], ci["c"][1]
 
 
@@ -164,7 +180,8 @@ def markdown(rows: list[dict[str, Any]], poi: list[dict[str, Any]], reps: int) -
     return "\n".join(lines) + "\n"
 
 
-def performance_profiles(results: list[dict[str, Any]], out: Path, reps: int = 2000) -> None:
+def performance_profiles(results: list[dict[str, Any]], out: Path, reps: int = 2000,
+                         seed: int = 0) -> None:
     """``performance_profiles.csv`` (fraction of runs above each threshold) and the figure,
     for team reward and capture rate side by side (rliable's profile and bootstrap band)."""
     import matplotlib
@@ -182,11 +199,14 @@ def performance_profiles(results: list[dict[str, Any]], out: Path, reps: int = 2
                 for k, g in groups.items()}
         top = max(float(v.max()) for v in data.values())
         taus = np.linspace(0.0, 1.0 if m == "capture_rate" else max(1.0, top * 1.05), 41)
-        prof, cis = library.create_performance_profile(data, taus, reps=reps)
+        with _seeded(seed):
+            prof, cis = library.create_performance_profile(data, taus, reps=reps)
         for k, v in prof.items():
             rows += [{"learner": k, "metric": m, "tau": float(t), "fraction_above": float(f)}
                      for t, f in zip(taus, v, strict=True)]
-        colors = dict(zip(data, plt.get_cmap("tab20")(np.arange(len(data)) % 20), strict=True))
+        # tab20's even entries first: neighbouring rows get distinct hues, not light/dark pairs
+        order = np.r_[0:20:2, 1:20:2]
+        colors = dict(zip(data, plt.get_cmap("tab20")(order[np.arange(len(data)) % 20]), strict=True))
         plot_utils.plot_performance_profiles(prof, taus, performance_profile_cis=cis, colors=colors,
                                              ax=ax, xlabel=f"held-out {title} (threshold)",
                                              ylabel="fraction of runs above")
@@ -273,6 +293,6 @@ def write_all(results: list[dict[str, Any]], out: Path, reps: int = 2000, seed: 
         atomic_write_csv(out / "probability_of_improvement.csv", poi)
     text = markdown(rows, poi, reps)
     atomic_write_text(out / "aggregates.md", text)
-    performance_profiles(results, out, reps)
+    performance_profiles(results, out, reps, seed)
     sample_efficiency(results, out, reps, seed)
     return text
