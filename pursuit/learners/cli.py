@@ -45,7 +45,9 @@ def build_parser() -> argparse.ArgumentParser:
     from evolution.experiments.executors import EXECUTORS
 
     p = OneLineParser(prog=PROG, description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--out", type=Path, default=None, help="sweep folder (created; reused on restart)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="sweep folder (created; reused on restart; with --tiny default a new "
+                        "temporary folder)")
     p.add_argument("--learners", default=",".join(BY_NAME),
                    help=f"comma-separated learners, in table order (default all: {','.join(BY_NAME)}; "
                         "marl:ALGO adds any algorithm of pursuit baseline train)")
@@ -102,8 +104,12 @@ def run(args: argparse.Namespace) -> int:
     if args.list:
         print(_describe())
         return 0
-    if args.out is None:
+    if args.out is None and not args.tiny:
         raise UsageError("--out DIR is required (the sweep folder)")
+    if args.out is None:  # a tiny sweep's numbers mean nothing: a fresh temporary folder
+        import tempfile
+
+        args.out = Path(tempfile.mkdtemp(prefix="learners-tiny-"))
     names = [n.strip() for n in args.learners.split(",") if n.strip()]
     if not names:
         raise UsageError(f"--learners is empty; allowed: {', '.join(BY_NAME)}")
