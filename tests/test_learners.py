@@ -179,7 +179,7 @@ def test_tiny_sweep_end_to_end(tmp_path):
         assert int(r["agent_steps"]) == 20 * int(r["env_steps"]) > 0
         assert float(r["cpu_seconds"]) > 0 and float(r["train_cpu_seconds"]) > 0
         if r["learner"] == "ga":
-            assert int(r["evaluations"]) == int(r["env_steps"]) // 500 > 0
+            assert int(r["evaluations"]) == int(r["env_steps"]) // 20 > 0  # 20-step episodes
         else:
             assert int(r["gradient_updates"]) > 0
     points = _rows(out / "curves.csv")

@@ -1,8 +1,10 @@
 """Where chunks run: in this process, in a local process pool, or as Ray tasks.
 
-Every executor runs the same :func:`~evolution.experiments.chunk.run_chunk` and
-hands each result back to the driver (``on_done``), which writes the chunk
-file; runs depend only on their seeds, so all executors give identical files.
+Every executor runs the same :func:`~evolution.experiments.chunk.run_chunk` (or
+the task function ``fn`` a caller passes: ``pursuit.learners`` runs its learner
+tasks this way) and hands each result back to the driver (``on_done``), which
+writes the chunk file; runs depend only on their seeds, so all executors give
+identical files.
 
 - ``local``, ``workers=1``: chunks one after another in this process.
 - ``local``, ``workers=N``: a pool of N spawned processes (spawn, not fork:
@@ -35,7 +37,7 @@ EXECUTORS = ("local", "ray")
 Done = Callable[[ChunkTask, dict[str, Any]], None]
 Progress = Callable[[int], None]
 #: What a task runs: ``fn(task, progress) -> result``; a module-level function (it is pickled
-#: to the workers). Default :func:`run_chunk`; other sweeps (``pursuit.learners``) pass theirs.
+#: to the workers). ``None``: :func:`run_chunk`; other sweeps (``pursuit.learners``) pass theirs.
 Work = Callable[[Any, Progress | None], dict[str, Any]]
 
 
@@ -71,8 +73,8 @@ def die_with_parent(parent: int) -> None:
     threading.Thread(target=watch, name="die-with-parent", daemon=True).start()
 
 
-def _queued_chunk(task: Any, q: Any, fn: Work = run_chunk) -> dict[str, Any]:
-    return fn(task, (lambda n: q.put(n)) if q is not None else None)
+def _queued_chunk(task: Any, q: Any, fn: Work | None = None) -> dict[str, Any]:
+    return (fn or run_chunk)(task, (lambda n: q.put(n)) if q is not None else None)
 
 
 def _drain(q: Any, progress: Progress | None) -> None:
@@ -88,11 +90,12 @@ def _drain(q: Any, progress: Progress | None) -> None:
 
 
 def run_local(tasks: list[ChunkTask], on_done: Done, workers: int = 1,
-              progress: Progress | None = None, fn: Work = run_chunk) -> None:
+              progress: Progress | None = None, fn: Work | None = None) -> None:
     """Run ``tasks`` here (workers=1) or in a spawned process pool."""
     if workers <= 1 or len(tasks) <= 1:
+        work = fn or run_chunk  # looked up at call time: a patched run_chunk is the one run
         for t in tasks:
-            on_done(t, fn(t, progress))
+            on_done(t, work(t, progress))
         return
     import multiprocessing as mp
     import os
@@ -160,7 +163,7 @@ def local_ray_options(workers: int, ray_version: str) -> dict[str, Any]:
 
 def run_ray(tasks: list[ChunkTask], on_done: Done, workers: int = 1,
             progress: Progress | None = None, address: str | None = None,
-            fn: Work = run_chunk) -> None:
+            fn: Work | None = None) -> None:
     """Run ``tasks`` as Ray tasks (``ray.init(address)`` or a local instance)."""
     try:
         import ray
@@ -196,7 +199,7 @@ def run_ray(tasks: list[ChunkTask], on_done: Done, workers: int = 1,
 
 def run(tasks: list[ChunkTask], on_done: Done, executor: str = "local", workers: int = 1,
         progress: Progress | None = None, address: str | None = None,
-        fn: Work = run_chunk) -> None:
+        fn: Work | None = None) -> None:
     """Dispatch to :func:`run_local` or :func:`run_ray`; every task runs ``fn(task, progress)``."""
     if executor == "local":
         if address:
