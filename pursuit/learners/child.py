@@ -1,10 +1,11 @@
 """The training process of one comparison task: ``python -m pursuit.learners.child pursuit
 ARGS...`` (the ``pursuit`` command) or ``... script PATH ARGS...`` (a Python script).
 
-It pins the thread counts before anything else is imported: numba reads
-``NUMBA_NUM_THREADS`` once, at its import, and torch (where the learner uses it) gets
-``torch.set_num_threads`` from ``PURSUIT_TORCH_THREADS``, so every learner runs on the same
-threads whatever the machine's defaults.
+It ends with the task process that started it (``PURSUIT_DIE_WITH_PARENT=1``). Its thread
+counts come from the task: ``NUMBA_NUM_THREADS`` and ``OMP_NUM_THREADS`` in its environment
+(numba reads them once, at its import) and ``torch.set_num_threads(PURSUIT_TORCH_THREADS)``
+before a torch learner starts, so every learner runs on the same threads whatever the
+machine's defaults.
 """
 
 from __future__ import annotations
@@ -31,6 +32,12 @@ def main(argv: list[str] | None = None) -> int:
         print("usage: python -m pursuit.learners.child {pursuit ARGS | script PATH ARGS}",
               file=sys.stderr)
         return 2
+    if os.environ.get("PURSUIT_DIE_WITH_PARENT") == "1":
+        # A sweep killed with SIGKILL leaves no trainer writing into its run folder; the
+        # next start resumes the run from its last checkpoint instead.
+        from evolution.experiments.executors import die_with_parent
+
+        die_with_parent(os.getppid())
     if argv[0] == "script" or argv[1:3] == ["baseline", "train"]:
         _torch_threads()
     if argv[0] == "pursuit":

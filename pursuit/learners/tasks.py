@@ -82,6 +82,7 @@ def thread_env(threads: int) -> dict[str, str]:
     for k in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "PURSUIT_TORCH_THREADS"):
         env[k] = str(threads)
     env["PURSUIT_NO_PROGRESS"] = "1"
+    env["PURSUIT_DIE_WITH_PARENT"] = "1"
     return env
 
 
