@@ -15,6 +15,7 @@ import csv
 import json
 import math
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -29,6 +30,8 @@ from pursuit.learners.catalog import ROOT, Learner, finished, train_command
 
 #: Per-episode arrays kept for every run (``results/<learner>_s<seed>.npz``).
 EPISODE_KEYS = ("team_reward", "captured", "captured_steps", "capture_events")
+#: Seconds an interrupted trainer gets to write its checkpoint before it is killed.
+STOP_GRACE_S = 120.0
 CURVE_COLUMNS = ("env_steps", "agent_steps", "wall_seconds", "cpu_seconds", "eval_team_reward",
                  "eval_capture_rate")
 
@@ -115,8 +118,15 @@ def train(task: LearnerTask) -> dict[str, float]:
         try:
             _, status, usage = os.wait4(proc.pid, 0)
         except BaseException:
-            proc.kill()
-            proc.wait()
+            # Interrupted: ask the trainer to checkpoint and stop (SIGTERM: a second SIGINT,
+            # after the terminal's, would make it stop at once without one), then insist.
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGTERM)
+                try:
+                    proc.wait(timeout=STOP_GRACE_S)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+                    proc.wait()
             raise
         proc.returncode = os.waitstatus_to_exitcode(status)
     wall = time.perf_counter() - t0
