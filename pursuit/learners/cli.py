@@ -144,12 +144,27 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sigterm_interrupts() -> None:
+    """SIGTERM (a scheduler's stop, ``kill``) stops the sweep as Ctrl-C does: the running
+    task asks its trainer to checkpoint before the sweep exits (else the trainer would die
+    with the sweep and lose the work since its last checkpoint)."""
+    import signal
+    import threading
+
+    def stop(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, stop)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Parse ``argv`` and run; user errors are one line on stderr with exit code 2, a failed
     training run one line naming its log with exit code 1."""
     from pursuit.learners.tasks import TrainingFailed
 
     args = build_parser().parse_args(argv)
+    _sigterm_interrupts()
     try:
         return run(args)
     except (UsageError, ValueError, OSError) as exc:
