@@ -164,14 +164,14 @@ def markdown(rows: list[dict[str, Any]], poi: list[dict[str, Any]], reps: int) -
              f"95% stratified-bootstrap CIs ({reps} resamples, rliable). A learner with one run "
              f"(the scripted teams) has a zero-width interval.", "",
              "| learner | runs | team reward IQM [95% CI] | team reward mean [95% CI] | "
-             "capture rate IQM [95% CI] | capture rate mean [95% CI] | median training CPU s |",
-             "|---|---|---|---|---|---|---|"]
+             "capture rate IQM [95% CI] | capture rate mean [95% CI] | median training env steps | "
+             "median training CPU s |",
+             "|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        cpu = r["median_cpu_seconds"]
         cells = [_ci(r, f"{m}_{a}", 1 if m == "team_reward" else 3)
                  for m, _ in METRICS for a in ("iqm", "mean")]
-        lines.append(f"| {r['label']} | {r['runs']} | " + " | ".join(cells)
-                     + f" | {'' if cpu is None else f'{cpu:,.0f}'} |")
+        cells += ["" if r[k] is None else f"{r[k]:,.0f}" for k in ("median_env_steps", "median_cpu_seconds")]
+        lines.append(f"| {r['label']} | {r['runs']} | " + " | ".join(cells) + " |")
     if poi:
         lines += ["", "Probability of improvement P(X > Y) over training runs, 95% bootstrap CI:", "",
                   "| X | Y | metric | runs X / Y | P(X > Y) [95% CI] |", "|---|---|---|---|---|"]
