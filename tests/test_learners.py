@@ -235,3 +235,44 @@ def test_ray_executor_gives_the_local_table(tmp_path):
         rows = sweep.write_tables(sweep.load())
         tables[name] = [{k: r[k] for k in cols} for r in rows]
     assert len(tables["local"]) == 3 and tables["ray"] == tables["local"]
+
+
+_KILLED_SWEEP = r"""
+import os, signal, sys
+from pursuit.learners import sweep as sweep_mod
+from pursuit.learners.cli import plan_of
+
+real, written = sweep_mod.atomic_write_text, []
+
+def write_then_die(path, text):
+    real(path, text)
+    written.append(path)
+    if len(written) == 2:  # SIGKILL right after the second record: no cleanup code runs
+        os.kill(os.getpid(), signal.SIGKILL)
+
+sweep_mod.atomic_write_text = write_then_die
+plan = plan_of(["greedy", "ga"], [0, 1], tiny=True)
+sweep_mod.LearnerSweep(sys.argv[1], plan, tiny=True, episodes=10, curve_episodes=4).run()
+"""
+
+
+@pytest.mark.slow
+def test_a_sigkilled_sweep_resumes_without_redoing_finished_runs(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[1]
+    env = {**os.environ, "PYTHONPATH": str(root)}
+    res = subprocess.run([sys.executable, "-c", _KILLED_SWEEP, str(tmp_path / "k")], env=env,
+                         capture_output=True, text=True, timeout=900)
+    assert res.returncode == -signal.SIGKILL, res.stderr[-2000:]
+    results = tmp_path / "k" / "results"
+    assert sorted(p.name for p in results.glob("*.json")) == ["ga_s0.json", "greedy_s0.json"]
+    before = {p.name: p.read_bytes() for p in results.glob("*.json")}
+    sweep = LearnerSweep(tmp_path / "k", plan_of(["greedy", "ga"], [0, 1], tiny=True), tiny=True,
+                         episodes=10, curve_episodes=4)
+    assert sweep.run()["ran"] == ["ga_s1"]
+    assert {p: (results / p).read_bytes() for p in before} == before
+    assert (tmp_path / "k" / "logs" / "ga_s0.log").read_text().count("$ ") == 1
