@@ -139,7 +139,7 @@ def test_scripted_sweep_writes_tables_and_aggregates(tmp_path, capsys):
     from pursuit_env.config import PursuitConfig
     from pursuit_env.evaluate import run_episodes
 
-    team = resolve("greedy", PursuitConfig())
+    team = resolve("greedy", PursuitConfig(), seed=777)  # pursuit eval's protocol
     want = run_episodes(team.policy, team.config, 30, seed=777)
     assert float(runs[1]["team_reward"]) == pytest.approx(want["team_reward"].mean())
     assert float(runs[1]["capture_rate"]) == pytest.approx(want["captured"].mean())

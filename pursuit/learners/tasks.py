@@ -46,11 +46,13 @@ class LearnerTask:
 
     Attributes:
         learner: what trains.
-        seed: its training seed (scripted teams: the seed of their own random choices, 0).
+        seed: its training seed (scripted teams: 0).
         folder: its run folder.
         log: the training command's output file.
         tiny: train at the learner's tiny budget.
-        episodes, eval_seed: the held-out evaluation (``pursuit_env.evaluate``'s protocol).
+        episodes, eval_seed: the held-out evaluation (``pursuit_env.evaluate``'s protocol; the
+            team's own random choices are seeded with ``eval_seed`` too, as ``pursuit eval``
+            does).
         curve_episodes: episodes per GA snapshot on the learning curve (same seed).
         threads: numba and torch threads of the task's processes.
     """
@@ -75,6 +77,7 @@ class LearnerTask:
         return {"learner": self.learner.name, "kind": self.learner.kind, "seed": self.seed,
                 "args": list(self.learner.tiny if self.tiny else self.learner.args),
                 "tiny": self.tiny, "episodes": self.episodes, "eval_seed": self.eval_seed,
+                "team_seed": "eval_seed",
                 "curve_episodes": self.curve_episodes, "threads": self.threads}
 
 
@@ -146,9 +149,10 @@ def evaluate(task: LearnerTask) -> tuple[dict[str, np.ndarray], Any]:
     from pursuit_env.config import PursuitConfig
     from pursuit_env.evaluate import run_episodes
 
-    # Trusted: this sweep made the models (an RLlib checkpoint loads through pickle).
-    team = resolve(_spec(task), PursuitConfig(), seed=task.seed if not task.learner.trained else 0,
-                   trust_model=True)
+    # Trusted: this sweep made the models (an RLlib checkpoint loads through pickle). The
+    # team's own random choices (ties, a scripted team's draws) take the evaluation seed, as
+    # in ``pursuit eval``, so a run's score here is the one ``pursuit eval`` prints.
+    team = resolve(_spec(task), PursuitConfig(), seed=task.eval_seed, trust_model=True)
     _limit_here(task.threads)
     return run_episodes(team.policy, team.config, task.episodes, seed=task.eval_seed), team
 
