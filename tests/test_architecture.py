@@ -36,9 +36,7 @@ MAX_FILE_LINES = 450
 #: Every folder of Python code the size rules hold for.
 SIZED = ("pursuit_common", "pursuit_env", "evolution", "baselines", "pursuit", "scripts",
          "benchmarks")
-#: Files over MAX_FILE_LINES being shrunk on other branches (the MARL trainer's rewrite,
-#: the learners' comparison script); the entries go once those land.
-KNOWN_LONG = {"baselines/marl.py", "scripts/compare_learners.py"}
+
 SKIP_DIRS = {".git", ".venv", ".venv-ci", "__pycache__", "runs", "sweeps", ".hypothesis",
              ".pytest_cache", ".ruff_cache", "build", "dist"}
 
@@ -94,8 +92,8 @@ def test_kernels_take_bundles_not_loose_arrays(package):
 @pytest.mark.parametrize("package", SIZED)
 def test_files_stay_short(package):
     bad = [(name, n) for p in _python_files(ROOT / package)
-           if (name := p.relative_to(ROOT).as_posix()) not in KNOWN_LONG
-           and (n := len(p.read_text().splitlines())) > MAX_FILE_LINES]
+           if (n := len(p.read_text().splitlines())) > MAX_FILE_LINES
+           for name in [p.relative_to(ROOT).as_posix()]]
     assert not bad, f"files over {MAX_FILE_LINES} lines: {bad}"
 
 
