@@ -276,3 +276,21 @@ def test_a_sigkilled_sweep_resumes_without_redoing_finished_runs(tmp_path):
     assert sweep.run()["ran"] == ["ga_s1"]
     assert {p: (results / p).read_bytes() for p in before} == before
     assert (tmp_path / "k" / "logs" / "ga_s0.log").read_text().count("$ ") == 1
+
+
+def test_a_user_folder_or_another_programs_is_refused_untouched(tmp_path, capsys):
+    """``--out`` over files the sweep did not write (a user's runs.csv, a GA run folder) is
+    one line, exit code 2, and the folder's bytes stay as they were."""
+    user = tmp_path / "user"
+    user.mkdir()
+    (user / "runs.csv").write_text("mine\n")
+    ga = tmp_path / "ga"
+    ga.mkdir()
+    (ga / "config.json").write_text("{}")
+    (ga / "metrics.csv").write_text("generation\n")
+    for folder in (user, ga):
+        before = {p.name: p.read_bytes() for p in folder.iterdir()}
+        assert main(["--out", str(folder), "--learners", "random", "--episodes", "4"]) == 2
+        err = capsys.readouterr().err.strip()
+        assert "\n" not in err and str(folder) in err
+        assert {p.name: p.read_bytes() for p in folder.iterdir()} == before

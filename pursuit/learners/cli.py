@@ -97,9 +97,9 @@ def _describe() -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Run (or resume) the sweep, then write the tables and the aggregates."""
-    from evolution.runfolder import locked
     from pursuit.learners import aggregate
-    from pursuit.learners.sweep import LearnerSweep
+    from pursuit.learners.sweep import LEARNERS_PROGRAM, LearnerSweep
+    from pursuit_common.runfolder import locked
 
     if args.list:
         print(_describe())
@@ -128,7 +128,7 @@ def run(args: argparse.Namespace) -> int:
                    if t.learner.trained else f"(scripted: {t.learner.args[0]})")
             print(f"{t.key} [{done}]: {cmd}")
         return 0
-    with locked(Path(args.out), what="sweep"):
+    with locked(Path(args.out), LEARNERS_PROGRAM):
         facts = sweep.run(args.executor, args.workers, args.ray_address)
         print(f"{PROG}: {facts['tasks']} tasks ({facts['tasks_run']} run now)", file=sys.stderr)
         if args.no_analysis:

@@ -26,6 +26,7 @@ import numpy as np
 from pursuit.learners.catalog import Learner
 from pursuit.learners.tasks import CURVE_COLUMNS, EPISODE_KEYS, LearnerTask, run_task
 from pursuit_common.atomic import atomic_savez, atomic_write_csv, atomic_write_text
+from pursuit_common.runfolder import Program
 
 RUN_COLUMNS = ("learner", "label", "seed", "episodes", "team_reward", "team_reward_ci_low",
                "team_reward_ci_high", "capture_rate", "capture_rate_ci_low", "capture_rate_ci_high",
@@ -37,6 +38,34 @@ RUN_COLUMNS = ("learner", "label", "seed", "episodes", "team_reward", "team_rewa
 class SweepStopped(RuntimeError):
     """The sweep was stopped after ``stop_after`` tasks (a deterministic stand-in for a kill)."""
 
+
+
+#: What the sweep writes directly in its folder.
+SWEEP_FILES = ("runs", "logs", "results", "runs.csv", "runs.md", "curves.csv", "aggregates.csv",
+               "aggregates.md", "probability_of_improvement.csv", "performance_profiles.csv",
+               "performance_profiles.png", "sample_efficiency.csv", "sample_efficiency.png")
+
+
+def is_learners_folder(out: Path) -> bool:
+    """``out``'s files of :data:`SWEEP_FILES` are a learners sweep's: its ``results/``
+    records name their task (a folder of same-named tables without them is a user's)."""
+    res = out / "results"
+    if not res.exists():
+        return not any((out / n).exists() for n in SWEEP_FILES)
+    if not res.is_dir() or res.is_symlink():
+        return False
+    for path in sorted(res.glob("*.json"))[:1]:
+        try:
+            saved = json.loads(path.read_text())
+        except (OSError, ValueError):
+            return False
+        return isinstance(saved, dict) and isinstance(saved.get("task"), dict)
+    return True
+
+
+#: ``pursuit experiment learners`` as a folder-writing program (claimed, locked).
+LEARNERS_PROGRAM = Program("pursuit experiment learners", SWEEP_FILES, mine=is_learners_folder,
+                           first="results", what="sweep")
 
 class LearnerSweep:
     """The tasks of ``plan`` (``(learner, seed)`` pairs) in folder ``out``."""
