@@ -20,6 +20,8 @@ MARL_FILES = ("config.json", "checkpoint.pt", "metrics.csv", "summary.json", "re
               "model.npz", "model.json")
 #: Every name an SB3 run (``baselines.sb3_agents.train``) writes into its folder.
 SB3_FILES = ("model.zip", "model.json", "metrics.csv", "tb")
+#: Every name an RLlib PPO run (``baselines.rllib_agents.train``) writes into its folder.
+RLLIB_FILES = ("checkpoint", "rllib.json")
 
 
 def _json(path: Path) -> dict[str, Any] | None:
@@ -55,6 +57,21 @@ def _sb3_mine(algo: str, out: Path) -> bool:
         return False
     runs = [p.name for p in tb.iterdir()]
     return bool(runs) and all(re.fullmatch(rf"{algo}_[0-9]+", n) for n in runs)
+
+
+def _rllib_mine(out: Path) -> bool:
+    """``out``'s ``rllib.json`` is the sidecar of an RLlib PPO run (its policy id and Ray
+    version); without one, a lone ``checkpoint`` folder of a run killed before it saved."""
+    if (out / "rllib.json").exists():
+        d = _json(out / "rllib.json")
+        return d is not None and "policy_id" in d and "ray" in d
+    return (out / "checkpoint").is_dir() and not (out / "checkpoint").is_symlink()
+
+
+#: ``examples/rllib_ppo.py`` (``baselines.rllib_agents.train``) as a folder-writing program:
+#: it trains only into an empty folder (an RLlib run has no resume).
+RLLIB_PROGRAM = Program("rllib_ppo", RLLIB_FILES, mine=_rllib_mine, first="rllib.json",
+                        resume_hint="give a new --out")
 
 
 @cache

@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 
 from baselines import rllib_agents
 from baselines.cli import load_config
@@ -45,7 +46,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="stop with an error after N iterations in a row without a sampled "
                         f"agent-step (default {rllib_agents.MAX_STALLED_ITERATIONS})")
     a = p.parse_args(argv)
+    from baselines.run_folders import RLLIB_PROGRAM
     from evolution.runfolder import RunInterrupted
+    from pursuit_common.runfolder import locked
 
     try:
         cfg = load_config(a.config)
@@ -60,9 +63,13 @@ def main(argv: list[str] | None = None) -> int:
                 raise ValueError(f"--set {key}: {value!r} is not a JSON value") from None
         if a.sample_timeout is not None:
             overrides["sample_timeout_s"] = a.sample_timeout
-        meta = rllib_agents.train(a.timesteps, seed=a.seed, out=a.out, config=cfg,
-                                  env_runners=a.env_runners, ray_address=a.ray_address,
-                                  max_stalled_iterations=a.max_stalled_iterations, **overrides)
+        # Claimed like every trainer's folder: a non-empty --out (a finished run, another
+        # program's or a user's files) is refused untouched; one run at a time holds it.
+        with locked(Path(a.out), RLLIB_PROGRAM, fresh=True):
+            meta = rllib_agents.train(a.timesteps, seed=a.seed, out=a.out, config=cfg,
+                                      env_runners=a.env_runners, ray_address=a.ray_address,
+                                      max_stalled_iterations=a.max_stalled_iterations,
+                                      **overrides)
     except (ValueError, OSError, rllib_agents.NoProgress) as exc:
         print(f"rllib_ppo: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2 if not isinstance(exc, rllib_agents.NoProgress) else 1

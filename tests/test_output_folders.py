@@ -173,3 +173,26 @@ def test_own_leftovers_are_cleaned_and_kept_apart(tmp_path):
     assert sorted(os.listdir(theirs)) == [".model.tmp.zip"]
     with locked(theirs, program("ppo"), fresh=True):
         assert sorted(os.listdir(theirs)) == [".lock"]
+
+
+@pytest.mark.ray
+@pytest.mark.slow
+@pytest.mark.parametrize("folder", ["ga", "mappo", "ppo", "user"])
+def test_rllib_ppo_refuses_a_folder_it_did_not_write(folders, capsys, folder):
+    """``examples/rllib_ppo.py --out`` claims its folder like every trainer: refused in one
+    line before Ray starts, the folder untouched."""
+    pytest.importorskip("ray.rllib")
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "rllib_ppo.py"
+    spec = importlib.util.spec_from_file_location("rllib_ppo_example", path)
+    example = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(example)
+    out = folders[folder]
+    before = snapshot(out)
+    capsys.readouterr()
+    rc = example.main(["--timesteps", "100", "--env-runners", "0", "--out", str(out)])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2, err
+    assert len(err.splitlines()) == 1 and str(out) in err, err
+    assert snapshot(out) == before
