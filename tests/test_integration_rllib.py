@@ -109,7 +109,9 @@ def test_pursuit_eval_and_compare_score_it_like_any_team(trained, tmp_path, caps
     assert pursuit(["eval", str(trained), "--episodes", "10", "--seed", "11", "--json",
                     "--trust-model"]) == 0
     s = json.loads(capsys.readouterr().out)
-    direct = run_episodes(rllib_agents.load_policy(trained), PursuitConfig(**GAME), 10, seed=11)
+    # pursuit eval seeds the team's own draws with its evaluation seed, as for every team.
+    direct = run_episodes(rllib_agents.load_policy(trained, seed=11), PursuitConfig(**GAME), 10,
+                          seed=11)
     assert s["episodes"] == 10
     assert s["team_reward"]["mean"] == pytest.approx(float(np.mean(direct["team_reward"])))
 
