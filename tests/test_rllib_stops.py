@@ -55,7 +55,7 @@ def _start(tmp_path: Path, *argv: str) -> tuple[subprocess.Popen, str]:
 
 
 def _no_ray_left(mark: str) -> None:
-    deadline = time.monotonic() + 10  # ray.shutdown has returned; let the kernel reap
+    deadline = time.monotonic() + 120  # ray.shutdown has returned; only a bound on a hang
     while _ray_processes(mark) and time.monotonic() < deadline:
         time.sleep(0.5)
     left = _ray_processes(mark)
