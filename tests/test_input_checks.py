@@ -11,8 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from pursuit.cli import main
+from cli_helpers import run
 
 TINY_GA = ["--population", "16", "--descriptors", "20", "--final-episodes", "1",
            "--eval-episodes", "1", "--no-gif", "--no-progress"]
@@ -20,13 +19,6 @@ READINGS = ["experiment", "readings", "--runs", "2", "--chunk-runs", "1", "--gen
             "--readings", "literal", "--methods", "2d", "--no-progress", "--no-analysis"]
 
 
-def run(capsys, argv: list[str]) -> tuple[int, str]:
-    capsys.readouterr()
-    try:
-        rc = main(argv)
-    except SystemExit as e:
-        rc = e.code
-    return int(rc), capsys.readouterr().err.strip()
 
 
 # -- --set against the flags ---------------------------------------------------------

@@ -15,7 +15,6 @@
 from __future__ import annotations
 
 import json
-import signal
 
 import numpy as np
 import pytest
@@ -23,6 +22,7 @@ import pytest
 pytest.importorskip("benchmarl")
 torch = pytest.importorskip("torch")
 
+from cli_helpers import interrupt_at  # noqa: E402
 from torchrl.envs.utils import check_env_specs  # noqa: E402
 
 from baselines import marl, marl_policy  # noqa: E402
@@ -169,20 +169,7 @@ def test_train_then_eval_end_to_end(algo, tmp_path, capsys):
     assert res["captured"]["mean"] == pytest.approx(summary["capture_rate"]["mean"], abs=1e-9)
 
 
-def _interrupt_at(monkeypatch, n):
-    """SIGINT during the n-th held-out evaluation (eval_every=1: the n-th iteration's end)."""
-    real = marl.evaluate_team
-    calls = []
-
-    def interrupting(*args, **kwargs):
-        calls.append(1)
-        res = real(*args, **kwargs)
-        if len(calls) == n:
-            signal.raise_signal(signal.SIGINT)
-        return res
-
-    monkeypatch.setattr(marl, "evaluate_team", interrupting)
-    return lambda: monkeypatch.setattr(marl, "evaluate_team", real)
+_interrupt_at = interrupt_at
 
 
 RESUME_CFG = dict(agent_steps=4 * 20 * 20 * 3, n_worlds=4, minibatch_frames=40, eval_every=1,

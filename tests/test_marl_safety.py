@@ -16,14 +16,14 @@ from __future__ import annotations
 
 import json
 import shutil
-import signal
 
 import pytest
 
 pytest.importorskip("benchmarl")
 torch = pytest.importorskip("torch")
 
-from baselines import marl  # noqa: E402
+from cli_helpers import interrupt_at  # noqa: E402
+
 from pursuit.cli import main  # noqa: E402
 
 pytestmark = [pytest.mark.marl]
@@ -36,19 +36,7 @@ FLAGS = ["--timesteps", "4800", "--n-worlds", "4", "--seed", "3", "--reward-eat"
          "--set", "hidden=[8]", "--set", "critic_hidden=[8]", "--set", "checkpoint_seconds=1e6"]
 
 
-def _interrupt_at(monkeypatch, n):
-    """SIGINT during the n-th held-out evaluation (one per iteration here)."""
-    real = marl.evaluate_team
-    calls = []
-
-    def interrupting(*args, **kwargs):
-        calls.append(1)
-        res = real(*args, **kwargs)
-        if len(calls) == n:
-            signal.raise_signal(signal.SIGINT)
-        return res
-
-    monkeypatch.setattr(marl, "evaluate_team", interrupting)
+_interrupt_at = interrupt_at
 
 
 @pytest.fixture(scope="module")

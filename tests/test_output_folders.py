@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_helpers import run
 
 from pursuit.cli import main
 
@@ -35,13 +36,6 @@ COMMANDS = {
 }
 
 
-def run(capsys, argv: list[str]) -> tuple[int, str]:
-    capsys.readouterr()
-    try:
-        rc = main(argv)
-    except SystemExit as e:
-        rc = e.code
-    return int(rc), capsys.readouterr().err.strip()
 
 
 def snapshot(folder: Path) -> dict[str, tuple]:
