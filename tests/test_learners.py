@@ -158,6 +158,24 @@ def test_scripted_sweep_writes_tables_and_aggregates(tmp_path, capsys):
     assert (out / "runs.csv").read_text() == first
 
 
+def test_report_aggregates_the_finished_runs_and_runs_nothing(tmp_path, capsys):
+    out = tmp_path / "r"
+    assert main(["--out", str(out), "--learners", "greedy", "--episodes", "20", "--reps", "50"]) == 0
+    capsys.readouterr()
+    # random and ga_s0 are not finished: the report runs neither and tables greedy alone
+    assert main(["--out", str(out), "--learners", "random,greedy,ga", "--seeds", "0",
+                 "--episodes", "20", "--reps", "50", "--report"]) == 0
+    assert "3 tasks (1 finished, none run now)" in capsys.readouterr().err
+    assert [r["learner"] for r in _rows(out / "runs.csv")] == ["greedy"]
+    assert sorted(p.name for p in (out / "results").glob("*.json")) == ["greedy_s0.json"]
+    assert not (out / "runs" / "ga_s0").exists()
+    assert main(["--out", str(tmp_path / "none"), "--report"]) == 2
+    assert "no sweep folder" in capsys.readouterr().err
+    assert main(["--out", str(out), "--learners", "random", "--report"]) == 2
+    assert "none of the plan's runs is finished" in capsys.readouterr().err
+    assert main(["--out", str(out), "--report", "--no-analysis"]) == 2
+
+
 # -- the tiny sweep (trains) ------------------------------------------------------------------
 @pytest.mark.slow
 def test_tiny_sweep_end_to_end(tmp_path):

@@ -7,6 +7,7 @@ Examples (docs/baselines.md, "Comparing the learners")::
     pursuit experiment learners --out sweeps/learners --executor ray --ray-address auto
     pursuit experiment learners --out sweeps/ga --learners greedy,ga --seeds 0,1,2
     pursuit experiment learners --out /tmp/tiny --tiny        # the whole pipeline in minutes
+    pursuit experiment learners --out sweeps/learners --report  # the finished runs so far
 
 Started again with the same arguments, a killed sweep redoes no finished run and resumes
 unfinished GA and MARL runs from their checkpoints.
@@ -73,6 +74,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--reps", type=int_in(10, 1_000_000), default=None,
                    help="bootstrap resamples of the aggregates (default 2000; 200 with --tiny)")
     p.add_argument("--no-analysis", action="store_true", help="run the sweep only")
+    p.add_argument("--report", action="store_true",
+                   help="run nothing: the tables and aggregates of the plan's finished runs "
+                        "(a sweep in progress, or one stopped early; each table says how many "
+                        "runs a learner has)")
     p.add_argument("--dry-run", action="store_true", help="print the training commands, run nothing")
     p.add_argument("--list", action="store_true", help="print the learners and their default seeds")
     return p
@@ -128,12 +133,23 @@ def run(args: argparse.Namespace) -> int:
                    if t.learner.trained else f"(scripted: {t.learner.args[0]})")
             print(f"{t.key} [{done}]: {cmd}")
         return 0
+    if args.report and args.no_analysis:
+        raise UsageError("--report writes only the analysis; --no-analysis skips it: give one")
+    if args.report and not Path(args.out).is_dir():
+        raise UsageError(f"--report: no sweep folder {args.out}")
     with locked(Path(args.out), LEARNERS_PROGRAM):
-        facts = sweep.run(args.executor, args.workers, args.ray_address)
-        print(f"{PROG}: {facts['tasks']} tasks ({facts['tasks_run']} run now)", file=sys.stderr)
+        if args.report:
+            done = sum(sweep.is_done(t) for t in sweep.tasks())
+            print(f"{PROG}: {len(sweep.tasks())} tasks ({done} finished, none run now)",
+                  file=sys.stderr)
+        else:
+            facts = sweep.run(args.executor, args.workers, args.ray_address)
+            print(f"{PROG}: {facts['tasks']} tasks ({facts['tasks_run']} run now)", file=sys.stderr)
         if args.no_analysis:
             return 0
         results = sweep.load()
+        if not results:
+            raise UsageError(f"--report: none of the plan's runs is finished in {args.out}")
         sweep.write_tables(results)
         text = aggregate.write_all(results, Path(args.out),
                                    reps=args.reps or (200 if args.tiny else 2000))
