@@ -65,6 +65,10 @@ def _register_eval(sub: argparse._SubParsersAction) -> None:
                    help=f"seed of the episodes' placements and of the team's own random "
                         f"choices (default {HELD_OUT_SEED})")
     p.add_argument("--json", action="store_true", help="print JSON")
+    p.add_argument("--ring", action="store_true",
+                   help="also count what the robots of held rings do (EAT, push against the "
+                        "prey, another blocked move) and the EAT reward the non-eating ones "
+                        "give up (pursuit_env.ring)")
     p.add_argument("--trust-model", action="store_true", help=TRUST_HELP)
     add_game_args(p)
     p.set_defaults(func=cmd_eval)
@@ -74,13 +78,17 @@ def cmd_eval(a: argparse.Namespace) -> int:
     """``pursuit eval``."""
     from pursuit.teams import load_team
     from pursuit_env.evaluate import run_episodes, summarize
+    from pursuit_env.ring import RingCounter, ring_summary
 
     # The game flags change the team's own game (a saved model's or run's), not the default.
     policy, env = load_team(a.team, None, seed=a.seed, trust_model=a.trust_model,
                             options=game_options(a))
-    s = summarize(run_episodes(policy, env, a.episodes, seed=a.seed), env)
+    ring = RingCounter(env) if a.ring else None
+    s = summarize(run_episodes(policy, env, a.episodes, seed=a.seed, on_step=ring), env)
     s["team"] = a.team
     s["seed"] = a.seed
+    if ring is not None:
+        s["ring"] = ring_summary(ring, env, a.episodes)
     if a.json:
         print(json.dumps(s, indent=2))
         return 0
@@ -89,6 +97,12 @@ def cmd_eval(a: argparse.Namespace) -> int:
                      ("capture_events", "capture events"), ("captured", "capture rate")):
         m = s[k]
         print(f"  {label:15s} {m['mean']:8.3f}  95% CI [{m['ci_low']:.3f}, {m['ci_high']:.3f}]")
+    if ring is not None:
+        r = s["ring"]
+        print(f"  held rings: {r['ring_robot_steps']:,} ring robot-steps; EAT {r['eat']:.1%}, "
+              f"push {r['push']:.1%}, other blocked move {r['other']:.1%}; "
+              f"{r['pushers_per_ring']:.2f} non-eating robots a ring; "
+              f"EAT reward given up {r['eat_reward_lost']:.2f} an episode")
     return 0
 
 

@@ -39,6 +39,7 @@ def run_episodes(
     episodes: int = 100,
     seed: int = 0,
     batch: int = 256,
+    on_step: Callable[[np.ndarray, WorldState, np.ndarray], None] | None = None,
 ) -> dict[str, np.ndarray]:
     """Play ``episodes`` episodes of ``policy`` and return per-episode metrics.
 
@@ -47,6 +48,11 @@ def run_episodes(
     placements. Returns arrays of length ``episodes``: ``team_reward``,
     ``captured_steps``, ``capture_events``, ``first_capture_step`` and
     ``captured`` (1.0 if the prey was encircled at least once).
+
+    ``on_step(actions, state, played)``, if given, is called after every step with the
+    (B, N) actions just played, the state after them and the (B,) worlds that played
+    the step (an ended world of ``end_on_capture`` does not): how analyses such as
+    :func:`pursuit_env.ring.ring_roles` watch the episodes without a loop of their own.
     """
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}")
@@ -67,6 +73,8 @@ def run_episodes(
             actions = np.where(alive[:, None], actions, 0)
             before = state.copy() if cfg.end_on_capture else None
             state, res = core.step(state, actions, inplace=True)
+            if on_step is not None:
+                on_step(actions, state, alive.copy())
             if before is not None:
                 frozen = ~alive
                 for f in ("team_reward", "captured_steps", "capture_events", "first_capture"):
