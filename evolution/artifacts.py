@@ -10,11 +10,16 @@ import numpy as np
 
 from evolution import layout as K
 from evolution.network import NetworkSpec, decode
+from evolution.teams import EvolvedTeam
 from pursuit_common.atomic import atomic_savefig, atomic_write
 from pursuit_env import render
 from pursuit_env.config import PursuitConfig
 from pursuit_env.core import BatchedPursuit
 from pursuit_env.evaluate import TeamPolicy
+
+#: A team's replay episodes (``best_episode.gif``) start from its seed plus this offset,
+#: away from the seeds of its training episodes.
+REPLAY_OFFSET = 1_000_003
 
 
 def _plt():
@@ -113,6 +118,12 @@ def animate_episode(policy: TeamPolicy, env: PursuitConfig, path: str | Path, se
     return {"team_reward": float(last.team_reward[0]),
             "captured_steps": int(last.captured_steps[0]),
             "capture_events": int(last.capture_events[0])}
+
+
+def animate_team(team: EvolvedTeam, path: str | Path) -> dict:
+    """``best_episode.gif`` of an evolved team: :func:`animate_episode` on its own game from
+    its replay seed (its seed + :data:`REPLAY_OFFSET`)."""
+    return animate_episode(team, team.env, path, seed=team.seed + REPLAY_OFFSET)
 
 
 def node_labels(env: PursuitConfig) -> list[str]:

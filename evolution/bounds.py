@@ -61,7 +61,7 @@ def check_work(config: Any) -> None:
             check_int(f"{where}episodes_per_generation", st.episodes_per_generation, 1,
                       MAX_EPISODES)
             check_int(f"{where}generations", st.generations, 0, MAX_GENERATIONS)
-        env = PursuitConfig.from_dict(dict(st.game))
+        env = st.config
         phases = [("episodes_per_generation", st.episodes_per_generation)]
         if final:
             phases.append(("final_episodes", config.final_episodes))

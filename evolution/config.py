@@ -112,8 +112,11 @@ class EvolveConfig:
         for name, cls in (("operators", Operators), ("network", NetworkSpec)):
             if not isinstance(getattr(self, name), cls):
                 raise ValueError(f"{name} must be a {cls.__name__}, got {getattr(self, name)!r}")
-        env = self.env_config()  # validate the game options now
-        self.resolved_stages()
+        # The game and the curriculum's phases are built (so validated) once, here.
+        env = PursuitConfig.from_dict(dict(self.env))
+        object.__setattr__(self, "_game", env)
+        object.__setattr__(self, "_phases", tuple(curriculum.resolve(
+            self.stages, dict(self.env), env, self.capture_bonus, self.episodes_per_generation)))
         if self.evaluation == "team" and self.population != env.n_predators:
             raise ValueError(f"team evaluation needs population size == n_predators "
                              f"({env.n_predators}), got population {self.population}")
@@ -135,13 +138,13 @@ class EvolveConfig:
             * self.episodes_per_generation
 
     def env_config(self) -> PursuitConfig:
-        """The game as a validated :class:`PursuitConfig`."""
-        return PursuitConfig.from_dict(dict(self.env))
+        """The game as a validated :class:`PursuitConfig` (built with the config)."""
+        return self._game
 
     def resolved_stages(self) -> list[curriculum.Phase]:
-        """The curriculum's stages, then the final phase, every setting filled in."""
-        return curriculum.resolve(self.stages, dict(self.env), self.capture_bonus,
-                                  self.episodes_per_generation)
+        """The curriculum's stages, then the final phase, every setting filled in (built
+        with the config)."""
+        return list(self._phases)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON form (``config.json``)."""

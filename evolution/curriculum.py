@@ -53,6 +53,7 @@ class Phase:
         capture_bonus: fitness bonus per encircled step.
         episodes_per_generation: episodes per evaluated genome.
         index: position in the curriculum (``len(stages)`` for the final phase).
+        config: ``game`` as the validated :class:`PursuitConfig` (built once, here).
     """
 
     generations: int
@@ -60,6 +61,7 @@ class Phase:
     capture_bonus: float
     episodes_per_generation: int
     index: int
+    config: PursuitConfig
 
 
 def check_stages(stages: Any) -> tuple[dict[str, Any], ...]:
@@ -84,20 +86,21 @@ def check_stages(stages: Any) -> tuple[dict[str, Any], ...]:
     return tuple(out)
 
 
-def resolve(stages: tuple[dict[str, Any], ...], env: dict[str, Any], capture_bonus: float,
-            episodes: int) -> list[Phase]:
-    """The stages with every setting filled in, then the final phase (generations 0: the rest).
+def resolve(stages: tuple[dict[str, Any], ...], env: dict[str, Any], game: PursuitConfig,
+            capture_bonus: float, episodes: int) -> list[Phase]:
+    """The stages with every setting filled in, then the final phase (generations 0: the
+    rest) on the run's own ``env`` options, whose game is ``game``.
 
     Each stage's game is validated here (a bad override names its field).
     """
     out = []
     for i, s in enumerate(stages):
-        game = stage_game(i, env, s)
+        options, config = stage_game(i, env, s)
         own = {k: v for k, v in s.items() if v is not None}  # null: the run's own value
-        out.append(Phase(int(s["generations"]), game,
+        out.append(Phase(int(s["generations"]), options,
                          float(own.get("capture_bonus", capture_bonus)),
-                         int(own.get("episodes_per_generation", episodes)), i))
-    out.append(Phase(0, dict(env), float(capture_bonus), int(episodes), len(stages)))
+                         int(own.get("episodes_per_generation", episodes)), i, config))
+    out.append(Phase(0, dict(env), float(capture_bonus), int(episodes), len(stages), game))
     return out
 
 
@@ -136,7 +139,7 @@ def stage_marks(stages: list[Phase], generations: int) -> list[tuple[int, str]]:
         start += prev.generations
         if start >= generations:
             break
-        what = (f"prey {PursuitConfig.from_dict(dict(nxt.game)).prey_policy}, "
+        what = (f"prey {nxt.config.prey_policy}, "
                 f"bonus {nxt.capture_bonus:g}, {nxt.episodes_per_generation} ep.")
         name = "the run's own game" if nxt.index == len(stages) - 1 else f"stage {nxt.index + 1}"
         marks.append((start, f"{name} ({what})"))

@@ -210,30 +210,35 @@ class Evaluator:
             self._store = NetworkStore(self.spec, self.fold, n_slots)
         return self._store
 
-    def world_seeds(self, episode_seed: np.ndarray, n_genomes: int) -> np.ndarray:
-        """Generator states (R, K, E) for every asked genome's episodes."""
+    def world_seeds(self, episode_seed: np.ndarray, n_genomes: int,
+                    episodes: int | None = None) -> np.ndarray:
+        """Generator states (R, K, E) for every asked genome's episodes (E: ``episodes``,
+        default the evaluator's own)."""
+        e = episodes or self.episodes
         seeds = np.ascontiguousarray(episode_seed, np.int64)
         if self.same_episodes:
-            per_run = R.seed_runs(seeds, self.episodes, 0)
+            per_run = R.seed_runs(seeds, e, 0)
             return np.repeat(per_run[:, None, :], n_genomes, axis=1)
-        return R.seed_runs(seeds, n_genomes * self.episodes, 0).reshape(
-            len(seeds), n_genomes, self.episodes)
+        return R.seed_runs(seeds, n_genomes * e, 0).reshape(len(seeds), n_genomes, e)
 
-    def __call__(self, population: np.ndarray, asked: np.ndarray, episode_seed: np.ndarray
-                 ) -> Evaluation:
+    def __call__(self, population: np.ndarray, asked: np.ndarray, episode_seed: np.ndarray,
+                 episodes: int | None = None) -> Evaluation:
         """Evaluate ``population[r, asked[r]]`` for every run ``r``.
 
         Args:
             population: (R, P, L) genomes.
             asked: (R, K) slots to score.
             episode_seed: (R,) one 63-bit seed per run for this generation.
+            episodes: episodes per evaluation of this call (default: the evaluator's).
         """
         n_runs, p, _ = population.shape
         n = self.env.n_predators
-        e = self.episodes
+        e = episodes or self.episodes
+        if isinstance(e, bool) or not isinstance(e, int | np.integer) or e < 1:
+            raise ValueError(f"episodes must be an integer >= 1, got {e!r}")
         if self.evaluation == "class":
             k = asked.shape[1]
-            rng = self.world_seeds(episode_seed, k).reshape(-1)
+            rng = self.world_seeds(episode_seed, k, e).reshape(-1)
             slots = (np.arange(n_runs)[:, None] * p + asked).reshape(-1)
             if len(np.unique(slots)) == len(slots):
                 store = self._store_for(n_runs * p)
@@ -266,7 +271,7 @@ class Evaluator:
             nets = decode(population, self.spec, self.fold, prune=True)
             net_of = (np.arange(n_runs)[:, None, None] * p + np.arange(n)[None, None, :])
             net_of = np.broadcast_to(net_of, (n_runs, e, n)).reshape(-1, n)
-            rng = self.world_seeds(episode_seed, 1).reshape(-1)
+            rng = self.world_seeds(episode_seed, 1, e).reshape(-1)
             res = play(nets, net_of, rng, self.env, self.spec)
             robot = res.robot_reward.reshape(n_runs, e, n)
             # The bonus is the team's: every robot of an episode gets it.

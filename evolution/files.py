@@ -1,5 +1,6 @@
 """The schemas of the files an evolution reads back: ``config.json``, ``checkpoint.npz``,
-``summary.json`` and a sweep's ``sweep.json``.
+``summary.json`` and a sweep's ``sweep.json``; and the one reader of a run folder's
+saved configuration (:func:`saved_config`), which ``pursuit evolve --resume`` asks once.
 
 Each reader here validates the whole file field by field (:mod:`pursuit_common.schema`)
 before any of it is used, and raises one ``ValueError`` naming the file and the
@@ -14,7 +15,6 @@ selection method's own state (``Selection.state_schema`` / ``check_state``).
 
 from __future__ import annotations
 
-import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +25,9 @@ from evolution.config import EvolveConfig
 from pursuit_common import options, stages
 from pursuit_common import schema as S
 
+#: A run folder's saved configuration and its checkpoint (``evolution.runfolder`` names
+#: them too: that module stays importable without this one's dependencies).
+CONFIG_FILE, CHECKPOINT_FILE = "config.json", "checkpoint.npz"
 #: The per-generation metrics of a run (``metrics.csv``'s columns after the generation,
 #: and a checkpoint's ``metrics`` array), in order.
 METRIC_COLUMNS = ("team_reward", "captured_steps", "capture_events", "best_fitness",
@@ -32,8 +35,6 @@ METRIC_COLUMNS = ("team_reward", "captured_steps", "capture_events", "best_fitne
 #: Largest magnitude of a fitness or metric value (rewards of at most 1e6 a step, 1e6
 #: steps, 10,000 robots give well below it).
 MAX_SCORE = 1e18
-#: Largest entry of a ``.npz`` the toolkit reads back (bytes, uncompressed).
-MAX_NPZ_ENTRY = 8 * 2**30
 
 # A stage object: the GA's stage keys (``game`` an object, also under its older name).
 _STAGE = S.Obj({k: S.Obj({}, extra=S.Any_()) if stages.ALIASES.get(k, k) == "game" else S.Any_()
@@ -61,7 +62,7 @@ SUMMARY = S.Obj({
 }, extra=S.Any_())
 
 
-def evolve_config(d: Any, what: str) -> Any:
+def evolve_config(d: Any, what: str) -> EvolveConfig:
     """An ``EvolveConfig`` from the dict ``d`` read from ``what``, validated (one-line errors)."""
     d = S.check(d, config_schema(EvolveConfig), what)
     try:
@@ -70,9 +71,36 @@ def evolve_config(d: Any, what: str) -> Any:
         raise ValueError(f"{what}: {exc}") from None
 
 
-def read_config(path: Path) -> Any:
+def read_config(path: Path) -> EvolveConfig:
     """The ``EvolveConfig`` in ``config.json`` at ``path``."""
     return evolve_config(S.read_json(path, kind=dict), str(path))
+
+
+def saved_config(out: Path) -> EvolveConfig:
+    """The configuration saved in run folder ``out``, read once and checked:
+    ``config.json``, else (lost or not JSON) the copy inside ``checkpoint.npz``.
+
+    One-line ``ValueError`` when there is none, or when ``config.json`` is readable but
+    holds unknown or out-of-range values: someone edited it, and it is refused by name
+    rather than silently replaced from the checkpoint.
+    """
+    path, checkpoint = out / CONFIG_FILE, out / CHECKPOINT_FILE
+    if not (path.is_file() or checkpoint.is_file()):
+        raise ValueError(f"--resume {out}: no {CONFIG_FILE} there, nothing to resume")
+    lost = None
+    try:
+        data = S.read_json(path, kind=dict)
+    except ValueError as exc:  # lost or not JSON at all: the checkpoint holds a copy
+        lost = f"{exc}; start a new --out (the folder's other files are left as they are)"
+        try:
+            data = S.json_entry(S.read_npz(checkpoint), "config", f"checkpoint {checkpoint}")
+        except ValueError:  # missing or damaged too: no recovery from it
+            raise ValueError(lost) from None
+    try:
+        return evolve_config(data, str(path) if lost is None else f"checkpoint {checkpoint}")
+    except ValueError as exc:
+        raise ValueError(lost or f"{exc}; fix or remove {CONFIG_FILE} (a removed one is rebuilt "
+                         f"from {CHECKPOINT_FILE})") from None
 
 
 def read_summary(path: Path) -> dict[str, Any]:
@@ -80,36 +108,9 @@ def read_summary(path: Path) -> dict[str, Any]:
     return S.check(S.read_json(path, kind=dict), SUMMARY, str(path))
 
 
-def check_npz_sizes(path: Path, cap: int = MAX_NPZ_ENTRY) -> None:
-    """Refuse a ``.npz`` with an entry above ``cap`` bytes before reading any of it."""
-    try:
-        with zipfile.ZipFile(path) as z:
-            for info in z.infolist():
-                if info.file_size > cap:
-                    raise ValueError(f"{path}: entry {info.filename} is {info.file_size} bytes, "
-                                     f"above the {cap}-byte limit")
-    except (OSError, zipfile.BadZipFile, EOFError) as exc:
-        raise ValueError(f"{path} is unreadable or corrupt: {exc}") from None
-
-
-def read_npz(path: Path) -> dict[str, np.ndarray]:
-    """Every array of the ``.npz`` at ``path`` (no pickles, entry sizes capped)."""
-    check_npz_sizes(path)
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            return {k: z[k] for k in z.files}
-    except Exception as exc:  # noqa: BLE001 - truncated, foreign, not a zip: one error
-        raise ValueError(f"{path} is unreadable or corrupt: {exc or type(exc).__name__}") from None
-
-
-def checkpoint_config(data: dict[str, np.ndarray], where: str) -> Any:
+def checkpoint_config(data: dict[str, np.ndarray], where: str) -> EvolveConfig:
     """The ``EvolveConfig`` stored in a checkpoint's ``config`` entry."""
-    if "config" not in data:
-        raise ValueError(f"{where} is missing 'config'")
-    raw = data["config"]
-    if not isinstance(raw, np.ndarray) or raw.shape != () or raw.dtype.kind != "U":
-        raise ValueError(f"{where}: config must be a text scalar, got {S._kind(raw)}")
-    return evolve_config(S.loads(str(raw), f"{where}: config", dict), f"{where}: config")
+    return evolve_config(S.json_entry(data, "config", where), f"{where}: config")
 
 
 def checkpoint_schema(evo: Any, generation: int) -> dict[str, S.Spec]:

@@ -65,14 +65,15 @@ def run_generations(evo: Evolution, generations: int, reporters: Sequence[Report
 class ProgressBar(Reporter):
     """A tqdm bar with the live team reward and capture rate (last 200 generations, mean over the runs)."""
 
-    def __init__(self, total: int, desc: str) -> None:
-        self.total, self.desc, self.bar = total, desc, None
+    def __init__(self, desc: str | None = None) -> None:
+        self.desc, self.bar = desc, None
 
     def start(self, evo: Evolution) -> None:  # noqa: D102
         from tqdm import tqdm
 
-        self.bar = tqdm(total=self.total, initial=evo.generation, unit="gen", desc=self.desc,
-                        dynamic_ncols=True)
+        # The target and the label are the evolution's own: ``evolve METHOD`` by default.
+        self.bar = tqdm(total=evo.config.generations, initial=evo.generation, unit="gen",
+                        desc=self.desc or f"evolve {evo.config.method}", dynamic_ncols=True)
 
     def generation(self, evo: Evolution, row: np.ndarray) -> None:  # noqa: D102
         self.bar.update(1)

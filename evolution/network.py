@@ -157,7 +157,8 @@ def decode(genomes: np.ndarray, spec: NetworkSpec, fold_copy: bool = False,
     g = np.ascontiguousarray(genomes, dtype=np.uint8).reshape(-1, genomes.shape[-1])
     if g.shape[1] != spec.genome_bits:
         raise ValueError(f"genomes have {g.shape[1]} bits, spec needs {spec.genome_bits}")
-    ptr, soff, src, dst, w = decoding.decode_population(g, decode_spec(spec, fold_copy), prune)
+    rules = decode_spec(spec, fold_copy)
+    ptr, soff, src, dst, w = decoding.decode_population(g, rules, prune)
     return Networks(ptr, soff, src, dst, w)
 
 

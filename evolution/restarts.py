@@ -14,17 +14,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from evolution.bounds import MAX_EVOLVE_SEED
-from evolution.trainer import derived_seed
+# The restart seeds are derived beside the trainer's other seed streams.
+from evolution.trainer import RESTART_STREAM, restart_seeds
 
-#: Stream offset of the restart seeds (apart from the trainer's GA and final streams).
-RESTART_STREAM = 1 << 42
-
-
-def restart_seeds(seed: int, restarts: int) -> list[int]:
-    """The run seed of every restart: ``[seed, s_1, ..., s_{R-1}]``, each in ``0..MAX_EVOLVE_SEED``."""
-    return [int(seed)] + [derived_seed(int(seed), RESTART_STREAM + r) % MAX_EVOLVE_SEED
-                          for r in range(1, int(restarts))]
+__all__ = ["RESTART_STREAM", "pick", "restart_seeds", "summary"]
 
 
 def pick(scores: np.ndarray) -> int:

@@ -23,17 +23,19 @@ import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from evolution import artifacts, bounds, curriculum, restarts, runfolder
 from evolution.loop import ProgressBar, Reporter, run_generations
+from evolution.runfolder import CHECKPOINT_FILE, CONFIG_FILE, StopSignals
 from evolution.teams import TEAM_FILE, EvolvedTeam
-from evolution.trainer import METRIC_COLUMNS, Evolution, EvolveConfig
+from evolution.trainer import METRIC_COLUMNS, Evolution, EvolveConfig, restart_seeds
 from pursuit_common.atomic import atomic_savez, atomic_write_text
 from pursuit_env.evaluate import HELD_OUT_EPISODES, HELD_OUT_SEED, run_episodes, summarize
 
-CONFIG_FILE, METRICS_FILE, CHECKPOINT_FILE = "config.json", "metrics.csv", "checkpoint.npz"
+METRICS_FILE = "metrics.csv"
 SNAPSHOT_DIR, CLOCK_FILE = "snapshots", "clock.json"
 #: Held-out episodes per genome that pick a snapshot's best team (the end of the run
 #: picks on ``final_episodes``; a snapshot is a curve's point, kept cheap).
@@ -62,15 +64,53 @@ class EvolveResult:
 
 
 class RunFolder(Reporter):
-    """Checkpoints of a run folder: ``checkpoint.npz`` and ``metrics.csv``, atomically."""
+    """What a run reads and writes in its folder ``out`` (claimed by the caller,
+    :func:`evolution.runfolder.claimed`), each file atomically: a resumed run's checkpoint
+    (:meth:`restore`); ``config.json`` once the run is known to be valid (a refused
+    resume changes nothing); ``checkpoint.npz`` and ``metrics.csv`` at every checkpoint;
+    the finished run's results (:meth:`finish`)."""
 
-    def __init__(self, out: Path) -> None:
-        self.out = out
+    def __init__(self, out: Path, resume: bool = False) -> None:
+        self.out, self.resume = out, resume
+
+    def restore(self, evo: Evolution) -> None:
+        """Continue ``evo`` from the folder's checkpoint, if resumed and there is one; a
+        corrupt or foreign checkpoint, or a finished run, is refused (one line)."""
+        path = self.out / CHECKPOINT_FILE
+        if not (self.resume and path.exists()):
+            return
+        evo.load_checkpoint(path)
+        if evo.generation >= evo.config.generations and (self.out / "summary.json").exists():
+            raise ValueError(f"--resume {self.out}: the run is finished at generation "
+                             f"{evo.generation}; {runfolder.extend_hint(self.out, evo.generation)}")
+
+    def start(self, evo: Evolution) -> None:  # noqa: D102
+        atomic_write_text(self.out / CONFIG_FILE, json.dumps(evo.config.to_dict(), indent=2) + "\n")
 
     def checkpoint(self, evo: Evolution) -> None:  # noqa: D102
         evo.save_checkpoint(self.out / CHECKPOINT_FILE)
         atomic_write_text(self.out / METRICS_FILE, metrics_csv(mean_metrics(evo)[: evo.generation],
                                                                     evo.cost[: evo.generation]))
+
+    def finish(self, result: EvolveResult, evo: Evolution, picked: int, fitness: np.ndarray,
+               gif: bool, stop: StopSignals) -> None:
+        """A finished run's files: the picked restart's population, the best team, the
+        reward curve and its episode's GIF, and ``summary.json`` last (its presence marks
+        a finished run; a signal before it leaves the run resumable)."""
+        c, out = evo.config, self.out
+        atomic_savez(out / "population.npz", population=evo.state.population[picked],
+                     fitness=fitness[picked])
+        result.team.save(out / TEAM_FILE, method=c.method, evaluation=c.evaluation,
+                         generations=evo.generation)
+        artifacts.plot_reward(result.metrics, out / "reward.png",
+                              marks=curriculum.stage_marks(evo.stages, evo.generation),
+                              title=f"{c.method}, cp={c.operators.crossover_rate}, "
+                                    f"mp={c.operators.mutation_rate}/{c.operators.mutation_unit}")
+        if gif:
+            artifacts.animate_team(result.team, out / "best_episode.gif")
+        if stop.requested:
+            raise stop.interrupted(evo.generation)
+        atomic_write_text(out / "summary.json", json.dumps(result.summary, indent=2) + "\n")
 
 
 class Snapshots(Reporter):
@@ -89,8 +129,8 @@ class Snapshots(Reporter):
     holds the time spent up to the checkpoint the run resumes from.
     """
 
-    def __init__(self, out: Path, every: int, total: int) -> None:
-        self.dir, self.every, self.total = out / SNAPSHOT_DIR, every, total
+    def __init__(self, out: Path, every: int) -> None:
+        self.dir, self.every = out / SNAPSHOT_DIR, every
         self.clock = (time.time(), time.process_time())
         self.spent = (0.0, 0.0)
 
@@ -112,7 +152,7 @@ class Snapshots(Reporter):
 
     def generation(self, evo: Evolution, row: np.ndarray) -> None:  # noqa: D102
         g = evo.generation
-        if g % self.every and g != self.total:
+        if g % self.every and g != evo.config.generations:
             return
         teams, scores = evo.best_teams(evo.final_fitness(SNAPSHOT_EPISODES))
         config = evo.config
@@ -162,65 +202,24 @@ def metrics_csv(metrics: np.ndarray, cost: np.ndarray | None = None) -> str:
     return "\n".join(lines) + "\n"
 
 
-def prepare_output(out: Path, resume: bool) -> None:
-    """Check that ``out`` may be used (the caller holds its lock); never overwrite a run unasked."""
-    if resume:
-        runfolder.check_resume(out)
-    else:
-        finished = finished_generations(out)
-        if finished is not None:
-            # check_fresh would suggest a bare --resume, which refuses a finished run.
-            raise ValueError(f"--out {out} holds a finished run ({finished} generations); "
-                             f"{extend_hint(out, finished)}")
-        if not (out / CHECKPOINT_FILE).exists():
-            found = [f for f in runfolder.RESULT_FILES if (out / f).exists()]
-            if found:  # --resume refuses these too (no checkpoint to continue from)
-                raise ValueError(f"--out {out} already holds results ({found[0]}) without a "
-                                 f"{CHECKPOINT_FILE} to continue from; give another --out")
-        runfolder.check_fresh(out)
+@dataclass(frozen=True)
+class RunOptions:
+    """How :func:`evolve` runs beside its configuration (the arguments of that name),
+    checked when built."""
 
+    progress: bool = True
+    eval_episodes: int = HELD_OUT_EPISODES
+    gif: bool = True
+    snapshot_every: int = 0
+    stop_after: int | None = None
+    warn: Callable[[str], None] | None = None
 
-def finished_generations(out: Path) -> int | None:
-    """The generations of the finished, resumable run in ``out`` (summary.json and a
-    checkpoint beside it), or None."""
-    if not ((out / "summary.json").is_file() and (out / CHECKPOINT_FILE).is_file()):
-        return None
-    try:
-        g = json.loads((out / "summary.json").read_text()).get("generations")
-    except (OSError, ValueError, AttributeError):
-        return None
-    return g if isinstance(g, int) and not isinstance(g, bool) and g >= 0 else None
-
-
-def extend_hint(out: Path, generations: int) -> str:
-    """What works on a finished run: extend it past ``generations``, or a new folder."""
-    return (f"extend it with: {runfolder.resume_command(out)} --generations "
-            f"{max(2 * generations, generations + 1)} (any number above {generations}), "
-            f"or give another --out for a new run")
-
-
-def load_config(out: Path) -> EvolveConfig:
-    """The configuration saved in a run folder (from the checkpoint if ``config.json`` is
-    lost or not JSON); validated field by field (``evolution.files``): unknown or
-    out-of-range values are a one-line error naming the field."""
-    from evolution import files
-    from pursuit_common.schema import read_json
-
-    try:
-        data = read_json(out / CONFIG_FILE, kind=dict)
-    except ValueError as exc:  # lost or not JSON at all: the checkpoint holds a copy
-        saved = runfolder.config_from_checkpoint(out)
-        if saved is not None:
-            return EvolveConfig.from_dict(saved)
-        raise ValueError(f"{exc}; start a new --out (the folder's other files are left as "
-                         "they are)") from None
-    # Readable but with unknown or out-of-bound values: someone edited it. Refused by
-    # name rather than silently replaced from the checkpoint.
-    try:
-        return files.evolve_config(data, str(out / CONFIG_FILE))
-    except ValueError as exc:
-        raise ValueError(f"{exc}; fix or remove {CONFIG_FILE} (a removed one is rebuilt from "
-                         f"{CHECKPOINT_FILE})") from None
+    def __post_init__(self) -> None:
+        # The config checked its own bounds when it was built (``EvolveConfig.__post_init__``).
+        bounds.check_int("eval_episodes", self.eval_episodes, 1, bounds.MAX_EPISODES)
+        every = self.snapshot_every
+        if isinstance(every, bool) or not isinstance(every, int) or every < 0:
+            raise ValueError(f"snapshot_every must be an integer >= 0, got {every!r}")
 
 
 def evolve(
@@ -237,8 +236,9 @@ def evolve(
     """Run one evolution (see module docstring).
 
     Args:
-        config: the run; with ``resume`` the folder's saved config is used and
-            only ``generations`` may differ (to extend a run).
+        config: the run, complete; with ``resume`` the saved run's own (only the
+            options that may change on a resume, ``generations`` and
+            ``checkpoint_every``, may differ: the checkpoint refuses another run).
         out: output folder (``None``: nothing written).
         resume: continue the run in ``out`` from its checkpoint.
         progress: show a tqdm bar with the live team reward.
@@ -257,59 +257,35 @@ def evolve(
     SIGINT and SIGTERM stop the run after the current generation with a
     checkpoint and raise :class:`~evolution.runfolder.RunInterrupted`.
     """
-    # The config checked its own bounds when it was built (``EvolveConfig.__post_init__``).
-    bounds.check_int("eval_episodes", eval_episodes, 1, bounds.MAX_EPISODES)
-    if isinstance(snapshot_every, bool) or not isinstance(snapshot_every, int) or snapshot_every < 0:
-        raise ValueError(f"snapshot_every must be an integer >= 0, got {snapshot_every!r}")
+    opts = RunOptions(progress, eval_episodes, gif, snapshot_every, stop_after, warn)
     out = Path(out) if out is not None else None
-    if out is not None and resume and not out.is_dir():
-        raise ValueError(f"--resume {out}: no such folder")
-    with runfolder.StopSignals() as stop:
-        if out is None:
-            return _evolve(config, None, False, progress, eval_episodes, gif, stop_after, stop,
-                           warn, 0)
-        # The folder is claimed (created, locked, checked empty for a fresh run) before
-        # anything in it is read, written or deleted.
-        with runfolder.locked(out, fresh=not resume, check=lambda o: prepare_output(o, False)):
-            return _evolve(config, out, resume, progress, eval_episodes, gif, stop_after, stop,
-                           warn, snapshot_every)
+    folder = RunFolder(out, resume) if out is not None else None
+    # The folder is claimed (created, locked, checked) before anything in it is read,
+    # written or deleted.
+    with StopSignals(out) as stop, runfolder.claimed(out, resume):
+        return _evolve(config, folder, opts, stop)
 
 
-def _evolve(config: EvolveConfig, out: Path | None, resume: bool, progress: bool,
-            eval_episodes: int, gif: bool, stop_after: int | None,
-            stop: runfolder.StopSignals, warn: Callable[[str], None] | None = None,
-            snapshot_every: int = 0) -> EvolveResult:
-    if out is not None:
-        prepare_output(out, resume)
-        if resume:
-            saved = load_config(out)
-            config = EvolveConfig.from_dict({**saved.to_dict(), "generations": config.generations})
-    seeds = restarts.restart_seeds(config.seed, config.restarts)
+def _evolve(config: EvolveConfig, folder: RunFolder | None, opts: RunOptions,
+            stop: StopSignals) -> EvolveResult:
+    seeds = restart_seeds(config.seed, config.restarts)
     evo = Evolution(config, seeds)
-    if resume and out is not None and (out / CHECKPOINT_FILE).exists():
-        evo.load_checkpoint(out / CHECKPOINT_FILE)  # rejects a corrupt or foreign checkpoint
-        if evo.generation >= config.generations and (out / "summary.json").exists():
-            raise ValueError(f"--resume {out}: the run is finished at generation "
-                             f"{evo.generation}; {extend_hint(out, evo.generation)}")
-    if out is not None:
-        # Written only once the run is known to be valid: a refused resume changes nothing.
-        atomic_write_text(out / CONFIG_FILE, json.dumps(config.to_dict(), indent=2) + "\n")
+    if folder is not None:
+        folder.restore(evo)
     message = curriculum.own_game_warning(config.stages, config.generations)
     if message:
-        (warn or (lambda m: warnings.warn(m, UserWarning, stacklevel=3)))(message)
-
-    reporters: list[Reporter] = []
-    if progress:
-        reporters.append(ProgressBar(config.generations, f"evolve {config.method}"))
-    if out is not None:
-        reporters.append(RunFolder(out))
-        if snapshot_every:
-            reporters.append(Snapshots(out, snapshot_every, config.generations))
-    t0, c0 = time.time(), time.process_time()
-    run_generations(evo, config.generations, reporters, config.checkpoint_every, stop_after,
+        (opts.warn or (lambda m: warnings.warn(m, UserWarning, stacklevel=3)))(message)
+    reporters: list[Reporter] = [ProgressBar()] if opts.progress else []
+    if folder is not None:
+        reporters.append(folder)
+        if opts.snapshot_every:
+            reporters.append(Snapshots(folder.out, opts.snapshot_every))
+    out = folder.out if folder is not None else None
+    started = (time.time(), time.process_time())
+    run_generations(evo, config.generations, reporters, config.checkpoint_every, opts.stop_after,
                     should_stop=lambda: stop.requested)
     if stop.requested:
-        raise stop.interrupted(out, evo.generation)
+        raise stop.interrupted(evo.generation)
     if evo.generation < config.generations:  # stopped early by stop_after
         return EvolveResult(mean_metrics(evo)[: evo.generation].copy(), None, {}, out,
                             evo.cost[: evo.generation].copy())
@@ -318,12 +294,21 @@ def _evolve(config: EvolveConfig, out: Path | None, resume: bool, progress: bool
     picked = restarts.pick(scores)
     team = EvolvedTeam(teams[picked], config.network, evo.env, seed=config.seed)
     # pursuit eval's protocol: the same episodes and the team's ties seeded alike.
-    judge = EvolvedTeam(teams[picked], config.network, evo.env, seed=HELD_OUT_SEED)
-    held_out = run_episodes(judge, evo.env, eval_episodes, seed=HELD_OUT_SEED)
-    # The cost: episodes (and env steps) played per generation, summed over the
-    # run and given per curriculum stage (the last entry is the run's own game).
+    held_out = run_episodes(team.reseeded(HELD_OUT_SEED), evo.env, opts.eval_episodes,
+                            seed=HELD_OUT_SEED)
+    summary = _summary(evo, held_out, started, restarts.summary(evo.run_seeds, scores, picked))
+    result = EvolveResult(mean_metrics(evo).copy(), team, summary, out, evo.cost.copy())
+    if folder is not None:
+        folder.finish(result, evo, picked, fitness, opts.gif, stop)
+    return result
+
+
+def _summary(evo: Evolution, held_out: Any, started: tuple[float, float],
+             picks: dict) -> dict:
+    """``summary.json``: the held-out score and the cost, summed over the run and given per
+    curriculum stage (the last entry is the run's own game)."""
     cost = evo.cost[: evo.generation]
-    env_steps = int(cost[:, 1].sum())
+    env_steps, n_runs, robots = int(cost[:, 1].sum()), len(evo.run_seeds), evo.env.n_predators
     stages, start = [], 0
     for st in evo.stages:
         n = st.generations if st.index < len(evo.stages) - 1 else evo.generation - start
@@ -338,30 +323,14 @@ def _evolve(config: EvolveConfig, out: Path | None, resume: bool, progress: bool
     summary = {"held_out": {**summarize(held_out), "seed": HELD_OUT_SEED},
                "generations": evo.generation,
                "episodes": int(cost[:, 0].sum()), "stages": stages,
-               "env_steps": env_steps, "agent_steps": env_steps * evo.env.n_predators,
+               "env_steps": env_steps, "agent_steps": env_steps * robots,
                # ``env_steps`` is one restart's play; the team cost all of them
-               "env_steps_all_restarts": env_steps * len(seeds),
-               "agent_steps_all_restarts": env_steps * len(seeds) * evo.env.n_predators,
-               "wall_seconds": time.time() - t0, "cpu_seconds": time.process_time() - c0,
-               "restarts": restarts.summary(seeds, scores, picked)}
+               "env_steps_all_restarts": env_steps * n_runs,
+               "agent_steps_all_restarts": env_steps * n_runs * robots,
+               "wall_seconds": time.time() - started[0],
+               "cpu_seconds": time.process_time() - started[1],
+               "restarts": picks}
     method = evo.selection.summary(evo.state)  # per restart: e.g. an archive's coverage
     if method:
         summary["method"] = method
-    if out is not None:
-        # summary.json is written last: its presence marks a finished run.
-        atomic_savez(out / "population.npz", population=evo.state.population[picked],
-                     fitness=fitness[picked])
-        team.save(out / TEAM_FILE, method=config.method, evaluation=config.evaluation,
-                  generations=evo.generation)
-        artifacts.plot_reward(mean_metrics(evo), out / "reward.png",
-                              marks=curriculum.stage_marks(evo.stages, evo.generation),
-                              title=f"{config.method}, cp={config.operators.crossover_rate}, "
-                                    f"mp={config.operators.mutation_rate}/"
-                                    f"{config.operators.mutation_unit}")
-        if gif:
-            artifacts.animate_episode(team, evo.env, out / "best_episode.gif",
-                                      seed=config.seed + 1_000_003)
-        if stop.requested:
-            raise stop.interrupted(out, evo.generation)
-        atomic_write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
-    return EvolveResult(mean_metrics(evo).copy(), team, summary, out, evo.cost.copy())
+    return summary

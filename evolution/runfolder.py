@@ -28,6 +28,7 @@
 
 from __future__ import annotations
 
+import json
 import shlex
 import signal
 from collections.abc import Callable, Iterator
@@ -97,6 +98,21 @@ def locked(out: Path, fresh: bool = False, what: str = "run",
         yield
 
 
+@contextmanager
+def claimed(out: Path | None, resume: bool) -> Iterator[None]:
+    """Run folder ``out`` held (:func:`locked`) and checked for a fresh or a resumed run
+    (:func:`prepare_output`) for the block; ``None``: no folder, nothing to claim."""
+    if out is None:
+        yield
+        return
+    if resume and not out.is_dir():
+        raise ValueError(f"--resume {out}: no such folder")
+    # Checked under the lock before any temp file is cleaned: a refused run, fresh or
+    # resumed, leaves the folder as it found it.
+    with _rf.locked(out, PROGRAM, True, lambda o: prepare_output(o, resume)):
+        yield
+
+
 def check_fresh(out: Path) -> None:
     """A fresh run may use ``out``: nothing there but the lock (and a lone ``config.json``,
     and the temp files of a run killed while writing it)."""
@@ -105,26 +121,10 @@ def check_fresh(out: Path) -> None:
                                      restartable=PROGRAM.restartable, resume_hint=hint))
 
 
-def config_from_checkpoint(out: Path) -> dict | None:
-    """The run configuration stored inside ``out``'s checkpoint, or None if there is none
-    (or it is damaged)."""
-    from evolution import files
-
-    if not (out / CHECKPOINT_FILE).is_file():
-        return None
-    try:
-        data = files.read_npz(out / CHECKPOINT_FILE)
-        return files.checkpoint_config(data, f"checkpoint {out / CHECKPOINT_FILE}").to_dict()
-    except ValueError:  # missing or damaged: no recovery from it
-        return None
-
-
 def check_resume(out: Path) -> None:
-    """``out`` may be resumed: it has a config, and results only together with a checkpoint.
-
-    A lost or damaged ``config.json`` is recovered from the checkpoint, which holds a copy.
-    """
-    if not (out / CONFIG_FILE).exists() and config_from_checkpoint(out) is None:
+    """``out`` may be resumed: it has a config (or a checkpoint holding a copy of it), and
+    results only together with a checkpoint."""
+    if not (out / CONFIG_FILE).exists() and not (out / CHECKPOINT_FILE).is_file():
         raise ValueError(f"--resume {out}: no {CONFIG_FILE} there, nothing to resume")
     if not (out / CHECKPOINT_FILE).exists():
         found = [f for f in RESULT_FILES if (out / f).exists()]
@@ -134,12 +134,56 @@ def check_resume(out: Path) -> None:
                              "results. Restore the checkpoint or start a new --out")
 
 
-class StopSignals(_StopSignals):
-    """:class:`pursuit_common.signals.StopSignals` with the run folder's resume message."""
+def prepare_output(out: Path, resume: bool) -> None:
+    """Check that ``out`` may be used by a fresh or a resumed run (the caller holds its
+    lock); never overwrite a run unasked."""
+    if resume:
+        check_resume(out)
+    else:
+        finished = finished_generations(out)
+        if finished is not None:
+            # check_fresh would suggest a bare --resume, which refuses a finished run.
+            raise ValueError(f"--out {out} holds a finished run ({finished} generations); "
+                             f"{extend_hint(out, finished)}")
+        if not (out / CHECKPOINT_FILE).exists():
+            found = [f for f in RESULT_FILES if (out / f).exists()]
+            if found:  # --resume refuses these too (no checkpoint to continue from)
+                raise ValueError(f"--out {out} already holds results ({found[0]}) without a "
+                                 f"{CHECKPOINT_FILE} to continue from; give another --out")
+        check_fresh(out)
 
-    def interrupted(self, out: Path | None, generation: int) -> RunInterrupted:
+
+def finished_generations(out: Path) -> int | None:
+    """The generations of the finished, resumable run in ``out`` (summary.json and a
+    checkpoint beside it), or None."""
+    if not ((out / "summary.json").is_file() and (out / CHECKPOINT_FILE).is_file()):
+        return None
+    try:
+        g = json.loads((out / "summary.json").read_text()).get("generations")
+    except (OSError, ValueError, AttributeError):
+        return None
+    return g if isinstance(g, int) and not isinstance(g, bool) and g >= 0 else None
+
+
+def extend_hint(out: Path, generations: int) -> str:
+    """What works on a finished run: extend it past ``generations``, or a new folder."""
+    return (f"extend it with: {resume_command(out)} --generations "
+            f"{max(2 * generations, generations + 1)} (any number above {generations}), "
+            f"or give another --out for a new run")
+
+
+class StopSignals(_StopSignals):
+    """:class:`pursuit_common.signals.StopSignals` with the resume message of run folder
+    ``out`` (``None``: a run that saves nothing)."""
+
+    def __init__(self, out: Path | None = None) -> None:
+        super().__init__()
+        self.out = out
+
+    def interrupted(self, generation: int) -> RunInterrupted:
         """The exception to raise once the checkpoint at ``generation`` is written."""
         name = signal.Signals(self.requested).name
+        out = self.out
         where = (f"checkpoint written at generation {generation}; resume with: "
                  f"{resume_command(out)}") if out is not None else "nothing was saved (no --out)"
         return RunInterrupted(f"stopped by {name}: {where}", self.requested)

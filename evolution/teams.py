@@ -8,6 +8,7 @@ every robot runs it) or N genomes (team evaluation: robot ``i`` runs genome
 
 from __future__ import annotations
 
+import copy
 import json
 from pathlib import Path
 from typing import Any
@@ -118,6 +119,12 @@ class EvolvedTeam:
         _act(np.ascontiguousarray(obs, np.float32), self.robot_net, self.nets.kernel_view(),
              brain(self.spec), rng, self._where, out)
         return out
+
+    def reseeded(self, seed: int) -> EvolvedTeam:
+        """This team with its tie draws seeded by ``seed``; the decoded networks are shared."""
+        twin = copy.copy(self)
+        twin.seed, twin._rng = seed, None
+        return twin
 
     def world_keys(self, state: WorldState) -> np.ndarray:
         """(B,) uint64 tie generators of this step: a hash of (seed, world generator, step).

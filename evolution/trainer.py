@@ -15,21 +15,24 @@ from pathlib import Path
 import numpy as np
 
 from evolution import curriculum, files, selection
+from evolution.bounds import MAX_EVOLVE_SEED
 from evolution.config import DEFAULT_RECIPE, EvolveConfig
 from evolution.evaluate import Evaluator
 from evolution.files import METRIC_COLUMNS
 from evolution.network import random_genomes
 from evolution.selection import GAState
+from pursuit_common import schema as S
 from pursuit_common.atomic import atomic_savez
 from pursuit_env import rng as R
-from pursuit_env.config import PursuitConfig
 
-__all__ = ["DEFAULT_RECIPE", "METRIC_COLUMNS", "Evolution", "EvolveConfig", "derived_seed",
-           "derived_seeds"]
+__all__ = ["DEFAULT_RECIPE", "METRIC_COLUMNS", "RESTART_STREAM", "Evolution", "EvolveConfig",
+           "derived_seed", "derived_seeds", "restart_seeds"]
 
 CHECKPOINT_VERSION = 1
 # Offsets that keep the derived seed streams of a run apart.
 _GA_STREAM, _FINAL_STREAM = 1 << 40, 1 << 41
+#: Stream offset of the restart seeds (:func:`restart_seeds`).
+RESTART_STREAM = 1 << 42
 # Checkpoint keys of the selection method's own state (``GAState.extra``).
 EXTRA_PREFIX = "method_"
 
@@ -44,6 +47,13 @@ def derived_seeds(run_seeds: np.ndarray, stream: int) -> np.ndarray:
 def derived_seed(run_seed: int, stream: int) -> int:
     """:func:`derived_seeds` of one run."""
     return int(derived_seeds(np.array([int(run_seed)]), stream)[0])
+
+
+def restart_seeds(seed: int, restarts: int) -> list[int]:
+    """The run seed of every restart (``evolution.restarts``): ``[seed, s_1, ..., s_{R-1}]``,
+    each in ``0..MAX_EVOLVE_SEED``."""
+    return [int(seed)] + [derived_seed(int(seed), RESTART_STREAM + r) % MAX_EVOLVE_SEED
+                          for r in range(1, int(restarts))]
 
 
 class Evolution:
@@ -65,10 +75,14 @@ class Evolution:
                                         config.network, config.fitness_memory)
         self.stages = config.resolved_stages()
         self.evaluators = [
-            Evaluator(PursuitConfig.from_dict(dict(s.game)), config.network, config.evaluation,
+            Evaluator(s.config, config.network, config.evaluation,
                       s.episodes_per_generation, config.same_episodes, s.capture_bonus)
             for s in self.stages]
         self.evaluator = self.evaluators[-1]
+        # The held-out pick's evaluator (:meth:`final_fitness`), built once: its network
+        # store is kept between the picks of a run (snapshots and the end).
+        self.held_out = Evaluator(self.env, config.network, config.evaluation,
+                                  config.final_episodes, True, config.capture_bonus)
         n_runs, p = len(self.run_seeds), config.population
         pop = np.empty((n_runs, p, config.network.genome_bits), np.uint8)
         for r, s in enumerate(self.run_seeds):
@@ -87,12 +101,12 @@ class Evolution:
     def step(self) -> np.ndarray:
         """One generation for every run; returns its metrics row (R, 6)."""
         g = self.state.generation
+        seeds = derived_seeds(self._seed_array, g)
         stage = curriculum.stage_at(self.stages, g)
         if g > 0 and stage.index != curriculum.stage_at(self.stages, g - 1).index:
             # A pure function of g, so a resumed run makes the same call.
             self.selection.fitness_changed(self.state)
         asked = self.selection.ask(self.state)
-        seeds = derived_seeds(self._seed_array, g)
         evaluator = self.evaluators[stage.index]
         ev = evaluator(self.state.population, asked, seeds)
         self.selection.tell(self.state, asked, self.selection.score(self.state, asked, ev))
@@ -107,13 +121,10 @@ class Evolution:
 
     def final_fitness(self, episodes: int | None = None) -> np.ndarray:
         """Every genome's fitness on held-out episodes, (R, P); no GA state changes."""
-        episodes = episodes or self.config.final_episodes
-        ev = Evaluator(self.env, self.config.network, self.config.evaluation, episodes, True,
-                       self.config.capture_bonus)
+        seeds = derived_seeds(self._seed_array, _FINAL_STREAM)
         n_runs, p = self.state.fitness.shape
         asked = np.broadcast_to(np.arange(p), (n_runs, p)).copy()
-        seeds = derived_seeds(self._seed_array, _FINAL_STREAM)
-        return ev(self.state.population, asked, seeds).fitness
+        return self.held_out(self.state.population, asked, seeds, episodes).fitness
 
     def best_teams(self, fitness: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Every run's best team and its score: (R, T, L) genomes, (R,).
@@ -157,7 +168,7 @@ class Evolution:
         naming the entry, and nothing is restored.
         """
         where = f"checkpoint {path}"
-        data = files.read_npz(Path(path))
+        data = S.read_npz(Path(path))
         if "version" not in data:
             raise ValueError(f"{where} is missing 'version'")
         if data["version"].shape != () or data["version"].dtype.kind not in "iu" \

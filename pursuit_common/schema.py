@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import math
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -30,6 +31,8 @@ import numpy as np
 MAX_JSON_DEPTH = 64
 #: Largest JSON document read back (text characters).
 MAX_JSON_CHARS = 64 * 2**20
+#: Largest entry of a ``.npz`` the toolkit reads back (bytes, uncompressed).
+MAX_NPZ_ENTRY = 8 * 2**30
 
 #: Characters scanned per block by :func:`json_depth` (bounds its memory, not its result).
 _SCAN_BLOCK = 1 << 20
@@ -123,6 +126,40 @@ def read_json(path: str | Path, what: str | None = None, kind: type | None = Non
     except OSError as exc:
         raise ValueError(f"{what} cannot be read: {exc.strerror or exc}") from None
     return loads(text, what, kind)
+
+
+def check_npz_sizes(path: Path, cap: int = MAX_NPZ_ENTRY) -> None:
+    """Refuse a ``.npz`` with an entry above ``cap`` bytes before reading any of it."""
+    try:
+        with zipfile.ZipFile(path) as z:
+            for info in z.infolist():
+                if info.file_size > cap:
+                    raise ValueError(f"{path}: entry {info.filename} is {info.file_size} bytes, "
+                                     f"above the {cap}-byte limit")
+    except (OSError, zipfile.BadZipFile, EOFError) as exc:
+        raise ValueError(f"{path} is unreadable or corrupt: {exc}") from None
+
+
+def read_npz(path: Path) -> dict[str, np.ndarray]:
+    """Every array of the ``.npz`` at ``path`` (no pickles, entry sizes capped)."""
+    check_npz_sizes(path)
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return {k: z[k] for k in z.files}
+    except Exception as exc:  # noqa: BLE001 - truncated, foreign, not a zip: one error
+        raise ValueError(f"{path} is unreadable or corrupt: {exc or type(exc).__name__}") from None
+
+
+def json_entry(data: dict[str, np.ndarray], key: str, where: str, kind: type | None = dict
+               ) -> Any:
+    """The JSON text that entry ``key`` of ``.npz`` arrays ``data`` holds (a text scalar),
+    parsed by :func:`loads`; ``where`` names the file in errors."""
+    if key not in data:
+        raise ValueError(f"{where} is missing {key!r}")
+    raw = data[key]
+    if not isinstance(raw, np.ndarray) or raw.shape != () or raw.dtype.kind != "U":
+        raise ValueError(f"{where}: {key} must be a text scalar, got {_kind(raw)}")
+    return loads(str(raw), f"{where}: {key}", kind)
 
 
 def _kind(v: Any) -> str:

@@ -23,12 +23,12 @@ def check_game(i: int, game: dict[str, Any]) -> None:
         raise ValueError(f"stages[{i}].game: unknown option(s) {bad}; allowed: {sorted(known)}")
 
 
-def stage_game(i: int, base: dict[str, Any], stage: dict[str, Any]) -> dict[str, Any]:
-    """The full game options of stage ``i``: ``base`` with the stage's ``game`` on top,
-    validated (a bad value names the stage)."""
+def stage_game(i: int, base: dict[str, Any], stage: dict[str, Any]
+               ) -> tuple[dict[str, Any], PursuitConfig]:
+    """The full game options of stage ``i``, ``base`` with the stage's ``game`` on top, and
+    the game they make (a bad value names the stage)."""
     game = {**base, **(stage.get("game") or {})}
     try:
-        PursuitConfig.from_dict(dict(game))
+        return game, PursuitConfig.from_dict(dict(game))
     except ValueError as exc:
         raise ValueError(f"stages[{i}].game: {exc}") from None
-    return game

@@ -52,9 +52,10 @@ def resume(argv: list[str], saved: dict, config: type = Extended) -> dict:
     p = evolve_parser(config)
     argv = ["--resume", "r", *argv]
     a = p.parse_args(argv)
-    given = cli_checks.given_dests(p, argv)
-    cli_checks.check_resume_flags(a, given, saved, options.preset(config, "paper"), config)
-    return cli_checks.resumed_config(a, given, saved, config)
+    a._parser, a._argv = p, argv
+    read = cli_checks.parsed_args(a)
+    cli_checks.check_resume_flags(a, read.given, saved, read.paper, config)
+    return cli_checks.resumed_config(saved, read.typed, read.given, config)
 
 
 def test_a_new_field_gets_its_flag_and_help():

@@ -31,6 +31,7 @@ from evolution.experiments import executors
 from evolution.experiments.chunk import CHUNK_VERSION, ChunkTask
 from evolution.experiments.configs import Setting, run_seed
 from evolution.trainer import EvolveConfig
+from pursuit_common import schema as S
 from pursuit_common.atomic import atomic_savez, atomic_write_text
 from pursuit_common.runfolder import Program
 
@@ -229,7 +230,6 @@ class Sweep:
     # -- reading -----------------------------------------------------------------
     def load(self, setting: Setting) -> dict[str, Any]:
         """All finished runs of ``setting``, concatenated in run order."""
-        from evolution import files
         from pursuit_common.schema import loads
 
         parts = []
@@ -239,7 +239,7 @@ class Sweep:
             path = self.chunk_path(t)
             if not path.exists():
                 raise ValueError(f"chunk {t.key} is not finished; run the sweep first")
-            part = files.read_npz(path)
+            part = S.read_npz(path)
             missing = [k for k in (*CHUNK_ARRAYS, "snap_generations", "genome_bits", "config",
                                    "wall_s") if k not in part]
             if missing:
