@@ -7,6 +7,9 @@ and its range. A field that is not one of the trainer's own (``_NOT_SB3`` in
 :mod:`baselines.sb3_agents`) goes to the SB3 model's constructor as is, so a new
 SB3 setting is one declaration here.
 
+The saved form of the settings (a model's ``model.json``, :func:`sidecar_schema`) is
+generated from the same declarations.
+
 Stable-Baselines3 checks some values with ``assert`` deep inside a model's
 constructor (a traceback after the folder is made) and accepts others that make
 no sense. Each override is checked here against its declared type and range, with
@@ -21,7 +24,9 @@ from dataclasses import dataclass
 from typing import Any
 
 from pursuit_common import options
+from pursuit_common import schema as S
 from pursuit_common.options import option
+from pursuit_env.config import PursuitConfig
 
 _LR = (1e-12, 10.0)
 _UNIT = (0.0, 1.0)
@@ -80,6 +85,24 @@ class DQNSettings:
 SETTINGS: dict[str, type] = {"ppo": PPOSettings, "dqn": DQNSettings}
 #: Default hyper-parameters of each algorithm, read from the declarations.
 DEFAULTS: dict[str, dict[str, Any]] = {algo: options.defaults(cls) for algo, cls in SETTINGS.items()}
+
+
+def sidecar_schema(algo: str | None = None) -> S.Obj:
+    """A saved model's ``model.json``: the fields the loaders read, typed (other keys are
+    kept as they are). Its ``config`` (the game) and, for ``algo``, its
+    ``hyperparameters`` are generated from their declarations (``PursuitConfig``, the
+    settings class: :func:`pursuit_common.options.schema`); without ``algo`` the
+    hyper-parameters are any object (an unknown ``algo`` is refused by name)."""
+    obj = S.Obj({}, extra=S.Any_())
+    return S.Obj({"algo": S.Str(tuple(SETTINGS)), "config": options.schema(PursuitConfig),
+                  "timesteps": S.Int(0), "agent_steps": S.Int(0), "env_steps": S.Int(0),
+                  "wall_seconds": S.Num(0), "seed": S.Opt(S.Int(0)), "curriculum": S.List(obj),
+                  "hyperparameters": options.schema(SETTINGS[algo]) if algo in SETTINGS else obj,
+                  "stable_baselines3": S.Str()}, extra=S.Any_())
+
+
+#: ``model.json`` of each algorithm (:func:`sidecar_schema`).
+SIDECAR_SCHEMAS: dict[str | None, S.Obj] = {a: sidecar_schema(a) for a in (None, *SETTINGS)}
 
 
 def _nullable(cls: type) -> set[str]:

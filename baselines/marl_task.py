@@ -185,4 +185,15 @@ class PursuitTask(Task):
 # BenchMARL's registry of tasks by "<environment>/<task>" (its hydra runner's lookup).
 task_config_registry.setdefault("pursuit/pursuit", PursuitTask.PURSUIT)
 
-__all__ = ["PursuitTask", "PursuitTaskClass", "TASK_KEYS", "TaskConfig", "YAML", "check_task_config"]
+
+def register_hydra() -> None:
+    """The task's typed config in hydra's ConfigStore, under the name its YAML's defaults
+    list (``pursuit_pursuit_config``), as BenchMARL stores its own tasks' configs: then
+    ``python -m benchmarl.run algorithm=mappo task=pursuit/pursuit`` composes and checks
+    the task (the search path comes from ``hydra_plugins.pursuit_toolkit``)."""
+    from hydra.core.config_store import ConfigStore
+
+    ConfigStore.instance().store(name="pursuit_pursuit_config", group="task", node=TaskConfig)
+
+__all__ = ["PursuitTask", "PursuitTaskClass", "TASK_KEYS", "TaskConfig", "YAML", "check_task_config",
+           "register_hydra"]

@@ -31,7 +31,7 @@ from stable_baselines3 import DQN, PPO
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.vec_env import VecMonitor
 
-from baselines.checks import DEFAULTS
+from baselines.checks import DEFAULTS, SIDECAR_SCHEMAS
 from baselines.curriculum import Stage, parse_curriculum, stage_steps
 from baselines.policies import policy_kwargs
 from baselines.sb3_callbacks import TeamMetricsCallback, TqdmCallback
@@ -299,27 +299,16 @@ def resolve_model_path(path: str | os.PathLike) -> Path:
 
 
 def read_sidecar(path: str | os.PathLike) -> dict[str, Any]:
-    """The sidecar of a saved model (``{}`` if there is none)."""
+    """The sidecar of a saved model (``{}`` if there is none), checked against its
+    algorithm's schema (:func:`baselines.checks.sidecar_schema`)."""
     from pursuit_common import schema as S
 
     sc = sidecar_path(resolve_model_path(path))
     if not sc.exists():
         return {}
-    return S.check(S.read_json(sc, kind=dict), SIDECAR_SCHEMA, str(sc))
-
-
-def _sidecar_schema():  # noqa: ANN202 - a pursuit_common.schema.Obj
-    from pursuit_common import schema as S
-
-    obj = S.Obj({}, extra=S.Any_())
-    return S.Obj({"algo": S.Str(("ppo", "dqn")), "config": obj, "timesteps": S.Int(0),
-                  "agent_steps": S.Int(0), "env_steps": S.Int(0), "wall_seconds": S.Num(0),
-                  "seed": S.Opt(S.Int(0)), "curriculum": S.List(obj), "hyperparameters": obj,
-                  "stable_baselines3": S.Str()}, extra=S.Any_())
-
-
-#: ``model.json``: the fields the loaders read, typed (other keys are kept as they are).
-SIDECAR_SCHEMA = _sidecar_schema()
+    d = S.read_json(sc, kind=dict)
+    algo = d.get("algo") if isinstance(d.get("algo"), str) else None
+    return S.check(d, SIDECAR_SCHEMAS.get(algo, SIDECAR_SCHEMAS[None]), str(sc))
 
 
 def load_model(path: str | os.PathLike, trust: bool = False) -> tuple[Any, dict[str, Any]]:

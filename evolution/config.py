@@ -116,7 +116,7 @@ class EvolveConfig:
         env = PursuitConfig.from_dict(dict(self.env))
         object.__setattr__(self, "_game", env)
         object.__setattr__(self, "_phases", tuple(curriculum.resolve(
-            self.stages, dict(self.env), env, self.capture_bonus, self.episodes_per_generation)))
+            self.stages, dict(self.env), self.capture_bonus, self.episodes_per_generation, env)))
         if self.evaluation == "team" and self.population != env.n_predators:
             raise ValueError(f"team evaluation needs population size == n_predators "
                              f"({env.n_predators}), got population {self.population}")

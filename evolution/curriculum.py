@@ -86,10 +86,11 @@ def check_stages(stages: Any) -> tuple[dict[str, Any], ...]:
     return tuple(out)
 
 
-def resolve(stages: tuple[dict[str, Any], ...], env: dict[str, Any], game: PursuitConfig,
-            capture_bonus: float, episodes: int) -> list[Phase]:
+def resolve(stages: tuple[dict[str, Any], ...], env: dict[str, Any], capture_bonus: float,
+            episodes: int, game: PursuitConfig | None = None) -> list[Phase]:
     """The stages with every setting filled in, then the final phase (generations 0: the
-    rest) on the run's own ``env`` options, whose game is ``game``.
+    rest) on the run's own ``env`` options, whose game is ``game`` (built from ``env`` if
+    None).
 
     Each stage's game is validated here (a bad override names its field).
     """
@@ -100,6 +101,7 @@ def resolve(stages: tuple[dict[str, Any], ...], env: dict[str, Any], game: Pursu
         out.append(Phase(int(s["generations"]), options,
                          float(own.get("capture_bonus", capture_bonus)),
                          int(own.get("episodes_per_generation", episodes)), i, config))
+    game = game if game is not None else PursuitConfig.from_dict(dict(env))
     out.append(Phase(0, dict(env), float(capture_bonus), int(episodes), len(stages), game))
     return out
 

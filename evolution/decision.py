@@ -154,12 +154,6 @@ def pick(mask, random_ties, rng, b) -> int:
     return TIE_OUTPUT[um, np.uint64(j)]
 
 
-@njit(cache=True, inline="always")
-def choose_action(vals, random_ties, rng, b) -> int:
-    """Index of the largest output; ties to the lowest or uniformly at random."""
-    return pick(output_mask(vals), random_ties, rng, b)
-
-
 CACHE_BITS = 10
 CACHE_SIZE = 1 << CACHE_BITS
 MASK_BITS = N_OUTPUT  # a cache entry is ``code << MASK_BITS | tie mask``; -1 is empty

@@ -30,12 +30,14 @@ ALLOWED = {
     "evolution": {"pursuit_common", "pursuit_env"},
     "baselines": {"pursuit_common", "pursuit_env"},
     "pursuit": {"pursuit_common", "pursuit_env", "evolution", "baselines"},
+    # hydra's plugins (BenchMARL's runner reaches the task): the task's package alone.
+    "hydra_plugins": {"baselines"},
 }
 MAX_KERNEL_ARGS = 8
 MAX_FILE_LINES = 450
 #: Every folder of Python code the size rules hold for.
 SIZED = ("pursuit_common", "pursuit_env", "evolution", "baselines", "pursuit", "scripts",
-         "benchmarks")
+         "benchmarks", "hydra_plugins")
 
 SKIP_DIRS = {".git", ".venv", ".venv-ci", "__pycache__", "runs", "sweeps", ".hypothesis",
              ".pytest_cache", ".ruff_cache", "build", "dist"}
@@ -173,6 +175,22 @@ def test_no_import_circle():
     graph = _import_graph()
     assert "evolution.files" in graph["evolution.trainer"], "the scan reads imports"
     assert not _circles(graph), _circles(graph)
+
+
+def test_pursuit_evolves_arguments_run_one_way():
+    """``pursuit evolve``'s arguments go commands -> cli_checks -> run: argv becomes the
+    config in ``cli_checks`` (which reads a saved run through ``files`` alone), and the run
+    (its folder, trainer, loop) takes the finished config, knowing no parsed arguments."""
+    graph = _import_graph()
+    assert {"evolution.cli_checks", "evolution.run"} <= graph["evolution.commands"]
+    assert "evolution.files" in graph["evolution.cli_checks"]
+    assert not {"evolution.run", "evolution.runfolder", "evolution.trainer"} & \
+        graph["evolution.cli_checks"]
+    for module in ("run", "runfolder", "trainer", "loop", "files", "teams", "artifacts"):
+        path = ROOT / "evolution" / f"{module}.py"
+        bad = [n for n in _imports(path) if n == "argparse"
+               or n.startswith(("evolution.cli_checks", "evolution.commands"))]
+        assert not bad, f"evolution/{module}.py reads parsed arguments: {bad}"
 
 
 def test_the_circle_scan_finds_a_circle():

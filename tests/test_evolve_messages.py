@@ -108,3 +108,18 @@ def test_the_last_line_names_every_file_the_run_wrote(tmp_path, capsys):
     named = last.split("(", 1)[1].rstrip(")").split(", ")
     assert sorted(named) == files
     assert {"summary.json", "checkpoint.npz", "population.npz", "team.npz"} <= set(named)
+
+
+def test_resume_takes_the_typed_resume_free_flags(tmp_path):
+    """``--generations`` and ``--checkpoint-every`` typed with ``--resume`` are the resumed
+    run's (the saved configuration keeps every other value)."""
+    import json
+
+    out = tmp_path / "run"
+    assert pursuit(["evolve", "--generations", "2", "--curriculum", "none", "--restarts", "1",
+                    "--checkpoint-every", "1", "--out", str(out), *TINY]) == 0
+    assert pursuit(["evolve", "--resume", str(out), "--generations", "4", "--checkpoint-every",
+                    "2", "--no-gif", "--no-progress", "--eval-episodes", "2"]) == 0
+    saved = json.loads((out / "config.json").read_text())
+    assert (saved["generations"], saved["checkpoint_every"], saved["population"]) == (4, 2, 16)
+    assert json.loads((out / "summary.json").read_text())["generations"] == 4

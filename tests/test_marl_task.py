@@ -88,3 +88,75 @@ def test_docs_benchmarl_block_runs_and_leaves_the_working_directory_alone(tmp_pa
     monkeypatch.chdir(tmp_path)
     exec(compile(block, "docs/baselines.md", "exec"), {})
     assert list(tmp_path.iterdir()) == []
+
+
+def test_hydra_composes_the_task_through_the_toolkits_search_path():
+    """``task=pursuit/pursuit`` in BenchMARL's own hydra config: the YAML found through the
+    toolkit's search-path plugin, typed by ``TaskConfig``, and the task it names registered."""
+    import benchmarl  # noqa: F401 - its runner imports it before hydra starts
+    from benchmarl.hydra_config import load_task_config_from_hydra
+    from hydra import compose, initialize_config_module
+    from hydra.core.global_hydra import GlobalHydra
+
+    GlobalHydra.instance().clear()
+    with initialize_config_module("benchmarl.conf", version_base=None):
+        cfg = compose("config", overrides=["algorithm=mappo", "task=pursuit/pursuit",
+                                           "task.reward=own", "+task.game.grid_size=7"])
+        with pytest.warns(UserWarning, match="TaskConfig python dataclass not found"):
+            task = load_task_config_from_hydra(cfg.task, "pursuit/pursuit")
+        assert task.config == {"game": {"grid_size": 7}, "reward": "own", "capture_bonus": 0.0,
+                               "state": "prey_centred"}
+        bad = compose("config", overrides=["algorithm=mappo", "task=pursuit/pursuit",
+                                           "task.reward=mine"])
+        with pytest.raises(ValueError, match="task reward"):
+            load_task_config_from_hydra(bad.task, "pursuit/pursuit")
+    GlobalHydra.instance().clear()
+
+
+def test_the_search_path_plugin_imports_no_torch_outside_benchmarl():
+    """Hydra imports every plugin at start-up: outside BenchMARL this one only adds a path."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = ("import sys\n"
+            "from hydra.core.config_search_path import ConfigSearchPath\n"
+            "from hydra._internal.config_search_path_impl import ConfigSearchPathImpl\n"
+            "from hydra_plugins.pursuit_toolkit.searchpath import PursuitSearchPath\n"
+            "p = ConfigSearchPathImpl()\n"
+            "PursuitSearchPath().manipulate_search_path(p)\n"
+            "print([e.path for e in p.get_path()], 'torch' in sys.modules)\n")
+    root = Path(__file__).parent.parent
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env={**os.environ, "PYTHONPATH": str(root)}).stdout
+    assert out.strip() == "['pkg://baselines.conf'] False"
+
+
+@pytest.mark.slow
+def test_benchmarl_hydra_runner_trains_on_the_task(tmp_path):
+    """``python -m benchmarl.run algorithm=mappo task=pursuit/pursuit`` with a one-iteration
+    budget, no loggers: it trains and writes its checkpoint, and nothing else lands in the
+    working directory."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    (tmp_path / "runs").mkdir()
+    root = Path(__file__).parent.parent
+    e = "experiment."
+    args = [f"{e}max_n_frames=1000", f"{e}on_policy_collected_frames_per_batch=1000",
+            f"{e}on_policy_n_envs_per_worker=2", f"{e}on_policy_n_minibatch_iters=1",
+            f"{e}on_policy_minibatch_size=500", f"{e}loggers=[]", f"{e}create_json=false",
+            f"{e}evaluation=false", f"{e}render=false", f"{e}checkpoint_at_end=true",
+            f"{e}save_folder={tmp_path / 'runs'}", f"{e}sampling_device=cpu",
+            f"{e}train_device=cpu", "model.num_cells=[8]", "critic_model.num_cells=[8]",
+            f"hydra.run.dir={tmp_path / 'hydra'}"]
+    done = subprocess.run([sys.executable, "-m", "benchmarl.run", "algorithm=mappo",
+                           "task=pursuit/pursuit", *args], cwd=tmp_path, capture_output=True,
+                          text=True, env={**os.environ, "PYTHONPATH": str(root)}, timeout=900)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert "Task: pursuit/pursuit" in done.stdout
+    assert sorted(os.listdir(tmp_path)) == ["hydra", "runs"]
+    (run,) = os.listdir(tmp_path / "runs")
+    assert run.startswith("mappo_pursuit_")
+    assert os.listdir(tmp_path / "runs" / run / "checkpoints") == ["checkpoint_1000.pt"]
