@@ -12,6 +12,8 @@ prints. Run::
     python benchmarks/bench_learners.py                          # every learner: hours
     python benchmarks/bench_learners.py --learners ga,mappo,ippo
     python benchmarks/bench_learners.py --tiny                   # the pipeline, in minutes
+    python benchmarks/bench_learners.py --out results/learners --episodes 1000 \
+        --curve-episodes 200 --report       # the seed-0 runs of a comparison sweep, as they are
 
 CPU seconds grow with the load (docs/baselines.md, "Costs"): read them beside the load
 columns, and compare rows run under similar load.
@@ -50,16 +52,26 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--threads", type=int, default=1, help="numba and torch threads (default 1)")
     p.add_argument("--episodes", type=int, default=100,
                    help="held-out episodes per run (default 100: the costs are the point)")
+    p.add_argument("--curve-episodes", type=int, default=None,
+                   help="episodes per learning-curve point (default 50; 8 with --tiny; a "
+                        "comparison sweep's folder: 200)")
+    p.add_argument("--report", action="store_true",
+                   help="train nothing: the table of the runs already finished in --out")
     a = p.parse_args(argv)
     try:
         plan = [(learner(n.strip()), 0) for n in a.learners.split(",") if n.strip()]
     except ValueError as exc:
         print(f"bench_learners: error: {exc}", file=sys.stderr)
         return 2
+    if a.report and a.out is None:
+        print("bench_learners: error: --report reads the runs of --out DIR: give it", file=sys.stderr)
+        return 2
     out = a.out or Path(tempfile.mkdtemp(prefix="bench-learners-"))
-    sweep = LearnerSweep(out, plan, tiny=a.tiny, episodes=a.episodes, curve_episodes=8 if a.tiny else 50,
+    curve = a.curve_episodes or (8 if a.tiny else 50)
+    sweep = LearnerSweep(out, plan, tiny=a.tiny, episodes=a.episodes, curve_episodes=curve,
                          threads=a.threads)
-    sweep.run()
+    if not a.report:
+        sweep.run()
     rows = [r["record"] for r in sweep.load()]
     print(f"{platform.machine()}, {os.cpu_count()} CPUs, {'tiny' if a.tiny else 'default'} budgets, "
           f"seed 0; runs in {out}\n")

@@ -312,3 +312,22 @@ def test_a_user_folder_or_another_programs_is_refused_untouched(tmp_path, capsys
         err = capsys.readouterr().err.strip()
         assert "\n" not in err and str(folder) in err
         assert {p.name: p.read_bytes() for p in folder.iterdir()} == before
+
+
+@pytest.mark.slow
+def test_bench_learners_prints_the_cost_table_and_reports_without_training(tmp_path, capsys):
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_learners.py"
+    spec = importlib.util.spec_from_file_location("bench_learners", path)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    argv = ["--learners", "ga", "--tiny", "--out", str(tmp_path / "b"), "--episodes", "10"]
+    assert bench.main(argv) == 0
+    first = capsys.readouterr().out
+    row = next(line for line in first.splitlines() if line.startswith("| GA default |"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert float(cells[1]) > 0 and cells[5] == "1, 1" and int(cells[6].replace(",", "")) > 0
+    mtime = (tmp_path / "b" / "results" / "ga_s0.json").stat().st_mtime_ns
+    assert bench.main([*argv, "--report"]) == 0
+    assert capsys.readouterr().out == first
+    assert (tmp_path / "b" / "results" / "ga_s0.json").stat().st_mtime_ns == mtime
+    assert bench.main(["--report"]) == 2
