@@ -30,6 +30,7 @@ from evolution.decision import (
     new_tanh_memo,
     pick,
 )
+from evolution.fast_episode import fast_applies, fast_episode
 from evolution.layout import N_NODES
 from evolution.plan import Plan, build_plan, new_plan, plan_mask, plan_net
 from pursuit_env import kernels as G
@@ -81,6 +82,8 @@ class Scratch(NamedTuple):
     """Working arrays of one episode: a batch of one world, reused episode after episode.
 
     One per thread (see :func:`new_scratch`); the episode code allocates nothing.
+    ``pc``, ``who`` and ``adj4`` are :func:`evolution.fast_episode.fast_episode`'s:
+    each robot's flat cell, each cell's robot, the robots beside the prey.
     """
 
     world: G.World
@@ -93,6 +96,9 @@ class Scratch(NamedTuple):
     entries: np.ndarray
     memo: np.ndarray
     plan: Plan
+    pc: np.ndarray
+    who: np.ndarray
+    adj4: np.ndarray
 
 
 @njit(cache=True)
@@ -103,6 +109,7 @@ def new_scratch(n, rules) -> Scratch:  # noqa: ANN001
         np.zeros((1, n), np.float64), np.zeros((1, n), np.bool_), np.zeros(n, np.int64),
         np.zeros(N_NODES, np.float64), np.zeros(n, np.int64), np.zeros(n, np.int64),
         new_tanh_memo(), new_plan(),
+        np.zeros(n, np.int64), np.zeros(rules.rc.shape[0], np.int64), np.zeros(4, np.int64),
     )
 
 
@@ -128,6 +135,9 @@ def episode_world(b, lineup, play, out, cache, s):  # noqa: ANN001, ANN201
     if shared and plan_net(s.plan) != net_of[b, 0]:
         build_plan(net_of[b, 0], nets, brain.act, s.plan, s.memo)
     G.start_world(0, w, rules, s.game.cells)
+    if shared and fast_applies(rules):
+        fast_episode(b, lineup, play, out, cache, s)
+        return
     codes, entries = s.codes, s.entries
     adjacent = 0
     for _ in range(rules.max_cycles):
