@@ -37,7 +37,9 @@ def _lowest_bit(x) -> int:
     return _cttz(np.int64(x))
 
 
-TANH_MEMO_BITS = 10
+# 4,096 slots (64 KiB): a block of episodes meets a few thousand distinct sums, and
+# with 1,024 slots their collisions sent ~8% of the inner loop's time to libm's tanh.
+TANH_MEMO_BITS = 12
 
 
 @njit(cache=True)
