@@ -60,7 +60,9 @@ def _tanh(x, memo):
     if not (-1e12 < x < 1e12):  # also NaN: no memo
         return math.tanh(x)
     k = np.uint64(np.int64(x * 65536.0)) * np.uint64(0x9E3779B97F4A7C15)
-    slot = k >> np.uint64(64 - TANH_MEMO_BITS)  # unsigned: no wrap-around code
+    # Masked by the memo's own length: a caller compiled against another memo size
+    # (numba's cache of a module that inlined an older version) stays in bounds.
+    slot = (k >> np.uint64(64 - TANH_MEMO_BITS)) & np.uint64(memo.shape[1] - 1)
     if memo[0, slot] == x:
         return memo[1, slot]
     y = math.tanh(x)
