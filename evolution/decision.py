@@ -48,6 +48,38 @@ def new_tanh_memo() -> np.ndarray:
     return np.full((2, 1 << TANH_MEMO_BITS), np.nan)
 
 
+# The grid of the exact table (:func:`tanh_on_grid`): the default weight scale, 1/8.
+# A sum of weights ``m / 8`` (integer m) whose magnitudes add up to at most
+# TANH_K / 8 is exactly ``k / 8`` in floating point: every partial sum is.
+TANH_STEPS = 8.0
+# |k| <= TANH_K, i.e. |x| <= 32 (4 KiB, in L1): past 19.1, tanh is 1.0 anyway.
+TANH_K = 256
+
+
+@njit(cache=True)
+def _tanh_table() -> np.ndarray:
+    """``math.tanh(k / TANH_STEPS)`` at ``k + TANH_K`` for ``|k| <= TANH_K`` (the
+    compiled ``math.tanh``: the one the memo falls back to)."""
+    t = np.empty(2 * TANH_K + 1)
+    for i in range(2 * TANH_K + 1):
+        t[i] = math.tanh((i - TANH_K) / TANH_STEPS)
+    return t
+
+
+TANH_TABLE = _tanh_table()
+
+
+@njit(cache=True, inline="always")
+def tanh_on_grid(x):  # noqa: ANN001, ANN201
+    """``math.tanh(x)`` from the exact table, for an ``x`` known to be ``k / TANH_STEPS``
+    with ``|k| <= TANH_K`` (``evolution.plan`` proves it per node).
+
+    The table holds ``math.tanh`` of that very float, so the result is the same bit
+    for bit (such an ``x`` is never -0.0: a sum of non-zero weights from +0.0).
+    """
+    return TANH_TABLE[np.uint64(np.int64(x * TANH_STEPS) + TANH_K)]
+
+
 @njit(cache=True, inline="always")
 def _tanh(x, memo):
     """``math.tanh(x)`` through a direct-mapped memo (keys ``memo[0]``, values ``memo[1]``).

@@ -25,7 +25,15 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from evolution.decision import _activate, _lowest_bit, _tanh, output_mask_at
+from evolution.decision import (
+    TANH_K,
+    TANH_STEPS,
+    _activate,
+    _lowest_bit,
+    _tanh,
+    output_mask_at,
+    tanh_on_grid,
+)
 from evolution.layout import ACT_TANH, BIAS, HIDDEN0, N_HIDDEN, N_INPUT, N_NODES, OUTPUT0
 
 #: The most edges a network can have (one per source and destination pair).
@@ -33,11 +41,13 @@ MAX_EDGES = (OUTPUT0 + 1) * (BIAS - HIDDEN0)
 
 # Layout of a plan's integer array: the network, its live hidden nodes' count, the
 # zero code's mask, input bit f's edges at IN_OFF[f]:IN_OFF[f + 1], the live hidden
-# nodes and their edges' ranges, the edges' destinations.
+# nodes, their edges' ranges and whether their sums lie on tanh's exact table (see
+# :func:`_on_grid`), the edges' destinations.
 NET, N_LIVE, MASK0, IN_OFF = 0, 1, 2, 3
 LIVE = IN_OFF + N_INPUT + 1
 LIVE_OFF = LIVE + N_HIDDEN
-DST = LIVE_OFF + N_HIDDEN + 1
+GRID = LIVE_OFF + N_HIDDEN + 1
+DST = GRID + N_HIDDEN
 # ... and of its float array: the sums after the bias, the current sums, the weights.
 INIT, VALS, W = 0, N_NODES, 2 * N_NODES
 
@@ -93,7 +103,9 @@ def _hidden(pi, pf, act, memo, tanh) -> None:  # noqa: ANN001
     for k in range(pi[N_LIVE]):
         v = pf[_u(VALS + pi[_u(LIVE + k)])]
         if tanh:
-            x = _tanh(v, memo)
+            # The same branch every pass of a plan (the predictor learns it): the
+            # table is 4 KiB, the memo 64 KiB.
+            x = tanh_on_grid(v) if pi[_u(GRID + k)] else _tanh(v, memo)
         elif v != 0.0:  # act(0) = 0 for every activation offered: nothing to send
             x = _activate(v, act, memo)
         else:
@@ -122,6 +134,28 @@ def _pass(code, pi, pf, act, memo) -> int:  # noqa: ANN001
     return output_mask_at(pf, VALS + OUTPUT0)
 
 
+@njit(cache=True, inline="always")
+def _on_grid(g, nets, p) -> None:  # noqa: ANN001
+    """Flag at ``GRID + k`` each live hidden node whose every sum is on tanh's exact table.
+
+    So is a node fed only by input bits and the bias whose weights are whole
+    multiples of ``1 / TANH_STEPS`` with magnitudes adding up to at most
+    ``TANH_K / TANH_STEPS``: any subset's sum, in any order, is exact (every partial
+    sum is such a multiple, representable), so it is ``k / TANH_STEPS`` with
+    ``|k| <= TANH_K``. The sums after the pass's seeding (``VALS``) are scratch here.
+    """
+    soff, pi, pf = nets.soff, p.ints, p.floats
+    for t in range(N_NODES):
+        pf[VALS + t] = 0.0
+    for f in range(N_NODES):
+        for e in range(soff[g, f], soff[g, f + 1]):
+            t, m = nets.dst[e], nets.w[e] * TANH_STEPS
+            fed = f < N_INPUT or f == BIAS
+            pf[VALS + t] += abs(m) if (fed and m == np.floor(m)) else np.inf
+    for k in range(pi[N_LIVE]):
+        pi[GRID + k] = pf[VALS + pi[LIVE + k]] <= TANH_K
+
+
 @njit(cache=True, _nrt=False)
 def build_plan(g, nets, act, p, memo) -> None:  # noqa: ANN001
     """Compile network ``g`` of ``nets`` (:class:`evolution.decision.Nets`) into ``p``.
@@ -147,6 +181,7 @@ def build_plan(g, nets, act, p, memo) -> None:  # noqa: ANN001
             k += 1
     pi[LIVE_OFF + k] = c
     pi[N_LIVE] = k
+    _on_grid(g, nets, p)
     pi[MASK0] = _pass(0, pi, pf, act, memo)
     pi[NET] = g
 

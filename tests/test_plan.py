@@ -8,6 +8,8 @@ takes when the robots' networks differ: here two identical copies of one
 network, alternating over the robots.
 """
 
+import math
+
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -83,6 +85,36 @@ def test_a_hand_built_network_through_a_hidden_node():
     masks = _masks(codes, nets, 1, True)[0]
     assert masks.tolist() == [0b00010, 0b11101, 0b00001]
     assert masks.tolist() == _masks(codes, nets, 1, False)[0].tolist()
+
+
+def test_the_exact_tanh_table_holds_math_tanh_of_the_grid():
+    k = np.arange(-D.TANH_K, D.TANH_K + 1)
+    want = np.array([math.tanh(v / D.TANH_STEPS) for v in k])
+    assert np.array_equal(D.TANH_TABLE.view(np.uint64), want.view(np.uint64))  # bit for bit
+
+
+def _hand_nets(edges):  # noqa: ANN001, ANN202
+    """One network from ``(src, dst, w)`` triples given in source order."""
+    src, dst, w = (np.array(c) for c in zip(*edges))
+    soff = np.zeros((1, N_NODES + 1), np.int64)
+    soff[0, 1:] = np.cumsum(np.bincount(src, minlength=N_NODES))
+    return D.Nets(soff, dst.astype(np.int64), w.astype(np.float64))
+
+
+def test_a_plan_takes_the_table_only_for_nodes_whose_sums_lie_on_it():
+    # h32: bias and bits 0, 1 on the 1/8 grid, magnitudes 1 + 2.5 + 3 <= 32: the table.
+    # h33: bit 0 with 0.1 (off the grid); h34: bits 1, 2 with 20 each (40 > 32);
+    # h35: fed by h32; every one into output 53 (h33..35 with -1.5, 2, 0.25 too).
+    nets = _hand_nets([(0, 32, 2.5), (0, 33, 0.1), (1, 32, -3.0), (1, 34, 20.0),
+                       (2, 34, -20.0), (3, 35, 0.5), (32, 35, 1.0), (32, 53, 1.0),
+                       (33, 53, -1.5), (34, 54, 2.0), (35, 55, 0.25), (58, 32, 1.0)])
+    p = P.new_plan()
+    P.build_plan(0, nets, 1, p, D.new_tanh_memo())
+    live = p.ints[P.LIVE:P.LIVE + p.ints[P.N_LIVE]].tolist()
+    assert live == [32, 33, 34, 35]
+    assert p.ints[P.GRID:P.GRID + 4].tolist() == [1, 0, 0, 0]
+    codes = np.arange(16, dtype=np.int64)
+    assert np.array_equal(_masks(codes, nets, 1, True), _masks(codes, nets, 1, False))
 
 
 def _play(nets, net_of, seeds, env, spec):
