@@ -41,14 +41,14 @@ def fast_applies(rules) -> bool:  # noqa: ANN001
 
 
 @njit(cache=True, inline="always")
-def _pick_all(n, frozen, masks, actions, rng, random_ties) -> None:  # noqa: ANN001
-    """The actions from the tie masks, in robot order (frozen robots EAT).
+def _pick_all(n, frozen, masks, actions, state, random_ties):  # noqa: ANN001, ANN202
+    """The actions from the tie masks, in robot order (frozen robots EAT); the
+    generator's state after the draws (``state``: before them).
 
     ``pick``'s draw, branch-free: the generator's next value is computed for every
     decision, and the state advances and the value is used only where there is a real
     tie, so the same draws are consumed as by ``evolution.decision.pick``.
     """
-    state = rng[0]
     for i in range(n):
         um = np.uint64(masks[i])  # unsigned: no wrap-around code
         n_tied = TIE_COUNT[um]
@@ -58,7 +58,7 @@ def _pick_all(n, frozen, masks, actions, rng, random_ties) -> None:  # noqa: ANN
         state = z if tied else state
         a = TIE_OUTPUT[um, np.uint64(j if tied else 0)]
         actions[i] = 0 if frozen[i] else a
-    rng[0] = state
+    return state
 
 
 @njit(cache=True, inline="always")
@@ -84,17 +84,25 @@ def _masks(n, frozen, cache, s, act) -> None:  # noqa: ANN001
 
 
 @njit(cache=True, inline="always")
-def _move(n, w, actions, rules, s) -> None:  # noqa: ANN001
-    """The predators' moves in a fresh random (or index) order; blocked moves stay."""
+def _move(n, w, actions, rules, s, state) -> None:  # noqa: ANN001
+    """The predators' moves in a fresh random (or index) order; blocked moves stay.
+
+    ``state`` is the world's generator state after the tie draws: the shuffle's draws
+    (``pursuit_env.rng.randint``'s, in the same order) advance it in a register, and
+    it is written back once (in ``w.rng`` it would be reloaded after every swap's
+    stores, which may alias it).
+    """
     order, pc, who, g = s.game.order, s.pc, s.who, w.grid
     for i in range(n):
         order[i] = i
     if rules.random_order:
         for i in range(n - 1, 0, -1):
-            j = G.randint(w.rng, 0, i + 1)
+            state += GOLDEN
+            j = np.int64(((mix(state) >> np.uint64(32)) * np.uint64(i + 1)) >> np.uint64(32))
             tmp = order[i]
             order[i] = order[j]
             order[j] = tmp
+    w.rng[0] = state
     for k in range(n):
         i = np.uint64(order[k])
         x = np.uint64(pc[i])
@@ -158,8 +166,8 @@ def fast_episode(b, lineup, play, out, cache, s) -> None:  # noqa: ANN001
         for i in range(n):
             s.codes[i] = G.sense_code(w.grid, 0, pc[i], rules.ray)
         _masks(n, frozen, cache, s, brain.act)
-        _pick_all(n, frozen, s.entries, actions, w.rng, brain.random_ties)
-        _move(n, w, actions, rules, s)
+        state = _pick_all(n, frozen, s.entries, actions, w.rng[0], brain.random_ties)
+        _move(n, w, actions, rules, s, state)
         G.move_prey(0, w, rules, s.game.seen)
         w.t[0] += 1
         was = w.encircled[0, 0]
