@@ -30,7 +30,7 @@ from evolution.decision import (
     new_tanh_memo,
     pick,
 )
-from evolution.fast_episode import fast_applies, fast_episode
+from evolution.fast_episode import fast_applies, fast_episode, store_episode
 from evolution.layout import N_NODES
 from evolution.plan import Plan, build_plan, new_plan, plan_mask, plan_net
 from pursuit_env import kernels as G
@@ -173,11 +173,7 @@ def episode_world(b, lineup, play, out, cache, s):  # noqa: ANN001, ANN201
             adjacent += s.adj[0, i]
         if rules.end_on_capture and n_enc > 0:
             break
-    out.team_reward[b] = w.team_reward[0]
-    out.captured_steps[b] = w.captured_steps[0]
-    out.capture_events[b] = w.capture_events[0]
-    out.first_capture[b] = w.first_capture[0]
-    out.adjacent_steps[b] = adjacent
+    store_episode(b, w, adjacent, out)
 
 
 # Worlds are handed to threads in fixed blocks, each with its own scratch (and,

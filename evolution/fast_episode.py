@@ -34,6 +34,17 @@ from pursuit_env.rng import GOLDEN, mix
 
 
 @njit(cache=True, inline="always")
+def store_episode(b, w, adjacent, out):  # noqa: ANN001, ANN201
+    """Write world ``b``'s finished episode (played in the one-world scratch ``w``) into
+    ``out`` (``evolution.episodes.Episodes``); ``adjacent`` is its adjacent robot-steps."""
+    out.team_reward[b] = w.team_reward[0]
+    out.captured_steps[b] = w.captured_steps[0]
+    out.capture_events[b] = w.capture_events[0]
+    out.first_capture[b] = w.first_capture[0]
+    out.adjacent_steps[b] = adjacent
+
+
+@njit(cache=True, inline="always")
 def fast_applies(rules) -> bool:  # noqa: ANN001
     """The game :func:`fast_episode` plays: one prey on a torus whose sides are >= 3."""
     return (rules.n_prey == 1 and rules.width >= 3
@@ -183,8 +194,4 @@ def fast_episode(b, lineup, play, out, cache, s) -> None:  # noqa: ANN001
                 w.capture_events[0] += 1
             if rules.end_on_capture:
                 break
-    out.team_reward[b] = w.team_reward[0]
-    out.captured_steps[b] = w.captured_steps[0]
-    out.capture_events[b] = w.capture_events[0]
-    out.first_capture[b] = w.first_capture[0]
-    out.adjacent_steps[b] = adjacent
+    store_episode(b, w, adjacent, out)
