@@ -176,6 +176,50 @@ def test_report_aggregates_the_finished_runs_and_runs_nothing(tmp_path, capsys):
     assert main(["--out", str(out), "--report", "--no-analysis"]) == 2
 
 
+def test_each_run_records_its_ring_roles_and_the_report_fills_older_records(tmp_path, capsys):
+    from pursuit.teams import resolve
+    from pursuit_env.config import PursuitConfig
+    from pursuit_env.ring import ring_roles
+
+    out = tmp_path / "g"
+    argv = ["--out", str(out), "--learners", "greedy,distributed_nearest", "--episodes", "40", "--reps", "50"]
+    assert main(argv) == 0
+    team = resolve("distributed:nearest", PursuitConfig(), seed=777)
+    want = ring_roles(team.policy, team.config, 40, seed=777)
+    rec = json.loads((out / "results" / "distributed_nearest_s0.json").read_text())["record"]
+    assert want["ring_robot_steps"] > 0  # the nearest-first rule holds rings
+    assert rec["ring_robot_steps"] == want["ring_robot_steps"]
+    assert rec["ring_eat"] == pytest.approx(want["eat"])
+    assert rec["ring_non_eating"] == pytest.approx(want["pushers_per_ring"])
+    assert rec["ring_eat_reward_lost"] == pytest.approx(want["eat_reward_lost"])
+    rings = {r["learner"]: r for r in _rows(out / "rings.csv")}
+    assert rings["distributed (nearest first)"]["runs_counted"] == "1"
+    assert float(rings["distributed (nearest first)"]["eat_min"]) == pytest.approx(want["eat"])
+    assert "| distributed (nearest first) | 1 of 1 |" in (out / "rings.md").read_text()
+    # a record made before the count: the report counts it again from the team ...
+    path = out / "results" / "distributed_nearest_s0.json"
+    saved = json.loads(path.read_text())
+    for k in list(saved["record"]):
+        if k.startswith("ring_"):
+            del saved["record"][k]
+    path.write_text(json.dumps(saved))
+    capsys.readouterr()
+    assert main([*argv, "--report"]) == 0
+    assert "distributed_nearest_s0: rings counted" in capsys.readouterr().err
+    again = json.loads(path.read_text())["record"]
+    assert again["ring_robot_steps"] == rec["ring_robot_steps"] and again["ring_eat"] == rec["ring_eat"]
+    # ... but not when the team there scores other than the record (another team)
+    for k in list(saved["record"]):
+        if k.startswith("ring_"):
+            del saved["record"][k]
+    saved["record"]["team_reward"] += 1.0
+    path.write_text(json.dumps(saved))
+    assert main([*argv, "--report"]) == 0
+    assert "holds another team" in capsys.readouterr().err
+    assert "ring_eat" not in json.loads(path.read_text())["record"]
+    assert "| distributed (nearest first) | 0 of 1 |" in (out / "rings.md").read_text()
+
+
 # -- the tiny sweep (trains) ------------------------------------------------------------------
 @pytest.mark.slow
 def test_tiny_sweep_end_to_end(tmp_path):
@@ -209,6 +253,9 @@ def test_tiny_sweep_end_to_end(tmp_path):
     text = (out / "aggregates.md").read_text()
     assert "IQM" in text and ("| GA default | MAPPO | capture rate |" in text or "mappo" not in learners)
     assert {r["x_axis"] for r in _rows(out / "sample_efficiency.csv")} == {"env_steps", "cpu_seconds"}
+    # every run counted its rings on its held-out episodes
+    assert all(r["ring_robot_steps"] != "" and r["ring_eat_reward_lost"] != "" for r in runs)
+    assert [r["learner"] for r in _rows(out / "rings.csv")] == [BY_NAME[n].label for n in learners]
 
 
 @pytest.mark.slow

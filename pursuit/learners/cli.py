@@ -75,9 +75,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="bootstrap resamples of the aggregates (default 2000; 200 with --tiny)")
     p.add_argument("--no-analysis", action="store_true", help="run the sweep only")
     p.add_argument("--report", action="store_true",
-                   help="run nothing: the tables and aggregates of the plan's finished runs "
+                   help="train nothing: the tables and aggregates of the plan's finished runs "
                         "(a sweep in progress, or one stopped early; each table says how many "
-                        "runs a learner has)")
+                        "runs a learner has); a finished run whose record lacks its ring count "
+                        "is replayed for it when its folder holds its team")
     p.add_argument("--dry-run", action="store_true", help="print the training commands, run nothing")
     p.add_argument("--list", action="store_true", help="print the learners and their default seeds")
     return p
@@ -147,6 +148,10 @@ def run(args: argparse.Namespace) -> int:
             print(f"{PROG}: {facts['tasks']} tasks ({facts['tasks_run']} run now)", file=sys.stderr)
         if args.no_analysis:
             return 0
+        from pursuit.learners import rings
+
+        # Runs recorded before the ring count was part of a record, whose folder holds the team.
+        rings.fill_missing(sweep, log=lambda text: print(f"{PROG}: {text}", file=sys.stderr))
         results = sweep.load()
         if not results:
             raise UsageError(f"--report: none of the plan's runs is finished in {args.out}")
@@ -156,7 +161,7 @@ def run(args: argparse.Namespace) -> int:
     print(text, end="")
     print(f"wrote {args.out}: runs.csv/.md, curves.csv, aggregates.csv/.md, "
           f"probability_of_improvement.csv, performance_profiles.csv/.png, "
-          f"sample_efficiency.csv/.png ({len(results)} runs)", file=sys.stderr)
+          f"sample_efficiency.csv/.png, rings.csv/.md ({len(results)} runs)", file=sys.stderr)
     return 0
 
 

@@ -23,7 +23,9 @@ from typing import Any
 
 import numpy as np
 
+from pursuit.learners import rings
 from pursuit.learners.catalog import Learner
+from pursuit.learners.rings import RING_FIELDS
 from pursuit.learners.tasks import CURVE_COLUMNS, EPISODE_KEYS, LearnerTask, run_task
 from pursuit_common.atomic import atomic_savez, atomic_write_csv, atomic_write_text
 from pursuit_common.runfolder import Program
@@ -32,7 +34,7 @@ RUN_COLUMNS = ("learner", "label", "seed", "episodes", "team_reward", "team_rewa
                "team_reward_ci_high", "capture_rate", "capture_rate_ci_low", "capture_rate_ci_high",
                "env_steps", "agent_steps", "gradient_updates", "evaluations", "cpu_seconds",
                "wall_seconds", "train_cpu_seconds", "train_wall_seconds", "eval_cpu_seconds",
-               "load_start", "load_end", "numba_threads", "torch_threads", "cpu_count")
+               "load_start", "load_end", "numba_threads", "torch_threads", "cpu_count", *RING_FIELDS)
 
 
 class SweepStopped(RuntimeError):
@@ -43,7 +45,8 @@ class SweepStopped(RuntimeError):
 #: What the sweep writes directly in its folder.
 SWEEP_FILES = ("runs", "logs", "results", "runs.csv", "runs.md", "curves.csv", "aggregates.csv",
                "aggregates.md", "probability_of_improvement.csv", "performance_profiles.csv",
-               "performance_profiles.png", "sample_efficiency.csv", "sample_efficiency.png")
+               "performance_profiles.png", "sample_efficiency.csv", "sample_efficiency.png",
+               "rings.csv", "rings.md")
 
 
 def is_learners_folder(out: Path) -> bool:
@@ -144,10 +147,12 @@ class LearnerSweep:
         return out
 
     def write_tables(self, results: list[dict[str, Any]]) -> list[dict[str, Any]]:
-        """``runs.csv``, ``runs.md`` and ``curves.csv``; returns the per-run rows."""
+        """``runs.csv``, ``runs.md``, ``rings.csv``, ``rings.md`` and ``curves.csv``; returns
+        the per-run rows."""
         rows = [{k: r["record"].get(k) for k in RUN_COLUMNS} for r in results]
         atomic_write_csv(self.out / "runs.csv", rows)
         atomic_write_text(self.out / "runs.md", runs_markdown(rows))
+        rings.write([r["record"] for r in results], self.out)
         points = [{"learner": r["record"]["label"], "seed": r["record"]["seed"],
                    **{k: p.get(k) for k in CURVE_COLUMNS}} for r in results for p in r["curve"]]
         if points:
@@ -169,8 +174,8 @@ def runs_markdown(rows: list[dict[str, Any]]) -> str:
     """The per-run table: held-out score with its 95% CI over episodes, and the run's costs."""
     head = ("| learner | seed | team reward [95% CI] | capture rate [95% CI] | env steps | "
             "agent-steps | gradient updates | GA evaluations | training CPU s | training wall s | "
-            "load start / end | threads (numba, torch) |")
-    lines = [head, "|" + "|".join(["---"] * 12) + "|"]
+            "load start / end | threads (numba, torch) | EAT share of held rings |")
+    lines = [head, "|" + "|".join(["---"] * 13) + "|"]
     for r in rows:
         lines.append(
             f"| {r['label']} | {r['seed'] if r['env_steps'] is not None else ''} | "
@@ -179,9 +184,12 @@ def runs_markdown(rows: list[dict[str, Any]]) -> str:
             f"{_fmt(r['env_steps'])} | {_fmt(r['agent_steps'])} | {_fmt(r['gradient_updates'])} | "
             f"{_fmt(r['evaluations'])} | {_fmt(r['cpu_seconds'], 1)} | {_fmt(r['wall_seconds'], 1)} | "
             f"{_fmt(r['load_start'], 2)} / {_fmt(r['load_end'], 2)} | "
-            f"{r['numba_threads']}, {r['torch_threads']} |")
+            f"{r['numba_threads']}, {r['torch_threads']} | "
+            f"{'' if r.get('ring_eat') is None else format(r['ring_eat'], '.0%')} |")
     episodes = sorted({r["episodes"] for r in rows})
     return ("Held-out score of every run (" + "/".join(map(str, episodes)) + " episodes; CI over "
             "episodes of that one trained team: Student t for team reward, Wilson for capture "
             "rate). Training CPU and wall seconds are the run's own record; load is the 1-minute "
-            "load average when its task started and ended.\n\n" + "\n".join(lines) + "\n")
+            "load average when its task started and ended; the EAT share is the share of the "
+            "robot-steps of held rings on which the ring's robots chose EAT (rings.md).\n\n"
+            + "\n".join(lines) + "\n")

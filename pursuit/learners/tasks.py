@@ -143,18 +143,24 @@ def _spec(task: LearnerTask) -> str:
     return task.learner.args[0] if not task.learner.trained else task.folder
 
 
-def evaluate(task: LearnerTask) -> tuple[dict[str, np.ndarray], Any]:
-    """The per-episode metrics of the task's team on the held-out episodes, and its Team."""
+def evaluate(task: LearnerTask) -> tuple[dict[str, np.ndarray], Any, dict[str, Any]]:
+    """The per-episode metrics of the task's team on the held-out episodes, its Team, and
+    what the robots of its held rings did on them (:data:`pursuit.learners.rings.RING_FIELDS`)."""
+    from pursuit.learners import rings
     from pursuit.teams import resolve
     from pursuit_env.config import PursuitConfig
     from pursuit_env.evaluate import run_episodes
+    from pursuit_env.ring import RingCounter, ring_summary
 
     # Trusted: this sweep made the models (an RLlib checkpoint loads through pickle). The
     # team's own random choices (ties, a scripted team's draws) take the evaluation seed, as
     # in ``pursuit eval``, so a run's score here is the one ``pursuit eval`` prints.
     team = resolve(_spec(task), PursuitConfig(), seed=task.eval_seed, trust_model=True)
     _limit_here(task.threads)
-    return run_episodes(team.policy, team.config, task.episodes, seed=task.eval_seed), team
+    counter = RingCounter(team.config)
+    metrics = run_episodes(team.policy, team.config, task.episodes, seed=task.eval_seed,
+                           on_step=counter)
+    return metrics, team, rings.fields(ring_summary(counter, team.config, task.episodes))
 
 
 def _num(v: Any) -> float | None:
@@ -263,7 +269,7 @@ def run_task(task: LearnerTask, progress: Any = None) -> dict[str, Any]:
     c0, t0 = time.process_time(), time.perf_counter()
     trained = train(task)
     c1 = time.process_time()
-    metrics, team = evaluate(task)
+    metrics, team, ring = evaluate(task)
     points = curve(task)
     reward, captured = metrics["team_reward"], metrics["captured"]
     r_m, r_lo, r_hi = (float(v) for v in mean_ci(reward))
@@ -273,7 +279,7 @@ def run_task(task: LearnerTask, progress: Any = None) -> dict[str, Any]:
         "seed": task.seed, "episodes": int(len(reward)), "eval_seed": task.eval_seed,
         "team_reward": r_m, "team_reward_ci_low": r_lo, "team_reward_ci_high": r_hi,
         "capture_rate": c_m, "capture_rate_ci_low": c_lo, "capture_rate_ci_high": c_hi,
-        **counts(task, team), **trained,
+        **counts(task, team), **trained, **ring,
         "eval_cpu_seconds": time.process_time() - c1,
         "task_wall_seconds": time.perf_counter() - t0, "task_own_cpu_seconds": time.process_time() - c0,
         "load_start": round(load_start[0], 2), "load_end": round(os.getloadavg()[0], 2),
