@@ -148,10 +148,8 @@ def run(args: argparse.Namespace) -> int:
             print(f"{PROG}: {facts['tasks']} tasks ({facts['tasks_run']} run now)", file=sys.stderr)
         if args.no_analysis:
             return 0
-        from pursuit.learners import rings
-
         # Runs recorded before the ring count was part of a record, whose folder holds the team.
-        rings.fill_missing(sweep, log=lambda text: print(f"{PROG}: {text}", file=sys.stderr))
+        sweep.count_rings(log=lambda text: print(f"{PROG}: {text}", file=sys.stderr))
         results = sweep.load()
         if not results:
             raise UsageError(f"--report: none of the plan's runs is finished in {args.out}")

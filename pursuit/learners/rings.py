@@ -3,14 +3,12 @@ the per-learner table ``rings.csv`` / ``rings.md``.
 
 A task counts the ring roles while it plays its held-out episodes, so the numbers come from the
 very episodes of its score. A finished record without them (made before the count was part of
-the record) gets them from its run folder when the folder still holds the trained team:
-:func:`fill_missing` replays the held-out episodes with the counter and keeps the count only if
-the replay scores exactly the recorded team reward (else the folder holds another team).
+the record) gets them from its run folder when the folder still holds the trained team
+(``pursuit.learners.sweep.LearnerSweep.count_rings``).
 """
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -36,41 +34,6 @@ def fields(summary: dict[str, Any]) -> dict[str, Any]:
 def counted(record: dict[str, Any]) -> bool:
     """Whether ``record`` holds a ring count."""
     return record.get("ring_eat") is not None
-
-
-def fill_missing(sweep: Any, log: Any = None) -> list[str]:
-    """Count the rings of every finished task of ``sweep`` (a ``LearnerSweep``) whose record
-    lacks them and whose run folder still holds its team; returns the keys filled.
-
-    ``log(text)`` hears about each run filled or skipped.
-    """
-    from pursuit.learners.catalog import finished
-    from pursuit.learners.tasks import evaluate
-    from pursuit_common.stats import mean_ci
-
-    filled = []
-    for task in sweep.tasks():
-        path = sweep.result_path(task)
-        if not sweep.is_done(task):
-            continue
-        saved = json.loads(path.read_text())
-        record = saved["record"]
-        if counted(record) or (task.learner.trained and not finished(task.learner, Path(task.folder))):
-            continue
-        metrics, _, ring = evaluate(task)
-        # The same team on the same episodes scores the same, bit for bit (as run_task scores).
-        score = float(mean_ci(metrics["team_reward"])[0])
-        if score != record["team_reward"]:
-            if log is not None:
-                log(f"{task.key}: {task.folder} holds another team (held-out team reward "
-                    f"{score:.3f}, recorded {record['team_reward']:.3f}); its rings are not counted")
-            continue
-        record.update(ring)
-        atomic_write_text(path, json.dumps(saved, indent=1) + "\n")
-        filled.append(task.key)
-        if log is not None:
-            log(f"{task.key}: rings counted from {task.folder}")
-    return filled
 
 
 def table(records: list[dict[str, Any]]) -> list[dict[str, Any]]:

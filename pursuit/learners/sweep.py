@@ -146,6 +146,43 @@ class LearnerSweep:
             out.append({"record": saved["record"], "episodes": episodes, "curve": saved["curve"]})
         return out
 
+    def count_rings(self, log: Any = None) -> list[str]:
+        """Count the rings of every finished task whose record lacks them and whose run folder
+        still holds its team; returns the keys counted.
+
+        The held-out episodes are replayed with the counter, and the count is kept only if the
+        replay scores exactly the recorded team reward (else the folder holds another team).
+        ``log(text)`` hears about each run counted or skipped.
+        """
+        from pursuit.learners.catalog import finished
+        from pursuit.learners.tasks import evaluate
+        from pursuit_common.stats import mean_ci
+
+        filled = []
+        for task in self.tasks():
+            path = self.result_path(task)
+            if not self.is_done(task):
+                continue
+            saved = json.loads(path.read_text())
+            record = saved["record"]
+            if rings.counted(record) or (task.learner.trained
+                                         and not finished(task.learner, Path(task.folder))):
+                continue
+            metrics, _, ring = evaluate(task)
+            # The same team on the same episodes scores the same, bit for bit (as run_task scores).
+            score = float(mean_ci(metrics["team_reward"])[0])
+            if score != record["team_reward"]:
+                if log is not None:
+                    log(f"{task.key}: {task.folder} holds another team (held-out team reward "
+                        f"{score:.3f}, recorded {record['team_reward']:.3f}); its rings are not counted")
+                continue
+            record.update(ring)
+            atomic_write_text(path, json.dumps(saved, indent=1) + "\n")
+            filled.append(task.key)
+            if log is not None:
+                log(f"{task.key}: rings counted from {task.folder}")
+        return filled
+
     def write_tables(self, results: list[dict[str, Any]]) -> list[dict[str, Any]]:
         """``runs.csv``, ``runs.md``, ``rings.csv``, ``rings.md`` and ``curves.csv``; returns
         the per-run rows."""
