@@ -195,7 +195,8 @@ def test_each_run_records_its_ring_roles_and_the_report_fills_older_records(tmp_
     rings = {r["learner"]: r for r in _rows(out / "rings.csv")}
     assert rings["distributed (nearest first)"]["runs_counted"] == "1"
     assert float(rings["distributed (nearest first)"]["eat_min"]) == pytest.approx(want["eat"])
-    assert "| distributed (nearest first) | 1 of 1 |" in (out / "rings.md").read_text()
+    assert "| distributed (nearest first) | 1 of 1 | 1 |" in (out / "rings.md").read_text()
+    assert rings["greedy"]["runs_counted"] == "1"
     # a record made before the count: the report counts it again from the team ...
     path = out / "results" / "distributed_nearest_s0.json"
     saved = json.loads(path.read_text())
@@ -217,7 +218,7 @@ def test_each_run_records_its_ring_roles_and_the_report_fills_older_records(tmp_
     assert main([*argv, "--report"]) == 0
     assert "holds another team" in capsys.readouterr().err
     assert "ring_eat" not in json.loads(path.read_text())["record"]
-    assert "| distributed (nearest first) | 0 of 1 |" in (out / "rings.md").read_text()
+    assert "| distributed (nearest first) | 0 of 1 | 0 |" in (out / "rings.md").read_text()
 
 
 # -- the tiny sweep (trains) ------------------------------------------------------------------

@@ -19,8 +19,9 @@ from pursuit_common.atomic import atomic_write_csv, atomic_write_text
 #: Record fields of the ring count (``ring_summary``'s numbers, prefixed).
 RING_FIELDS = ("ring_robot_steps", "ring_eat", "ring_push", "ring_other", "ring_non_eating",
                "ring_eat_reward_lost")
-RING_COLUMNS = ("learner", "runs", "runs_counted", "eat_min", "eat_max", "non_eating_min",
-                "non_eating_max", "eat_reward_lost_median", "team_reward_plus_lost_median")
+RING_COLUMNS = ("learner", "runs", "runs_counted", "runs_with_rings", "eat_min", "eat_max",
+                "non_eating_min", "non_eating_max", "eat_reward_lost_median",
+                "team_reward_plus_lost_median")
 
 
 def fields(summary: dict[str, Any]) -> dict[str, Any]:
@@ -37,22 +38,26 @@ def counted(record: dict[str, Any]) -> bool:
 
 
 def table(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """One row per learner (in table order): the spread over its counted runs of the EAT
-    share of held-ring robot-steps and of the non-eating robots a ring, and the medians of the
-    EAT reward given up an episode and of team reward plus that."""
+    """One row per learner (in table order): the spread over its counted runs that held a
+    ring of the EAT share of held-ring robot-steps and of the non-eating robots a ring, and the
+    medians over its counted runs of the EAT reward given up an episode and of team reward plus
+    that."""
     by: dict[str, list[dict[str, Any]]] = {}
     for r in records:
         by.setdefault(r["label"], []).append(r)
     rows = []
     for label, runs in by.items():
         ok = [r for r in runs if counted(r)]
-        row: dict[str, Any] = {"learner": label, "runs": len(runs), "runs_counted": len(ok)}
-        if ok:
-            eat = [r["ring_eat"] for r in ok]
-            idle = [r["ring_non_eating"] for r in ok]
-            lost = [r["ring_eat_reward_lost"] for r in ok]
+        ringed = [r for r in ok if r["ring_robot_steps"] > 0]  # a share needs a held ring
+        row: dict[str, Any] = {"learner": label, "runs": len(runs), "runs_counted": len(ok),
+                               "runs_with_rings": len(ringed)}
+        if ringed:
+            eat = [r["ring_eat"] for r in ringed]
+            idle = [r["ring_non_eating"] for r in ringed]
             row.update(eat_min=min(eat), eat_max=max(eat), non_eating_min=min(idle),
-                       non_eating_max=max(idle), eat_reward_lost_median=float(np.median(lost)),
+                       non_eating_max=max(idle))
+        if ok:
+            row.update(eat_reward_lost_median=float(np.median([r["ring_eat_reward_lost"] for r in ok])),
                        team_reward_plus_lost_median=float(np.median(
                            [r["team_reward"] + r["ring_eat_reward_lost"] for r in ok])))
         rows.append({k: row.get(k) for k in RING_COLUMNS})
@@ -61,17 +66,18 @@ def table(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 def markdown(rows: list[dict[str, Any]]) -> str:
     """The ring table as markdown."""
-    lines = ["| learner | runs counted | EAT share of held-ring robot-steps, min-max | "
-             "non-eating robots a ring, min-max | EAT reward given up an episode, median | "
-             "team reward + what is given up, median |", "|---|---|---|---|---|---|"]
+    lines = ["| learner | runs counted | runs with held rings | EAT share of held-ring "
+             "robot-steps, min-max | non-eating robots a ring, min-max | EAT reward given up an "
+             "episode, median | team reward + what is given up, median |",
+             "|---|---|---|---|---|---|---|"]
     for r in rows:
-        if not r["runs_counted"]:
-            lines.append(f"| {r['learner']} | 0 of {r['runs']} | | | | |")
-            continue
-        lines.append(f"| {r['learner']} | {r['runs_counted']} of {r['runs']} | "
-                     f"{r['eat_min']:.0%}-{r['eat_max']:.0%} | "
-                     f"{r['non_eating_min']:.2f}-{r['non_eating_max']:.2f} | "
-                     f"{r['eat_reward_lost_median']:.1f} | {r['team_reward_plus_lost_median']:.1f} |")
+        cells = [r["learner"], f"{r['runs_counted']} of {r['runs']}", str(r["runs_with_rings"])]
+        cells += ([f"{r['eat_min']:.0%}-{r['eat_max']:.0%}",
+                   f"{r['non_eating_min']:.2f}-{r['non_eating_max']:.2f}"]
+                  if r["runs_with_rings"] else ["", ""])
+        cells += ([f"{r['eat_reward_lost_median']:.1f}", f"{r['team_reward_plus_lost_median']:.1f}"]
+                  if r["runs_counted"] else ["", ""])
+        lines.append("| " + " | ".join(cells) + " |")
     return ("What the four robots of a held ring (the prey encircled on the same cell before and "
             "after a step) chose, over each run's held-out episodes (pursuit_env.ring); a run "
             "trained before the count was part of its record is counted only where its run "

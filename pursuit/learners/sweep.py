@@ -207,6 +207,12 @@ def _fmt(v: Any, digits: int = 0) -> str:
     return f"{v:,}" if isinstance(v, int) else str(v)
 
 
+def _eat_share(r: dict[str, Any]) -> str:
+    if r.get("ring_eat") is None:
+        return ""
+    return format(r["ring_eat"], ".0%") if r["ring_robot_steps"] else "no held ring"
+
+
 def runs_markdown(rows: list[dict[str, Any]]) -> str:
     """The per-run table: held-out score with its 95% CI over episodes, and the run's costs."""
     head = ("| learner | seed | team reward [95% CI] | capture rate [95% CI] | env steps | "
@@ -222,7 +228,7 @@ def runs_markdown(rows: list[dict[str, Any]]) -> str:
             f"{_fmt(r['evaluations'])} | {_fmt(r['cpu_seconds'], 1)} | {_fmt(r['wall_seconds'], 1)} | "
             f"{_fmt(r['load_start'], 2)} / {_fmt(r['load_end'], 2)} | "
             f"{r['numba_threads']}, {r['torch_threads']} | "
-            f"{'' if r.get('ring_eat') is None else format(r['ring_eat'], '.0%')} |")
+            f"{_eat_share(r)} |")
     episodes = sorted({r["episodes"] for r in rows})
     return ("Held-out score of every run (" + "/".join(map(str, episodes)) + " episodes; CI over "
             "episodes of that one trained team: Student t for team reward, Wilson for capture "
