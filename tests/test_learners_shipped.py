@@ -39,12 +39,8 @@ def _tables(text: str) -> list[list[str]]:
 def test_every_learner_has_its_catalog_seed_count():
     runs = _rows(SHIPPED / "runs.csv")
     for who in LEARNERS:
-        seeds = sorted(int(r["seed"]) for r in runs if r["learner"] == who.name) if who.trained \
-            else [r for r in runs if r["learner"] == who.name]
-        if who.trained:
-            assert seeds == list(range(who.seeds)), who.name
-        else:
-            assert len(seeds) == 1, who.name
+        seeds = sorted(int(r["seed"]) for r in runs if r["learner"] == who.name)
+        assert seeds == list(range(who.seeds)), who.name  # a scripted team: one row, seed 0
     by = {w.name: w.seeds for w in LEARNERS}
     assert by["ga"] >= 10 and by["mappo"] >= 10 and by["ippo"] >= 10 and by["rllib_ppo"] >= 3
     assert min(by[n] for n in ("qmix", "ppo", "ppo_scratch", "dqn", "cmaes", "map_elites")) >= 5
@@ -55,7 +51,7 @@ def test_runs_table_is_the_records():
     records = [json.loads(p.read_text())["record"] for p in (SHIPPED / "results").glob("*.json")]
     assert len(records) == len(runs)
     for rec in records:
-        row = runs[(rec["learner"], "" if rec["seed"] is None else str(rec["seed"]))]
+        row = runs[(rec["learner"], str(rec["seed"]))]
         assert float(row["team_reward"]) == pytest.approx(rec["team_reward"])
         assert float(row["capture_rate"]) == pytest.approx(rec["capture_rate"])
         assert rec["episodes"] == 1000 and rec["eval_seed"] == 777
@@ -74,10 +70,9 @@ def test_aggregates_are_the_runs_iqm_and_mean():
 
 
 def test_ring_table_is_the_records():
-    records = [json.loads(p.read_text())["record"] for p in sorted((SHIPPED / "results").glob("*.json"))]
-    by_label = {r["learner"]: r for r in rings.table(records)}
-    for row in _rows(SHIPPED / "rings.csv"):
-        assert int(row["runs_counted"]) == by_label[row["learner"]]["runs_counted"]
+    records = [json.loads(p.read_text())["record"] for p in (SHIPPED / "results").glob("*.json")]
+    shipped = _tables((SHIPPED / "rings.md").read_text())[0]
+    assert sorted(_tables(rings.markdown(rings.table(records)))[0]) == sorted(shipped)
 
 
 @pytest.mark.parametrize("doc", ["README.md", "docs/baselines.md"])
