@@ -132,8 +132,6 @@ def episode_world(b, lineup, play, out, cache, s):  # noqa: ANN001, ANN201
     for i in range(1, n):
         if net_of[b, i] != net_of[b, 0]:
             shared = False
-    if shared and plan_net(s.plan) != net_of[b, 0]:
-        build_plan(net_of[b, 0], nets, brain.act, s.plan, s.memo)
     G.start_world(0, w, rules, s.game.cells)
     if shared and fast_applies(rules):
         fast_episode(b, lineup, play, out, cache, s)
@@ -161,6 +159,10 @@ def episode_world(b, lineup, play, out, cache, s):  # noqa: ANN001, ANN201
                     slot = cache_slot(code)
                     entry = cache[slot]  # a robot before may have filled it
                     if (entry >> MASK_BITS) != code:
+                        # The plan is built at the network's first miss: an episode
+                        # whose codes are all cached needs none.
+                        if plan_net(s.plan) != net_of[b, 0]:
+                            build_plan(net_of[b, 0], nets, brain.act, s.plan, s.memo)
                         mask = plan_mask(code, s.plan, brain.act, s.memo)
                         entry = (code << MASK_BITS) | mask
                         cache[slot] = entry

@@ -28,7 +28,7 @@ import numpy as np
 from numba import njit
 
 from evolution.decision import MASK_BITS, TIE_COUNT, TIE_OUTPUT, cache_slot
-from evolution.plan import plan_mask
+from evolution.plan import build_plan, plan_mask, plan_net
 from pursuit_env import kernels as G
 from pursuit_env.rng import GOLDEN, mix
 
@@ -73,9 +73,10 @@ def _pick_all(n, frozen, masks, actions, state, random_ties):  # noqa: ANN001, A
 
 
 @njit(cache=True, inline="always")
-def _masks(n, frozen, cache, s, act) -> None:  # noqa: ANN001
+def _masks(n, frozen, cache, s, net, nets, act) -> None:  # noqa: ANN001
     """Each robot's tie mask into ``s.entries`` through action cache ``cache``; a code the
-    cache lacks gets its forward pass on the plan and is cached (frozen robots: none)."""
+    cache lacks gets its forward pass on network ``net``'s plan (built at its first
+    miss) and is cached (frozen robots: none)."""
     codes, masks = s.codes, s.entries
     for i in range(n):  # independent loads that overlap
         masks[i] = cache[cache_slot(codes[i])]
@@ -89,6 +90,8 @@ def _masks(n, frozen, cache, s, act) -> None:  # noqa: ANN001
             slot = cache_slot(code)
             entry = cache[slot]  # a robot before may have filled it
             if (entry >> MASK_BITS) != code:
+                if plan_net(s.plan) != net:
+                    build_plan(net, nets, act, s.plan, s.memo)
                 entry = (code << MASK_BITS) | plan_mask(code, s.plan, act, s.memo)
                 cache[slot] = entry
             masks[i] = entry & ((1 << MASK_BITS) - 1)
@@ -160,8 +163,9 @@ def _score(b, w, actions, rules, s, out, encircled) -> int:  # noqa: ANN001
 @njit(cache=True, _nrt=False)
 def fast_episode(b, lineup, play, out, cache, s) -> None:  # noqa: ANN001
     """World ``b``'s episode (``evolution.episodes.episode_world``'s arguments), every
-    robot on network ``lineup.net_of[b, 0]`` (already in ``s.plan``), the game one that
-    :func:`fast_applies` to; the world is already placed and started."""
+    robot on network ``lineup.net_of[b, 0]`` (its plan built into ``s.plan`` at the
+    first cache miss), the game one that :func:`fast_applies` to; the world is already
+    placed and started."""
     brain, rules = play.brain, play.rules
     n = lineup.net_of.shape[1]
     w, frozen, actions = s.world, lineup.frozen[b], s.actions
@@ -176,7 +180,7 @@ def fast_episode(b, lineup, play, out, cache, s) -> None:  # noqa: ANN001
     for _ in range(rules.max_cycles):
         for i in range(n):
             s.codes[i] = G.sense_code(w.grid, 0, pc[i], rules.ray)
-        _masks(n, frozen, cache, s, brain.act)
+        _masks(n, frozen, cache, s, lineup.net_of[b, 0], play.nets, brain.act)
         state = _pick_all(n, frozen, s.entries, actions, w.rng[0], brain.random_ties)
         _move(n, w, actions, rules, s, state)
         G.move_prey(0, w, rules, s.game.seen)
