@@ -6,9 +6,15 @@ default networks, one 20-robot, 20-step class-evaluation episode each, through
 ``run_class_episodes_serial`` on action caches the first pass filled (every code's
 mask cached: what is left is the game, sensing and the cache). Each figure is the
 least CPU time (``time.process_time``) of ``--calls`` calls, divided by the 640,000
-robot-steps of a call. Run with ``NUMBA_NUM_THREADS=1``::
+robot-steps of a call. ``--cached-genomes K`` plays the filled-cache figure over the
+first ``K`` genomes only, in turn (genome 0's episode, genome 1's, ..., then again), as
+many rounds as make 1,600 episodes: each genome's 1,024-slot cache row (2 KiB for the
+default 16-bit codes, as in a run's network store), and where the K rows live (L2 or
+beyond) shows in that figure. Run with
+``NUMBA_NUM_THREADS=1``::
 
     NUMBA_NUM_THREADS=1 python benchmarks/bench_robot_step.py --calls 10
+    NUMBA_NUM_THREADS=1 python benchmarks/bench_robot_step.py --calls 10 --cached-genomes 25
 """
 
 from __future__ import annotations
@@ -23,9 +29,14 @@ def main() -> None:
     """Print the two figures."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--calls", type=int, default=10, help="calls per figure (the least is kept)")
-    calls = ap.parse_args().calls
+    ap.add_argument("--cached-genomes", type=int, default=1600,
+                    help="genomes whose filled caches the second figure plays (1..1600)")
+    a = ap.parse_args()
+    calls, k_genomes = a.calls, a.cached_genomes
+    if not 1 <= k_genomes <= 1600:
+        ap.error(f"--cached-genomes must be in 1..1600, got {k_genomes}")
     from evolution import episodes as K
-    from evolution.decision import CACHE_SIZE
+    from evolution.decision import CACHE_SIZE, cache_dtype
     from evolution.evaluate import _empty_batch, play
     from evolution.network import NetworkSpec, brain, decode, random_genomes
     from pursuit_env import kernels as PK
@@ -47,13 +58,22 @@ def main() -> None:
         return best / steps * 1e9
 
     fresh = least(lambda k=0: play(nets, net_of, seed_worlds(k, n_worlds, 0), env, spec))
-    cache = np.full((n_worlds, CACHE_SIZE), -1, np.int64)
-    lineup = K.Lineup(net_of, seed_worlds(0, n_worlds, 0), np.zeros(net_of.shape, np.bool_))
+    # The first k genomes in turn, round after round to 1,600 worlds (each its own
+    # episode, on its genome's filled cache row).
+    reps = n_worlds // k_genomes
+    sub = np.tile(net_of[:k_genomes], (reps, 1))
+    cache = np.full((n_worlds, CACHE_SIZE), -1, cache_dtype(env.n_sensor_bits))  # the store's rows
+    lineup = K.Lineup(sub, seed_worlds(0, len(sub), 0), np.zeros(sub.shape, np.bool_))
     args = (nets.kernel_view(), brain(spec), PK.rules(env))
-    cached = least(lambda k=0: K.run_class_episodes_serial(
-        1, lineup, *args, _empty_batch(n_worlds, env.n_predators), cache))
+
+    def replay(k: int = 0) -> None:
+        K.run_class_episodes_serial(1, lineup, *args, _empty_batch(len(sub), env.n_predators), cache)
+
+    replay()  # fills the caches
+    cached = least(replay) * n_worlds / len(sub)
     print(f"fresh genomes:  {fresh:.1f} ns per robot-step")
-    print(f"filled caches:  {cached:.1f} ns per robot-step")
+    print(f"filled caches:  {cached:.1f} ns per robot-step ({k_genomes} genomes, "
+          f"{k_genomes * cache.itemsize * CACHE_SIZE // 1024} KiB of cache rows)")
 
 
 if __name__ == "__main__":

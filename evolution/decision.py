@@ -192,14 +192,42 @@ def pick(mask, random_ties, rng, b) -> int:
 
 CACHE_BITS = 10
 CACHE_SIZE = 1 << CACHE_BITS
-MASK_BITS = N_OUTPUT  # a cache entry is ``code << MASK_BITS | tie mask``; -1 is empty
+MASK_BITS = N_OUTPUT  # a cache entry is ``tag << MASK_BITS | tie mask``; -1 is empty
+# Odd, so multiplying by it modulo 2**W permutes the W-bit codes.
+_KEY_MUL = 0x9E3779B1
+
+
+def key_bits(code_bits: int) -> int:
+    """The width of a cache key for sensor codes of ``code_bits`` bits (at least the slot's)."""
+    return max(int(code_bits), CACHE_BITS)
+
+
+def cache_dtype(code_bits: int) -> type:
+    """The smallest signed integer type that holds a cache entry for ``code_bits``-bit codes.
+
+    An entry holds the key's tag (``key_bits - CACHE_BITS`` bits) and the tie mask: for
+    the default 16-bit codes 11 bits, so a genome's 1,024-slot row is 2 KiB (int16)
+    rather than 8 KiB, and a population's rows stay in the core's L2.
+    """
+    bits = key_bits(code_bits) - CACHE_BITS + MASK_BITS
+    return np.int16 if bits <= 15 else np.int32 if bits <= 31 else np.int64
 
 
 @njit(cache=True, inline="always")
-def cache_slot(code) -> int:
-    """Slot of sensor ``code`` in a direct-mapped action cache (multiplicative hash)."""
-    # Unsigned: the slot indexes without wrap-around code.
-    return np.uint64(((code * 0x9E3779B1) & 0xFFFFFFFF) >> (32 - CACHE_BITS))
+def cache_key(code, wbits):  # noqa: ANN001, ANN201
+    """The slot and tag of sensor ``code`` (below ``2**wbits``) in a direct-mapped action
+    cache: ``h = code * K mod 2**wbits`` permutes the codes, the slot is its top
+    ``CACHE_BITS`` bits and the tag the rest, so a slot and a tag name one code."""
+    uw = np.uint64(wbits)
+    h = (np.uint64(code) * np.uint64(_KEY_MUL)) & ((np.uint64(1) << uw) - np.uint64(1))
+    low = uw - np.uint64(CACHE_BITS)
+    return h >> low, np.int64(h & ((np.uint64(1) << low) - np.uint64(1)))
+
+
+@njit(cache=True, inline="always")
+def game_key_bits(rules):  # noqa: ANN001, ANN201
+    """:func:`key_bits` of the game of ``rules`` (its codes: two bits per ray cell)."""
+    return max(2 * rules.ray.shape[1], CACHE_BITS)
 
 
 class Nets(NamedTuple):

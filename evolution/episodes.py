@@ -25,8 +25,9 @@ from evolution.decision import (
     MASK_BITS,
     Brain,
     Nets,
-    cache_slot,
+    cache_key,
     decide,
+    game_key_bits,
     new_tanh_memo,
     pick,
 )
@@ -137,6 +138,7 @@ def episode_world(b, lineup, play, out, cache, s):  # noqa: ANN001, ANN201
         fast_episode(b, lineup, play, out, cache, s)
         return
     codes, entries = s.codes, s.entries
+    wbits = game_key_bits(rules)
     adjacent = 0
     for _ in range(rules.max_cycles):
         # All robots decide on the same grid: sense all, then look all their
@@ -147,7 +149,7 @@ def episode_world(b, lineup, play, out, cache, s):  # noqa: ANN001, ANN201
                                     rules.ray)
         if shared:
             for i in range(n):
-                entries[i] = cache[cache_slot(codes[i])]
+                entries[i] = cache[cache_key(codes[i], wbits)[0]]
         for i in range(n):
             if lineup.frozen[b, i]:
                 actions[i] = 0
@@ -155,16 +157,16 @@ def episode_world(b, lineup, play, out, cache, s):  # noqa: ANN001, ANN201
             code = codes[i]
             if shared:
                 entry = entries[i]
-                if (entry >> MASK_BITS) != code:
-                    slot = cache_slot(code)
-                    entry = cache[slot]  # a robot before may have filled it
-                    if (entry >> MASK_BITS) != code:
+                slot, tag = cache_key(code, wbits)
+                if (entry >> MASK_BITS) != tag:
+                    entry = np.int64(cache[slot])  # a robot before may have filled it
+                    if (entry >> MASK_BITS) != tag:
                         # The plan is built at the network's first miss: an episode
                         # whose codes are all cached needs none.
                         if plan_net(s.plan) != net_of[b, 0]:
                             build_plan(net_of[b, 0], nets, brain.act, s.plan, s.memo)
                         mask = plan_mask(code, s.plan, brain.act, s.memo)
-                        entry = (code << MASK_BITS) | mask
+                        entry = (tag << MASK_BITS) | mask
                         cache[slot] = entry
                 actions[i] = pick(entry & ((1 << MASK_BITS) - 1), brain.random_ties, rng, 0)
             else:

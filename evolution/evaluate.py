@@ -90,9 +90,12 @@ class NetworkStore:
         fold: fold the copy of the sensor bits onto the bits (an observation mode that
             repeats them, ``PursuitConfig.observation_mode.duplicated``).
         n_slots: population slots (runs x population size).
+        code_bits: the sensor codes' width (``PursuitConfig.n_sensor_bits``): it sets the
+            caches' keys and entry type (``evolution.decision.cache_dtype``: 2 KiB a slot
+            for 16-bit codes). A game with other codes empties the caches.
     """
 
-    def __init__(self, spec: NetworkSpec, fold: bool, n_slots: int) -> None:
+    def __init__(self, spec: NetworkSpec, fold: bool, n_slots: int, code_bits: int = 16) -> None:
         cap = max(spec.n_descriptors, 1)
         self.spec, self.fold, self.n_slots = spec, fold, n_slots
         self.stored = np.full((n_slots, spec.genome_bits), 255, np.uint8)  # matches no genome
@@ -100,7 +103,12 @@ class NetworkStore:
         self.dst = np.zeros((n_slots, cap), np.int64)
         self.w = np.zeros((n_slots, cap), np.float64)
         self.soff = np.zeros((n_slots, N_NODES + 1), np.int64)
-        self.cache = np.full((n_slots, D.CACHE_SIZE), -1, np.int64)
+        self._empty_caches(code_bits)
+
+    def _empty_caches(self, code_bits: int) -> None:
+        """Empty caches for ``code_bits``-bit codes (a key of another width reads another code)."""
+        self.code_bits = int(code_bits)
+        self.cache = np.full((self.n_slots, D.CACHE_SIZE), -1, D.cache_dtype(code_bits))
 
     def sync(self, bits: np.ndarray, slots: np.ndarray) -> None:
         """Bring ``slots`` (distinct) up to date with genomes ``bits`` (n_slots, L)."""
@@ -127,6 +135,8 @@ class NetworkStore:
 
         World ``k * episodes + e`` is episode ``e`` of ``slots[k]``.
         """
+        if D.key_bits(env.n_sensor_bits) != D.key_bits(self.code_bits):
+            self._empty_caches(env.n_sensor_bits)
         n = env.n_predators
         net_of = np.repeat(np.asarray(slots, np.int64), episodes)[:, None].repeat(n, axis=1)
         n_worlds = len(net_of)
@@ -207,7 +217,7 @@ class Evaluator:
 
     def _store_for(self, n_slots: int) -> NetworkStore:
         if self._store is None or self._store.n_slots != n_slots:
-            self._store = NetworkStore(self.spec, self.fold, n_slots)
+            self._store = NetworkStore(self.spec, self.fold, n_slots, self.env.n_sensor_bits)
         return self._store
 
     def world_seeds(self, episode_seed: np.ndarray, n_genomes: int,

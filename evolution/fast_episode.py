@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from evolution.decision import MASK_BITS, TIE_COUNT, TIE_OUTPUT, cache_slot
+from evolution.decision import MASK_BITS, TIE_COUNT, TIE_OUTPUT, cache_key, game_key_bits
 from evolution.plan import build_plan, plan_mask, plan_net
 from pursuit_env import kernels as G
 from pursuit_env.rng import GOLDEN, mix
@@ -73,26 +73,26 @@ def _pick_all(n, frozen, masks, actions, state, random_ties):  # noqa: ANN001, A
 
 
 @njit(cache=True, inline="always")
-def _masks(n, frozen, cache, s, net, nets, act) -> None:  # noqa: ANN001
-    """Each robot's tie mask into ``s.entries`` through action cache ``cache``; a code the
-    cache lacks gets its forward pass on network ``net``'s plan (built at its first
-    miss) and is cached (frozen robots: none)."""
+def _masks(n, frozen, cache, wbits, s, net, nets, act) -> None:  # noqa: ANN001
+    """Each robot's tie mask into ``s.entries`` through action cache ``cache`` (keys of
+    ``wbits`` bits); a code the cache lacks gets its forward pass on network ``net``'s
+    plan (built at its first miss) and is cached (frozen robots: none)."""
     codes, masks = s.codes, s.entries
     for i in range(n):  # independent loads that overlap
-        masks[i] = cache[cache_slot(codes[i])]
+        masks[i] = cache[cache_key(codes[i], wbits)[0]]
     for i in range(n):
         code = codes[i]
-        if (masks[i] >> MASK_BITS) == code:
+        slot, tag = cache_key(code, wbits)
+        if (masks[i] >> MASK_BITS) == tag:
             masks[i] &= (1 << MASK_BITS) - 1
         elif frozen[i]:
             masks[i] = 1  # never used: a frozen robot EATs
         else:
-            slot = cache_slot(code)
-            entry = cache[slot]  # a robot before may have filled it
-            if (entry >> MASK_BITS) != code:
+            entry = np.int64(cache[slot])  # a robot before may have filled it
+            if (entry >> MASK_BITS) != tag:
                 if plan_net(s.plan) != net:
                     build_plan(net, nets, act, s.plan, s.memo)
-                entry = (code << MASK_BITS) | plan_mask(code, s.plan, act, s.memo)
+                entry = (tag << MASK_BITS) | plan_mask(code, s.plan, act, s.memo)
                 cache[slot] = entry
             masks[i] = entry & ((1 << MASK_BITS) - 1)
 
@@ -177,10 +177,11 @@ def fast_episode(b, lineup, play, out, cache, s) -> None:  # noqa: ANN001
         if rules.max_cycles > 0:
             out.robot_reward[b, i] += 0.0  # as the general step's first sum (-0.0 -> +0.0)
     adjacent = 0
+    wbits = game_key_bits(rules)
     for _ in range(rules.max_cycles):
         for i in range(n):
             s.codes[i] = G.sense_code(w.grid, 0, pc[i], rules.ray)
-        _masks(n, frozen, cache, s, lineup.net_of[b, 0], play.nets, brain.act)
+        _masks(n, frozen, cache, wbits, s, lineup.net_of[b, 0], play.nets, brain.act)
         state = _pick_all(n, frozen, s.entries, actions, w.rng[0], brain.random_ties)
         _move(n, w, actions, rules, s, state)
         G.move_prey(0, w, rules, s.game.seen)
