@@ -226,8 +226,10 @@ def cache_key(code, wbits):  # noqa: ANN001, ANN201
 
 @njit(cache=True, inline="always")
 def game_key_bits(rules):  # noqa: ANN001, ANN201
-    """:func:`key_bits` of the game of ``rules`` (its codes: two bits per ray cell)."""
-    return max(2 * rules.ray.shape[1], CACHE_BITS)
+    """:func:`key_bits` of the game of ``rules`` (its codes: two bits per ray cell; a code
+    has at most 63, ``sense_code``'s int64, and networks read at most 16:
+    ``evolution.evaluate.check_compatible``)."""
+    return min(max(2 * rules.ray.shape[1], CACHE_BITS), 63)
 
 
 class Nets(NamedTuple):
