@@ -66,10 +66,9 @@ def main() -> None:
     lineup = K.Lineup(sub, seed_worlds(0, len(sub), 0), np.zeros(sub.shape, np.bool_))
     args = (nets.kernel_view(), brain(spec), PK.rules(env))
 
-    def replay(k: int = 0) -> None:
+    def replay(k: int = 0) -> None:  # least's warm-up call fills the caches
         K.run_class_episodes_serial(1, lineup, *args, _empty_batch(len(sub), env.n_predators), cache)
 
-    replay()  # fills the caches
     cached = least(replay) * n_worlds / len(sub)
     print(f"fresh genomes:  {fresh:.1f} ns per robot-step")
     print(f"filled caches:  {cached:.1f} ns per robot-step ({k_genomes} genomes, "

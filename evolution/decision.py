@@ -197,9 +197,12 @@ MASK_BITS = N_OUTPUT  # a cache entry is ``tag << MASK_BITS | tie mask``; -1 is 
 _KEY_MUL = 0x9E3779B1
 
 
+@njit(cache=True)
 def key_bits(code_bits: int) -> int:
-    """The width of a cache key for sensor codes of ``code_bits`` bits (at least the slot's)."""
-    return max(int(code_bits), CACHE_BITS)
+    """The width of a cache key for sensor codes of ``code_bits`` bits: at least the slot's,
+    at most 63 (``sense_code``'s int64; networks read at most 16 bits:
+    ``evolution.evaluate.check_compatible``)."""
+    return min(max(code_bits, CACHE_BITS), 63)
 
 
 def cache_dtype(code_bits: int) -> type:
@@ -209,7 +212,7 @@ def cache_dtype(code_bits: int) -> type:
     the default 16-bit codes 11 bits, so a genome's 1,024-slot row is 2 KiB (int16)
     rather than 8 KiB, and a population's rows stay in the core's L2.
     """
-    bits = key_bits(code_bits) - CACHE_BITS + MASK_BITS
+    bits = key_bits(int(code_bits)) - CACHE_BITS + MASK_BITS
     return np.int16 if bits <= 15 else np.int32 if bits <= 31 else np.int64
 
 
@@ -226,10 +229,8 @@ def cache_key(code, wbits):  # noqa: ANN001, ANN201
 
 @njit(cache=True, inline="always")
 def game_key_bits(rules):  # noqa: ANN001, ANN201
-    """:func:`key_bits` of the game of ``rules`` (its codes: two bits per ray cell; a code
-    has at most 63, ``sense_code``'s int64, and networks read at most 16:
-    ``evolution.evaluate.check_compatible``)."""
-    return min(max(2 * rules.ray.shape[1], CACHE_BITS), 63)
+    """:func:`key_bits` of the game of ``rules`` (its codes: two bits per ray cell)."""
+    return key_bits(2 * rules.ray.shape[1])
 
 
 class Nets(NamedTuple):
